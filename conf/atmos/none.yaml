@@ -1,0 +1,2 @@
+# No atmos forcing: its drag term is skipped.
+field: none

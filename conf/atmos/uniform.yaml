@@ -1,0 +1,4 @@
+# Uniform velocity (m/s).
+field: uniform
+u: 0.0
+v: 0.0

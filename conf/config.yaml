@@ -1,0 +1,49 @@
+# floesim top-level config.  Core sections are checked against floesim.config;
+# each process named in `pipeline` is a config group whose file names its plugin.
+defaults:
+  - _self_
+  - drag: quadratic
+  - integrator: ab2
+  - boundaries: domain
+  - ocean: uniform
+  - atmos: uniform
+  - scene: default
+
+# Processes, in the order their hooks run within each phase of a step.
+pipeline: [drag, integrator, boundaries]
+
+run:
+  dt: 10.0          # s
+  steps: 1000
+  seed: 0
+  max_speed: 10.0   # m/s: a faster floe stops the run (instability guard)
+  progress: null    # null: progress bar only on a terminal
+
+output:
+  path: null        # null: <hydra run dir>/floesim.zarr
+  every: 10         # steps between records
+  buffer: 10        # records buffered between writes
+  overwrite: true
+
+domain:
+  x0: -50000.0
+  x1: 50000.0
+  y0: -50000.0
+  y1: 50000.0
+  north: {type: wall, velocity: 0.0}
+  south: {type: wall, velocity: 0.0}
+  east: {type: wall, velocity: 0.0}
+  west: {type: wall, velocity: 0.0}
+
+ice:
+  density: 920.0    # kg/m3
+
+floes:
+  source: null      # GeoJSON FeatureCollection in model metres; null: Voronoi field
+  count: 200
+  concentration: 0.7
+  h: 1.0            # m
+  h_std: 0.0        # m
+  u: 0.0
+  v: 0.0
+  min_vertices: 3

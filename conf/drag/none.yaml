@@ -1,0 +1,2 @@
+# No drag, no Coriolis, no tilt.
+plugin: none

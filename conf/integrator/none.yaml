@@ -1,0 +1,2 @@
+# No integration: floes never move.
+plugin: none

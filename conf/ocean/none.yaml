@@ -1,0 +1,2 @@
+# No ocean forcing: its drag term is skipped.
+field: none

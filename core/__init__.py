@@ -1,0 +1,27 @@
+"""floesim: a discrete-element sea-ice model of polygonal floes (SubZero).
+
+Python API::
+
+    import floesim
+    cfg = floesim.compose(["run.steps=100", "floes.count=50"])
+    sim = floesim.Simulation(cfg)
+    summary = sim.run()
+    tree = floesim.open_output(sim.output_path)
+"""
+
+__version__ = "0.1.0"
+
+from .clock import Clock, IterationInterval, TimeInterval, schedule_from  # noqa: E402
+from .config import compose  # noqa: E402
+from .errors import ConfigError, FloeError, FloesimError, InstabilityError  # noqa: E402
+from .hookspecs import hookimpl  # noqa: E402
+from .output import floe_polygons, floes_at, open_output  # noqa: E402
+from .plugin import Plugin, available_plugins  # noqa: E402
+from .simulation import Simulation  # noqa: E402
+from .state import FieldSpec, FloeState  # noqa: E402
+
+__all__ = [
+    "Clock", "IterationInterval", "TimeInterval", "schedule_from", "compose", "ConfigError", "FloeError",
+    "FloesimError", "InstabilityError", "hookimpl", "open_output", "floes_at", "floe_polygons", "Plugin",
+    "available_plugins", "Simulation", "FieldSpec", "FloeState",
+]

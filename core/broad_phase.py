@@ -1,0 +1,515 @@
+"""Broad-phase contact detection: candidate floe pairs from bounding circles.
+
+Every floe is represented by its bounding circle (centre ``x, y`` and radius
+``r``, all in metres).  Two floes are a *candidate pair* when their circles
+overlap strictly: ``|c_i - (c_j + shift)| < r_i + r_j``.
+
+Algorithm (all inside ``numba.njit(cache=True)`` kernels, no Python loop over
+floes or pairs):
+
+1. Choose a uniform cell size ``h`` (default: ``2 * q``-th percentile of the
+   radii, estimated on a strided sample, enlarged if needed so that the grid
+   has at most ``~4 N`` cells).  A floe's axis-aligned bounding box
+   ``[x-r, x+r] x [y-r, y+r]`` is inserted into *every* cell it covers, so
+   floes much larger than ``h`` are handled exactly (they are simply stored in
+   many cells).
+2. Counting sort of the (floe, cell) entries into cells: one counting pass,
+   a prefix sum and one filling pass (flat arrays only).
+3. Every pair of entries sharing a cell is tested.  A pair is accepted in only
+   one cell, the one holding the lower-left corner of the intersection of the
+   two bounding boxes (the "reference point" rule, evaluated in integer cell
+   coordinates so it is exact); hence every pair is reported exactly once and
+   no de-duplication pass is needed.
+
+Periodic directions use *unwrapped* integer cell coordinates: a floe whose box
+sticks out of the domain by ``m`` periods is stored in the wrapped cell with
+the wrap count remembered, and two entries of the same wrapped cell give the
+periodic image shift ``(u_i - u_j) / n_cells * L``.  This also covers tiny
+domains (only one or two cells per period), in which a pair may be in contact
+both directly and through a side, or through both sides: each distinct
+``(i, j, shift)`` is reported once.
+
+Conventions for the returned pairs: ``pair_i < pair_j`` (int64), and
+``(shift_x, shift_y)`` (float64, metres, multiples of the periods ``Lx = x1 -
+x0``, ``Ly = y1 - y0``; always 0 in non-periodic directions) is the vector to
+*add to floe j's position* to get the image of j that touches floe i.  The
+order of the pairs is deterministic (given the input) but otherwise
+unspecified; pass ``sort=True`` to get them sorted by ``(i, j, shift_x,
+shift_y)``.
+
+Static obstacles (e.g. bounding circles of coast polygons) are handled by the
+separate function :func:`candidate_obstacle_pairs`, which returns
+``(floe_index, obstacle_index, shift_x, shift_y)`` with the shift to add to the
+*obstacle's* position.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = [
+    "candidate_pairs",
+    "candidate_obstacle_pairs",
+    "choose_cell_size",
+    "brute_force_pairs",
+]
+
+_INT = np.int64
+
+
+# ---------------------------------------------------------------------------
+# kernels
+# ---------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _imod(a, n):
+    c = a % n
+    if c < 0:
+        c += n
+    return c
+
+
+@numba.njit(cache=True)
+def _spans(x, y, r, x0, y0, inv_hx, inv_hy, ncx, ncy, per_x, per_y):
+    """Integer cell span [lo, hi] of every bounding box (unwrapped if periodic,
+    clamped to the grid otherwise)."""
+    n = x.shape[0]
+    lox = np.empty(n, np.int64)
+    hix = np.empty(n, np.int64)
+    loy = np.empty(n, np.int64)
+    hiy = np.empty(n, np.int64)
+    for i in range(n):
+        a = np.int64(np.floor((x[i] - r[i] - x0) * inv_hx))
+        b = np.int64(np.floor((x[i] + r[i] - x0) * inv_hx))
+        c = np.int64(np.floor((y[i] - r[i] - y0) * inv_hy))
+        d = np.int64(np.floor((y[i] + r[i] - y0) * inv_hy))
+        if not per_x:
+            a = min(max(a, 0), ncx - 1)
+            b = min(max(b, 0), ncx - 1)
+        if not per_y:
+            c = min(max(c, 0), ncy - 1)
+            d = min(max(d, 0), ncy - 1)
+        lox[i] = a
+        hix[i] = b
+        loy[i] = c
+        hiy[i] = d
+    return lox, hix, loy, hiy
+
+
+@numba.njit(cache=True)
+def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy):
+    """Counting sort of (floe, cell) entries (two passes + prefix sum).
+
+    Returns ``start`` (ncells + 1) and per-entry arrays, stored contiguously in
+    cell order for locality: ``ent`` (floe index, ascending within a cell),
+    ``ex, ey, er`` (floe circle), ``ewx, ewy`` (periodic wrap count of the
+    entry: unwrapped cell = wrapped cell + wrap * n_cells) and ``eflag`` (bit
+    0: the box's lower x edge lies in this cell, bit 1: same for y)."""
+    n = lox.shape[0]
+    ncells = ncx * ncy
+    start = np.zeros(ncells + 1, np.int64)
+    for i in range(n):
+        cy = _imod(loy[i], ncy)
+        for uy in range(loy[i], hiy[i] + 1):
+            cx = _imod(lox[i], ncx)
+            for ux in range(lox[i], hix[i] + 1):
+                start[cy * ncx + cx + 1] += 1
+                cx += 1
+                if cx == ncx:
+                    cx = 0
+            cy += 1
+            if cy == ncy:
+                cy = 0
+    for c in range(ncells):
+        start[c + 1] += start[c]
+    total = start[ncells]
+    ent = np.empty(total, np.int64)
+    ex = np.empty(total, np.float64)
+    ey = np.empty(total, np.float64)
+    er = np.empty(total, np.float64)
+    ewx = np.empty(total, np.int64)
+    ewy = np.empty(total, np.int64)
+    eflag = np.empty(total, np.uint8)
+    fill = start[:ncells].copy()
+    for i in range(n):
+        cy = _imod(loy[i], ncy)
+        wy = (loy[i] - cy) // ncy
+        for uy in range(loy[i], hiy[i] + 1):
+            cx = _imod(lox[i], ncx)
+            wx = (lox[i] - cx) // ncx
+            fy = np.uint8(2) if uy == loy[i] else np.uint8(0)
+            for ux in range(lox[i], hix[i] + 1):
+                c = cy * ncx + cx
+                k = fill[c]
+                ent[k] = i
+                ex[k] = x[i]
+                ey[k] = y[i]
+                er[k] = r[i]
+                ewx[k] = wx
+                ewy[k] = wy
+                eflag[k] = fy | (np.uint8(1) if ux == lox[i] else np.uint8(0))
+                fill[c] = k + 1
+                cx += 1
+                if cx == ncx:
+                    cx = 0
+                    wx += 1
+            cy += 1
+            if cy == ncy:
+                cy = 0
+                wy += 1
+    return start, ent, ex, ey, er, ewx, ewy, eflag
+
+
+@numba.njit(cache=True)
+def _self_pairs(start, ent, ex, ey, er, ewx, ewy, eflag, lx, ly, cap):
+    """All (i < j, shift) with overlapping circles, each reported once.
+
+    Fills at most ``cap`` pairs and returns the true count ``m`` with the
+    (length ``cap``) output arrays; the caller reruns with ``cap = m`` if
+    ``m > cap`` (growing arrays inside the loop is very slow in numba).
+
+    Two entries of one cell are a pair only in the cell that holds the lower
+    left corner of the intersection of their boxes (exact integer rule): in
+    the canonical frame of the cell, max(lo_p, lo_q) == cell, i.e. one of the
+    two boxes starts in this cell, in x and in y (``eflag`` bits)."""
+    ncells = start.shape[0] - 1
+    pi = np.empty(cap, np.int64)
+    pj = np.empty(cap, np.int64)
+    sx = np.empty(cap, np.float64)
+    sy = np.empty(cap, np.float64)
+    m = 0
+    for c in range(ncells):
+        s = start[c]
+        e = start[c + 1]
+        for p in range(s, e - 1):
+            a = ent[p]
+            fa = eflag[p]
+            xa = ex[p]
+            ya = ey[p]
+            ra = er[p]
+            wxa = ewx[p]
+            wya = ewy[p]
+            for q in range(p + 1, e):
+                if (fa | eflag[q]) != 3:
+                    continue
+                b = ent[q]  # b >= a: entries are in ascending floe order
+                if b == a:
+                    continue  # two images of one floe (tiny periodic domain)
+                shx = (wxa - ewx[q]) * lx
+                shy = (wya - ewy[q]) * ly
+                dx = ex[q] + shx - xa
+                dy = ey[q] + shy - ya
+                rr = ra + er[q]
+                if dx * dx + dy * dy < rr * rr:
+                    if m < cap:
+                        pi[m] = a
+                        pj[m] = b
+                        sx[m] = shx
+                        sy[m] = shy
+                    m += 1
+    return m, pi, pj, sx, sy
+
+
+@numba.njit(cache=True)
+def _cross_pairs(x, y, r, lox, hix, loy, hiy, start, ent, ex, ey, er, ewx, ewy,
+                 eflag, ncx, ncy, lx, ly, cap):
+    """(floe, obstacle, shift) with overlapping circles, each reported once.
+    The grid holds the obstacles; every floe visits the cells of its box.
+    Same output protocol as :func:`_self_pairs`."""
+    n = x.shape[0]
+    pi = np.empty(cap, np.int64)
+    pj = np.empty(cap, np.int64)
+    sx = np.empty(cap, np.float64)
+    sy = np.empty(cap, np.float64)
+    m = 0
+    for i in range(n):
+        cy = _imod(loy[i], ncy)
+        wy = (loy[i] - cy) // ncy
+        for uy in range(loy[i], hiy[i] + 1):
+            fy = np.uint8(2) if uy == loy[i] else np.uint8(0)
+            cx = _imod(lox[i], ncx)
+            wx = (lox[i] - cx) // ncx
+            for ux in range(lox[i], hix[i] + 1):
+                f = fy | (np.uint8(1) if ux == lox[i] else np.uint8(0))
+                c = cy * ncx + cx
+                for q in range(start[c], start[c + 1]):
+                    if (f | eflag[q]) != 3:
+                        continue
+                    shx = (wx - ewx[q]) * lx
+                    shy = (wy - ewy[q]) * ly
+                    dx = ex[q] + shx - x[i]
+                    dy = ey[q] + shy - y[i]
+                    rr = r[i] + er[q]
+                    if dx * dx + dy * dy < rr * rr:
+                        if m < cap:
+                            pi[m] = i
+                            pj[m] = ent[q]
+                            sx[m] = shx
+                            sy[m] = shy
+                        m += 1
+                cx += 1
+                if cx == ncx:
+                    cx = 0
+                    wx += 1
+            cy += 1
+            if cy == ncy:
+                cy = 0
+                wy += 1
+    return m, pi, pj, sx, sy
+
+
+# ---------------------------------------------------------------------------
+# Python launchers
+# ---------------------------------------------------------------------------
+
+
+def _as_f64(a, name):
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if a.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D array")
+    return a
+
+
+def _check_circles(x, y, r, what="floe"):
+    x = _as_f64(x, "x")
+    y = _as_f64(y, "y")
+    r = _as_f64(r, "r")
+    if not (x.shape == y.shape == r.shape):
+        raise ValueError(f"{what} x, y, r must have the same length")
+    if x.size:
+        if not (np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(r).all()):
+            raise ValueError(f"{what} x, y, r must be finite")
+        if (r < 0).any():
+            raise ValueError(f"{what} radii must be >= 0 (first negative: index "
+                             f"{int(np.argmax(r < 0))})")
+    return x, y, r
+
+
+def choose_cell_size(r, percentile=95.0, factor=1.0, sample=4096):
+    """Default grid cell size (metres): ``factor * 2 * percentile(r)``.
+
+    The percentile is estimated on a strided sample of at most ``sample``
+    radii (O(1) cost).  Circles larger than the cell are inserted into every
+    cell they cover, so the choice only affects speed, never the result."""
+    r = np.asarray(r, dtype=np.float64)
+    if r.size == 0:
+        return 1.0
+    step = max(1, r.size // sample)
+    rq = float(np.percentile(r[::step], percentile))
+    if not rq > 0.0:
+        rq = float(r.max())
+    return 2.0 * factor * rq if rq > 0 else 1.0
+
+
+def _grid_geometry(x, y, r, domain, periodic_x, periodic_y, cell_size, max_cells):
+    n = x.size
+    if domain is None:
+        if periodic_x or periodic_y:
+            raise ValueError("a periodic direction needs an explicit domain")
+        if n:
+            x0, x1 = float(np.min(x)), float(np.max(x))
+            y0, y1 = float(np.min(y)), float(np.max(y))
+        else:
+            x0 = x1 = y0 = y1 = 0.0
+    else:
+        x0, x1, y0, y1 = (float(v) for v in domain)
+    lx_ = x1 - x0
+    ly_ = y1 - y0
+    if periodic_x and not lx_ > 0:
+        raise ValueError("periodic x needs x1 > x0")
+    if periodic_y and not ly_ > 0:
+        raise ValueError("periodic y needs y1 > y0")
+    if not (lx_ >= 0 and ly_ >= 0):
+        raise ValueError("domain must be (x0, x1, y0, y1) with x1 >= x0, y1 >= y0")
+    h = float(cell_size) if cell_size is not None else choose_cell_size(r)
+    if not h > 0:
+        raise ValueError("cell_size must be > 0")
+    if max_cells is None:
+        max_cells = 4 * n + 64
+    # enlarge h until the grid is small enough (memory / empty-cell scans)
+    while True:
+        ncx = max(1, int(np.floor(lx_ / h))) if periodic_x else max(1, int(np.ceil(lx_ / h)))
+        ncy = max(1, int(np.floor(ly_ / h))) if periodic_y else max(1, int(np.ceil(ly_ / h)))
+        if ncx * ncy <= max_cells:
+            break
+        h *= np.sqrt(ncx * ncy / max_cells) * 1.01
+    hx = lx_ / ncx if periodic_x else h
+    hy = ly_ / ncy if periodic_y else h
+    return x0, y0, lx_, ly_, ncx, ncy, 1.0 / hx, 1.0 / hy
+
+
+def _check_periodic_size(r, lx_, ly_, periodic_x, periodic_y):
+    for per, L in ((periodic_x, lx_), (periodic_y, ly_)):
+        if per and r.size:
+            bad = np.flatnonzero(2.0 * r > L)
+            if bad.size:
+                raise ValueError(
+                    f"floe {int(bad[0])} larger than half the periodic domain "
+                    f"(radius {r[bad[0]]:g} m, period {L:g} m)")
+
+
+def _run_capped(kernel, args, cap):
+    m, pi, pj, sx, sy = kernel(*args, cap)
+    if m > cap:
+        m, pi, pj, sx, sy = kernel(*args, m)
+    if m == pi.size:
+        return pi, pj, sx, sy
+    return pi[:m].copy(), pj[:m].copy(), sx[:m].copy(), sy[:m].copy()
+
+
+def _sorted(pi, pj, sx, sy):
+    if pi.size > 1:
+        o = np.lexsort((sy, sx, pj, pi))
+        return pi[o], pj[o], sx[o], sy[o]
+    return pi, pj, sx, sy
+
+
+def candidate_pairs(x, y, r, domain=None, periodic_x=False, periodic_y=False,
+                    cell_size=None, max_cells=None, sort=False):
+    """Candidate contact pairs of floes from their bounding circles.
+
+    Parameters
+    ----------
+    x, y, r : (N,) float arrays, metres
+        Bounding-circle centres and radii (``r >= 0``).  In periodic
+        directions the centres are expected inside the domain (wrapped);
+        they are not required to be, the shifts are always relative to the
+        given positions.
+    domain : (x0, x1, y0, y1), metres, optional
+        Domain box.  Required for periodic directions (the periods are
+        ``Lx = x1 - x0``, ``Ly = y1 - y0``).  In non-periodic directions it only
+        sets the grid extent (floes outside it are still handled correctly, in
+        the boundary cells); ``None`` uses the bounding box of the centres.
+    periodic_x, periodic_y : bool
+        Periodic boundary in x / y.
+    cell_size : float, metres, optional
+        Grid cell size; default :func:`choose_cell_size` (2 x 95th percentile
+        radius).  Affects speed only.
+    max_cells : int, optional
+        Upper bound on the number of grid cells (default ``4 N + 64``); the
+        cell size is enlarged to respect it.
+    sort : bool
+        Sort the output by ``(i, j, shift_x, shift_y)``.
+
+    Returns
+    -------
+    pair_i, pair_j : (M,) int64, with ``pair_i < pair_j``
+    shift_x, shift_y : (M,) float64, metres
+        Add ``(shift_x, shift_y)`` to floe ``j``'s position to obtain the
+        periodic image touching floe ``i``; 0 in non-periodic directions.
+        Each pair satisfies ``|c_i - (c_j + shift)| < r_i + r_j`` and every
+        distinct ``(i, j, shift)`` with that property is reported once.
+
+    Raises
+    ------
+    ValueError
+        "floe K larger than half the periodic domain" if ``2 r_K > L`` in a
+        periodic direction (a floe would touch its own image).
+    """
+    x, y, r = _check_circles(x, y, r)
+    x0, y0, lx_, ly_, ncx, ncy, ihx, ihy = _grid_geometry(
+        x, y, r, domain, periodic_x, periodic_y, cell_size, max_cells)
+    _check_periodic_size(r, lx_, ly_, periodic_x, periodic_y)
+    if x.size < 2:
+        e = np.empty(0, np.int64)
+        f = np.empty(0, np.float64)
+        return e, e.copy(), f, f.copy()
+    lox, hix, loy, hiy = _spans(x, y, r, x0, y0, ihx, ihy, ncx, ncy,
+                                bool(periodic_x), bool(periodic_y))
+    grid = _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy)
+    out = _run_capped(_self_pairs, grid + (lx_ if periodic_x else 0.0,
+                                           ly_ if periodic_y else 0.0), 6 * x.size + 64)
+    return _sorted(*out) if sort else out
+
+
+def candidate_obstacle_pairs(x, y, r, ox, oy, orad, domain=None,
+                             periodic_x=False, periodic_y=False,
+                             cell_size=None, max_cells=None, sort=False):
+    """Candidate floe-obstacle pairs from bounding circles.
+
+    ``x, y, r`` are the floes' bounding circles and ``ox, oy, orad`` the static
+    obstacles' (e.g. coast polygons'), all in metres.  Obstacles may be much
+    larger than floes and their centres may lie outside the domain; they are
+    inserted into every grid cell their box covers (in periodic directions
+    every periodic image that reaches the domain), so keep them local — a
+    circle spanning many periods is stored many times.  Other parameters as
+    in :func:`candidate_pairs` (the cell size defaults to the floe-based one).
+
+    Returns
+    -------
+    floe_index, obstacle_index : (M,) int64
+    shift_x, shift_y : (M,) float64, metres
+        Add ``(shift_x, shift_y)`` to the *obstacle's* position to get the
+        image touching the floe.  Each distinct (floe, obstacle, shift) with
+        ``|c_floe - (c_obs + shift)| < r_floe + r_obs`` is reported once.
+    """
+    x, y, r = _check_circles(x, y, r)
+    ox, oy, orad = _check_circles(ox, oy, orad, what="obstacle")
+    if domain is None and not (periodic_x or periodic_y) and x.size:
+        domain = (float(x.min()), float(x.max()), float(y.min()), float(y.max()))
+    x0, y0, lx_, ly_, ncx, ncy, ihx, ihy = _grid_geometry(
+        x, y, r, domain, periodic_x, periodic_y, cell_size,
+        max_cells if max_cells is not None else 4 * (x.size + ox.size) + 64)
+    _check_periodic_size(r, lx_, ly_, periodic_x, periodic_y)
+    if x.size == 0 or ox.size == 0:
+        e = np.empty(0, np.int64)
+        f = np.empty(0, np.float64)
+        return e, e.copy(), f, f.copy()
+    px_, py_ = bool(periodic_x), bool(periodic_y)
+    lox, hix, loy, hiy = _spans(x, y, r, x0, y0, ihx, ihy, ncx, ncy, px_, py_)
+    olox, ohix, oloy, ohiy = _spans(ox, oy, orad, x0, y0, ihx, ihy, ncx, ncy, px_, py_)
+    grid = _build_grid(ox, oy, orad, olox, ohix, oloy, ohiy, ncx, ncy)
+    out = _run_capped(_cross_pairs, (x, y, r, lox, hix, loy, hiy) + grid
+                      + (ncx, ncy, lx_ if periodic_x else 0.0,
+                         ly_ if periodic_y else 0.0), 2 * x.size + 64)
+    return _sorted(*out) if sort else out
+
+
+def brute_force_pairs(x, y, r, domain=None, periodic_x=False, periodic_y=False,
+                      ox=None, oy=None, orad=None):
+    """O(N^2) NumPy reference (for tests / debugging only).
+
+    Without obstacles returns the same as :func:`candidate_pairs` (sorted);
+    with ``ox, oy, orad`` the same as :func:`candidate_obstacle_pairs`.
+    All image shifts that can possibly give a contact are examined."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    r = np.asarray(r, float)
+    obst = ox is not None
+    if obst:
+        bx, by, br = (np.asarray(a, float) for a in (ox, oy, orad))
+    else:
+        bx, by, br = x, y, r
+    if domain is not None:
+        lx_ = domain[1] - domain[0]
+        ly_ = domain[3] - domain[2]
+    def _kmax(a, b, ra, rb, L):
+        if a.size == 0 or b.size == 0:
+            return 0
+        reach = (max(a.max(), b.max()) - min(a.min(), b.min()) + ra.max() + rb.max())
+        return int(np.ceil(reach / L)) + 1
+
+    kx_ = _kmax(x, bx, r, br, lx_) if periodic_x else 0
+    ky_ = _kmax(y, by, r, br, ly_) if periodic_y else 0
+    kxs = range(-kx_, kx_ + 1)
+    kys = range(-ky_, ky_ + 1)
+    out = []
+    ii, jj = np.meshgrid(np.arange(x.size), np.arange(bx.size), indexing="ij")
+    keep = np.ones(ii.shape, bool) if obst else ii < jj
+    for kx in kxs:
+        for ky in kys:
+            shx = kx * lx_ if periodic_x else 0.0
+            shy = ky * ly_ if periodic_y else 0.0
+            dx = bx[None, :] + shx - x[:, None]
+            dy = by[None, :] + shy - y[:, None]
+            rr = r[:, None] + br[None, :]
+            hit = keep & (dx * dx + dy * dy < rr * rr)
+            a, b = np.nonzero(hit)
+            out.append((a, b, np.full(a.size, float(shx)), np.full(a.size, float(shy))))
+    pi = np.concatenate([o[0] for o in out]).astype(np.int64)
+    pj = np.concatenate([o[1] for o in out]).astype(np.int64)
+    sx = np.concatenate([o[2] for o in out])
+    sy = np.concatenate([o[3] for o in out])
+    return _sorted(pi, pj, sx, sy)

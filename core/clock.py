@@ -1,0 +1,113 @@
+"""Model clock and schedules.
+
+A schedule is a callable ``schedule(clock) -> bool`` telling whether something
+is due at the clock's current step; schedules carry their own state so a run
+can be checkpointed and restarted (``state_dict`` / ``load_state_dict``).
+A plugin's ``every:`` in config becomes its schedule through :func:`schedule_from`:
+an integer is a number of steps, a string with a unit (``"600s"``, ``"30min"``,
+``"6h"``, ``"1d"``) is an interval of model time.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from .errors import ConfigError
+
+
+@dataclass
+class Clock:
+    """Model time ``time`` (s), completed step count ``iteration`` and step ``dt`` (s)."""
+
+    time: float = 0.0
+    iteration: int = 0
+    dt: float = 10.0
+    start_time: float = 0.0
+
+    def tick(self) -> None:
+        self.iteration += 1
+        # Multiply rather than accumulate: no drift of time over long runs.
+        self.time = self.start_time + self.iteration * self.dt
+
+    def state_dict(self) -> dict:
+        return {"time": self.time, "iteration": self.iteration, "dt": self.dt, "start_time": self.start_time}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.time, self.iteration = float(d["time"]), int(d["iteration"])
+        self.dt, self.start_time = float(d["dt"]), float(d["start_time"])
+
+
+class IterationInterval:
+    """Due every ``n`` steps, at iterations ``offset, offset + n, ...``."""
+
+    def __init__(self, n: int, offset: int = 0):
+        if int(n) != n or n < 1:
+            raise ConfigError(f"every: an iteration interval must be a positive integer, got {n!r}")
+        self.n = int(n)
+        self.offset = int(offset)
+
+    def __call__(self, clock: Clock) -> bool:
+        return clock.iteration >= self.offset and (clock.iteration - self.offset) % self.n == 0
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, d: dict) -> None:
+        pass
+
+    def __repr__(self) -> str:
+        return f"IterationInterval({self.n})"
+
+
+class TimeInterval:
+    """Due at the first step at or after each multiple of ``seconds`` of model time."""
+
+    def __init__(self, seconds: float):
+        if not seconds > 0 or not math.isfinite(seconds):
+            raise ConfigError(f"every: a time interval must be positive, got {seconds!r}")
+        self.seconds = float(seconds)
+        self.next_time = 0.0
+
+    def __call__(self, clock: Clock) -> bool:
+        # Half-step tolerance: 600 s with dt = 10 s fires every 60 steps exactly.
+        if clock.time + 0.5 * clock.dt * 1e-6 >= self.next_time:
+            self.next_time = (math.floor(clock.time / self.seconds + 1e-9) + 1) * self.seconds
+            return True
+        return False
+
+    def state_dict(self) -> dict:
+        return {"next_time": self.next_time}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.next_time = float(d["next_time"])
+
+    def __repr__(self) -> str:
+        return f"TimeInterval({self.seconds:g} s)"
+
+
+_UNITS = {"s": 1.0, "sec": 1.0, "min": 60.0, "h": 3600.0, "hr": 3600.0, "d": 86400.0, "day": 86400.0, "days": 86400.0}
+
+
+def schedule_from(every, key: str = "every"):
+    """Build a schedule from a config value (int steps or a duration string)."""
+    if isinstance(every, bool) or every is None:
+        raise ConfigError(f"{key}: expected a number of steps or a duration like '600s', got {every!r}")
+    if isinstance(every, int):
+        try:
+            return IterationInterval(every)
+        except ConfigError as err:
+            raise ConfigError(f"{key}: {err}") from None
+    if isinstance(every, float) and every.is_integer():
+        return IterationInterval(int(every))
+    if isinstance(every, str):
+        m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([a-z]+)\s*", every)
+        if m and m.group(2) in _UNITS:
+            try:
+                return TimeInterval(float(m.group(1)) * _UNITS[m.group(2)])
+            except (ValueError, ConfigError):
+                pass
+        if every.strip().isdigit():
+            return IterationInterval(int(every))
+    raise ConfigError(f"{key}: expected a number of steps or a duration like '600s', '6h', got {every!r}")

@@ -1,0 +1,115 @@
+"""Hook specifications: the phases of a floesim step.
+
+Every physical process is a plugin implementing some of these hooks.  The
+core calls each hook at most once per phase per step, with keyword
+arguments, and only on the plugins that are due (a plugin's ``every:``
+schedule); plugins run in the order the config's ``pipeline`` lists them.
+A hook is never called per floe or per contact: implementations work on the
+whole :class:`~floesim.state.FloeState` with vectorized or numba kernels.
+
+One step, in order::
+
+    zero force accumulators
+    floesim_add_forces          drag, contacts, walls ... (accumulate)
+    floesim_integrate           the integrator advances x, y, alpha, u, v, omega
+    floesim_constrain           boundaries: periodic wrap, open-side removal
+    (instability guard)
+    floesim_process             interval processes that change floes, in pipeline order
+    floesim_diagnostics         plugin output fields, at output steps only
+
+Write a plugin as a class with methods named after these hooks, decorated
+with :data:`floesim.hookimpl` (see ``README.md`` for a worked example).
+"""
+
+from __future__ import annotations
+
+import pluggy
+
+PROJECT = "floesim"
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+
+# --------------------------------------------------------------- configure
+@hookspec
+def floesim_state_fields():
+    """Return the extra per-floe fields this plugin needs, as a list of
+    :class:`~floesim.state.FieldSpec`.
+
+    Called once before any floe is created.  The core allocates exactly the
+    fields declared by the registered plugins.
+    """
+
+
+@hookspec
+def floesim_initialize(simulation):
+    """Prepare the plugin once the initial floes exist.
+
+    :param simulation: the :class:`~floesim.simulation.Simulation`; plugins
+        may read ``simulation.state``, ``simulation.domain``,
+        ``simulation.clock`` and draw their random generator with
+        ``simulation.rng_for(self.name)``.
+    """
+
+
+# ------------------------------------------------------------------ forces
+@hookspec
+def floesim_add_forces(state, clock):
+    """Add this step's forces (N) and torques (N m, about each centroid) into
+    ``state.force_x``, ``state.force_y`` and ``state.torque``.
+
+    The accumulators are zeroed by the core before this phase.  Never
+    overwrite them: several plugins contribute.
+    """
+
+
+@hookspec
+def floesim_stable_dt(state):
+    """Return the largest stable time step (s) this plugin's forces allow for
+    the current state, or ``None`` if it imposes no bound.
+
+    The core takes the smallest answer of all plugins and compares it
+    with ``run.dt``.
+    """
+
+
+# --------------------------------------------------------------- integrate
+@hookspec(firstresult=True)
+def floesim_integrate(state, clock):
+    """Advance positions, angles, velocities and angular velocities by
+    ``clock.dt`` from the accumulated forces.  Exactly one integrator runs;
+    return ``True`` once done.
+    """
+
+
+@hookspec
+def floesim_constrain(state, clock):
+    """Apply domain constraints after integration: wrap periodic positions,
+    remove floes that left through open sides (recording their mass).
+    """
+
+
+# ---------------------------------------------------------------- process
+@hookspec
+def floesim_process(state, clock):
+    """Run an interval process that changes floes (fracture, welding,
+    ridging, thermodynamics, packing, simplification ...).
+
+    Must conserve mass and linear momentum, and angular momentum where the
+    physics says so; add and remove floes in batches with
+    ``state.add(..., parents=...)`` and ``state.remove(rows)``.
+    """
+
+
+# ------------------------------------------------------------- diagnostics
+@hookspec
+def floesim_diagnostics(state, clock):
+    """At output steps, return a dict of extra output fields for the
+    ``floes`` group: ``{name: (array of length state.n, attrs)}`` where attrs
+    holds at least ``units`` and ``long_name``.
+    """
+
+
+@hookspec
+def floesim_finalize(simulation):
+    """Release resources at the end of a run (also after an error)."""

@@ -1,0 +1,230 @@
+"""Zarr (v3) output store, written incrementally.
+
+Layout (read it with ``xarray.open_datatree(path, engine="zarr")`` or
+:func:`open_output`)::
+
+    /            attrs: Conventions, floesim_version, config (resolved YAML), title
+    /summary     dim time:   time, iteration, floe_count, record_start, total_mass,
+                             momentum_x, momentum_y, angular_momentum, kinetic_energy,
+                             exported_mass
+    /floes       dim record: one row per living floe per output time:
+                             time, floe_id, x, y, alpha, u, v, omega, h, area, mass,
+                             inertia, rmax, node_count (+ plugin fields)
+                 dim node:   node_x, node_y  (closed, counter-clockwise rings)
+                 scalar:     geometry_container (CF-1.8 polygon geometry)
+
+The records of output time ``k`` are rows ``record_start[k]`` to
+``record_start[k] + floe_count[k]`` of ``/floes`` (a CF contiguous ragged
+array; ``floe_count`` carries ``sample_dimension = "record"``).  Records are
+buffered (``output.buffer`` output times) and appended in one write per
+array; ``/summary`` is appended last, so a reader trusts rows up to the last
+summary entry and :func:`open_output` trims anything a killed run left past it.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from . import __version__
+
+FLOE_VARIABLES = {
+    "time": ("s", "model time of the record"),
+    "floe_id": ("1", "stable floe identifier"),
+    "x": ("m", "centroid x"),
+    "y": ("m", "centroid y"),
+    "alpha": ("rad", "rotation angle"),
+    "u": ("m s-1", "centroid velocity, x component"),
+    "v": ("m s-1", "centroid velocity, y component"),
+    "omega": ("rad s-1", "angular velocity, counter-clockwise"),
+    "h": ("m", "floe thickness"),
+    "area": ("m2", "floe area"),
+    "mass": ("kg", "floe mass"),
+    "inertia": ("kg m2", "moment of inertia about the centroid"),
+    "rmax": ("m", "bounding radius"),
+}
+SUMMARY_VARIABLES = {
+    "time": ("s", "model time"),
+    "iteration": ("1", "completed steps"),
+    "floe_count": ("1", "number of living floes"),
+    "record_start": ("1", "first /floes record of this output time"),
+    "total_mass": ("kg", "mass of all living floes"),
+    "momentum_x": ("kg m s-1", "total linear momentum, x"),
+    "momentum_y": ("kg m s-1", "total linear momentum, y"),
+    "angular_momentum": ("kg m2 s-1", "spin + orbital angular momentum about the origin"),
+    "kinetic_energy": ("J", "translational + rotational kinetic energy"),
+    "exported_mass": ("kg", "cumulative mass that left through open sides"),
+}
+RECORD_CHUNK = 65_536
+NODE_CHUNK = 262_144
+TIME_CHUNK = 4_096
+
+
+class OutputWriter:
+    """Buffered writer of the floesim output store.
+
+    :param path: store directory (``.zarr``)
+    :param config_yaml: resolved config, stored as the root attribute ``config``
+    :param buffer: output times held in memory between writes
+    """
+
+    def __init__(self, path, *, config_yaml: str = "", buffer: int = 10, overwrite: bool = True, attrs=None):
+        self.path = Path(path)
+        if self.path.exists():
+            if not overwrite:
+                raise FileExistsError(f"output.path: {self.path} exists (set output.overwrite=true to replace it)")
+            shutil.rmtree(self.path)
+        self.buffer_size = int(buffer)
+        self.root = zarr.open_group(str(self.path), mode="w", zarr_format=3)
+        self.root.attrs.update({
+            "Conventions": "CF-1.8",
+            "title": "floesim sea-ice floe simulation",
+            "floesim_version": __version__,
+            "config": config_yaml,
+            **(attrs or {}),
+        })
+        self.floes = self.root.create_group("floes")
+        self.summary = self.root.create_group("summary")
+        self.floes.create_array("geometry_container", shape=(), dtype="i4", fill_value=0, attributes={
+            "geometry_type": "polygon", "node_count": "node_count", "node_coordinates": "node_x node_y",
+        })
+        for name, (units, long_name) in SUMMARY_VARIABLES.items():
+            dtype = "i8" if name in ("iteration", "floe_count", "record_start") else "f8"
+            attrs = {"units": units, "long_name": long_name}
+            if name == "floe_count":
+                attrs["sample_dimension"] = "record"
+            self.summary.create_array(name, shape=(0,), chunks=(TIME_CHUNK,), dtype=dtype,
+                                      dimension_names=["time"], attributes=attrs)
+        for name, (units, long_name) in FLOE_VARIABLES.items():
+            dtype = "i8" if name == "floe_id" else "f8"
+            self.floes.create_array(name, shape=(0,), chunks=(RECORD_CHUNK,), dtype=dtype,
+                                    dimension_names=["record"], attributes={"units": units, "long_name": long_name})
+        self.floes.create_array("node_count", shape=(0,), chunks=(RECORD_CHUNK,), dtype="i4",
+                                dimension_names=["record"], attributes={"long_name": "nodes per polygon ring"})
+        for name, axis in (("node_x", "X"), ("node_y", "Y")):
+            self.floes.create_array(name, shape=(0,), chunks=(NODE_CHUNK,), dtype="f8", dimension_names=["node"],
+                                    attributes={"units": "m", "axis": axis, "long_name": f"polygon vertex {axis.lower()}"})
+        self._pending: list[dict] = []
+        self._records_written = 0
+        self._extra_attrs: dict[str, dict] = {}
+
+    # ------------------------------------------------------------- write
+    def record(self, state, clock, *, extra=None) -> None:
+        """Snapshot the state at the clock's time into the buffer (flushes when full)."""
+        n = state.n
+        px, py = state.world_vertices()
+        counts = np.diff(state.offsets)
+        # Close each ring: CF polygons repeat the first node.
+        closed = np.insert(np.arange(px.size), state.offsets[1:], state.offsets[:-1]) if n else np.zeros(0, int)
+        momentum = state.momentum()
+        snap = {
+            "floes": {
+                "time": np.full(n, clock.time),
+                "floe_id": state.id.copy(),
+                **{name: state[name].copy() for name in FLOE_VARIABLES if name not in ("time", "floe_id")},
+                "node_count": (counts + 1).astype(np.int32),
+            },
+            "nodes": {"node_x": px[closed], "node_y": py[closed]},
+            "summary": {
+                "time": clock.time, "iteration": clock.iteration, "floe_count": n,
+                "total_mass": state.total_mass(), "momentum_x": momentum[0], "momentum_y": momentum[1],
+                "angular_momentum": state.angular_momentum(), "kinetic_energy": state.kinetic_energy(),
+                "exported_mass": state.exported_mass,
+            },
+        }
+        for name, (values, attrs) in (extra or {}).items():
+            values = np.asarray(values)
+            if values.shape[0] != n:
+                raise ValueError(f"output field {name!r}: expected {n} values, got {values.shape[0]}")
+            snap["floes"][name] = values
+            self._extra_attrs.setdefault(name, dict(attrs))
+        self._pending.append(snap)
+        if len(self._pending) >= self.buffer_size:
+            self.flush()
+
+    def flush(self) -> None:
+        """Append all buffered output times to the store."""
+        if not self._pending:
+            return
+        pending, self._pending = self._pending, []
+        for name in ("node_x", "node_y"):
+            self.floes[name].append(np.concatenate([p["nodes"][name] for p in pending]))
+        names = pending[0]["floes"].keys()
+        for name in names:
+            data = np.concatenate([p["floes"][name] for p in pending])
+            if name not in self.floes:
+                self._create_extra(name, data)
+            self.floes[name].append(data)
+        starts = []
+        for p in pending:
+            starts.append(self._records_written)
+            self._records_written += p["summary"]["floe_count"]
+        for name in SUMMARY_VARIABLES:
+            if name == "record_start":
+                values = np.asarray(starts, dtype=np.int64)
+            else:
+                values = np.asarray([p["summary"][name] for p in pending])
+            # Summary last: readers trust floes rows up to what the summary covers.
+            self.summary[name].append(values.astype(self.summary[name].dtype))
+
+    def _create_extra(self, name, data):
+        attrs = self._extra_attrs.get(name, {})
+        shape = (0, *data.shape[1:])
+        dims = ["record"] + [f"{name}_dim{k}" for k in range(1, data.ndim)]
+        self.floes.create_array(name, shape=shape, chunks=(RECORD_CHUNK, *data.shape[1:]), dtype=data.dtype,
+                                dimension_names=dims, attributes=attrs)
+        if self._records_written:
+            self.floes[name].append(np.full((self._records_written, *data.shape[1:]), np.nan, dtype=data.dtype))
+
+    def set_attrs(self, **attrs) -> None:
+        self.root.attrs.update({k: (v if isinstance(v, (str, int, float, bool)) else json.dumps(v))
+                                for k, v in attrs.items()})
+
+    def close(self) -> None:
+        self.flush()
+
+
+def open_output(path):
+    """Open a floesim store as an :class:`xarray.DataTree`.
+
+    Rows a killed run appended past the last complete summary entry are
+    dropped, so a store is readable whatever moment the run stopped at.
+    """
+    import xarray as xr
+
+    tree = xr.open_datatree(str(path), engine="zarr", consolidated=False, chunks=None)
+    summary = tree["summary"].to_dataset()
+    n_time = summary.sizes.get("time", 0)
+    if n_time:
+        records = int(summary.record_start[-1] + summary.floe_count[-1])
+        floes = tree["floes"].to_dataset()
+        nodes = int(floes.node_count[:records].sum())
+        tree["floes"] = xr.DataTree(floes.isel(record=slice(0, records), node=slice(0, nodes)))
+    return tree
+
+
+def floes_at(tree, index: int):
+    """The ``/floes`` records of output time ``index`` as a Dataset (nodes included)."""
+    summary = tree["summary"].to_dataset()
+    floes = tree["floes"].to_dataset()
+    start = int(summary.record_start[index])
+    count = int(summary.floe_count[index])
+    node_start = int(floes.node_count[:start].sum())
+    node_stop = node_start + int(floes.node_count[start:start + count].sum())
+    return floes.isel(record=slice(start, start + count), node=slice(node_start, node_stop))
+
+
+def floe_polygons(floes):
+    """Shapely polygons of a ``/floes`` Dataset (as from :func:`floes_at`)."""
+    import shapely
+
+    counts = np.asarray(floes.node_count)
+    x = np.asarray(floes.node_x)
+    y = np.asarray(floes.node_y)
+    ends = np.cumsum(counts)
+    starts = ends - counts
+    return [shapely.Polygon(np.column_stack((x[s:e], y[s:e]))) for s, e in zip(starts, ends)]

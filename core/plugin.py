@@ -1,0 +1,98 @@
+"""Plugin base class and plugin lookup.
+
+A process config names its plugin in one of two ways:
+
+* ``plugin: <name>`` — a name in the entry-point group ``floesim.plugins``.
+  The built-in processes are registered there by floesim's own
+  ``pyproject.toml``; a third-party package adds its own entries the same way.
+* ``_target_: package.module.Class`` — an import path, no packaging needed.
+
+Only plugins a config names are imported and registered, so a process a
+scene does not ask for costs nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from importlib.metadata import entry_points
+
+from omegaconf import DictConfig, OmegaConf
+
+from .clock import schedule_from
+from .config import check_structured
+from .errors import ConfigError
+
+ENTRY_POINT_GROUP = "floesim.plugins"
+RESERVED_KEYS = ("plugin", "_target_", "every")
+
+
+class Plugin:
+    """Base class of floesim plugins.
+
+    Subclasses set ``Params`` to a dataclass of their parameters (checked
+    against the config, so a misspelled key fails at start) and implement
+    hooks from :mod:`floesim.hookspecs` as methods decorated with
+    ``@floesim.hookimpl``.  ``self.key`` is the config key the plugin was
+    configured under (``"drag"``), ``self.params`` the checked parameters.
+    """
+
+    @dataclasses.dataclass
+    class Params:
+        pass
+
+    def __init__(self, params, *, key: str):
+        self.params = params
+        self.key = key
+
+    @property
+    def name(self) -> str:
+        return self.key
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.key!r}>"
+
+
+def available_plugins() -> dict[str, str]:
+    """Names registered in the ``floesim.plugins`` entry-point group → ``module:attr``."""
+    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def resolve_plugin_class(key: str, node: DictConfig):
+    """The plugin class a process config names (error names the key)."""
+    name = node.get("plugin", None)
+    target = node.get("_target_", None)
+    if (name is None) == (target is None):
+        raise ConfigError(f"{key}: give exactly one of 'plugin: <name>' or '_target_: module.Class'")
+    if target is not None:
+        mod, _, attr = str(target).rpartition(".")
+        try:
+            return getattr(importlib.import_module(mod), attr)
+        except (ImportError, AttributeError, ValueError) as err:
+            raise ConfigError(f"{key}._target_: cannot import {target!r} ({err})") from None
+    eps = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    if name not in eps:
+        known = ", ".join(sorted(eps)) or "none installed"
+        raise ConfigError(f"{key}.plugin: unknown plugin {name!r} (known: {known})")
+    try:
+        return eps[name].load()
+    except Exception as err:
+        raise ConfigError(f"{key}.plugin: plugin {name!r} failed to load: {err}") from err
+
+
+def build_plugin(key: str, node: DictConfig):
+    """Instantiate the plugin of one process config; return ``(plugin, schedule)``."""
+    cls = resolve_plugin_class(key, node)
+    every = node.get("every", 1)
+    schedule = schedule_from(OmegaConf.to_object(node)["every"] if "every" in node else every, f"{key}.every")
+    params_node = OmegaConf.create({k: v for k, v in node.items() if k not in RESERVED_KEYS})
+    params_schema = getattr(cls, "Params", None)
+    if params_schema is not None and dataclasses.is_dataclass(params_schema):
+        params = check_structured(params_schema, params_node, key)
+    else:
+        params = OmegaConf.to_container(params_node, resolve=True)
+    try:
+        plugin = cls(params, key=key)
+    except ConfigError as err:
+        raise ConfigError(f"{key}.{err}" if not str(err).startswith(key) else str(err)) from None
+    return plugin, schedule

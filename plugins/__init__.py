@@ -1,0 +1,1 @@
+"""Built-in floesim process plugins."""

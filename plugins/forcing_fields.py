@@ -1,0 +1,210 @@
+"""Ocean and atmosphere velocity fields (m/s) in space and time.
+
+A field is chosen by the ``field:`` key of the ``ocean`` or ``atmos`` config
+node; each kind checks its own parameters:
+
+==============  ==============================================================
+``none``        no such forcing (its drag term costs nothing)
+``uniform``     ``u, v`` everywhere
+``shear``       ``u = rate * (y - y_ref)``, ``v = 0`` (a linear shear flow)
+``rotation``    solid-body rotation ``rate`` (rad/s) about ``(x_center, y_center)``
+``gyres``       four counter-rotating gyres filling the domain, peak ``speed``
+``gridded``     a file on a regular grid, bilinear in space, linear in time
+==============  ==============================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numba
+import numpy as np
+
+from floesim.config import check_structured
+from floesim.errors import ConfigError
+
+
+class VelocityField:
+    """``velocity(x, y, t) -> (u, v)``; ``uniform`` fields also give ``value(t)``."""
+
+    uniform = False
+
+    def velocity(self, x, y, t):
+        raise NotImplementedError
+
+    def value(self, t):
+        raise NotImplementedError
+
+
+@dataclass
+class UniformField(VelocityField):
+    u: float = 0.0
+    v: float = 0.0
+    uniform = True
+
+    def value(self, t):
+        return self.u, self.v
+
+    def velocity(self, x, y, t):
+        return np.full_like(x, self.u), np.full_like(x, self.v)
+
+
+@dataclass
+class ShearField(VelocityField):
+    rate: float = 1e-5  # s⁻¹, du/dy
+    y_ref: float = 0.0  # m
+
+    def velocity(self, x, y, t):
+        return self.rate * (y - self.y_ref), np.zeros_like(x)
+
+
+@dataclass
+class RotationField(VelocityField):
+    rate: float = 1e-5  # rad/s, counter-clockwise
+    x_center: float = 0.0
+    y_center: float = 0.0
+
+    def velocity(self, x, y, t):
+        return -self.rate * (y - self.y_center), self.rate * (x - self.x_center)
+
+
+@dataclass
+class GyresField(VelocityField):
+    """Streamfunction ``ψ ∝ sin(2π ξ) sin(2π η)`` over the domain (ξ, η ∈ [0, 1]):
+    four gyres of alternating sign, divergence-free, ``speed`` at the gyre edges."""
+
+    speed: float = 0.1  # m/s
+    x0: Optional[float] = None  # default: the domain
+    x1: Optional[float] = None
+    y0: Optional[float] = None
+    y1: Optional[float] = None
+
+    def velocity(self, x, y, t):
+        W, H = self.x1 - self.x0, self.y1 - self.y0
+        xi = 2 * np.pi * (x - self.x0) / W
+        eta = 2 * np.pi * (y - self.y0) / H
+        psi0 = self.speed * H / (2 * np.pi)
+        return (-psi0 * 2 * np.pi / H * np.sin(xi) * np.cos(eta),
+                psi0 * 2 * np.pi / W * np.cos(xi) * np.sin(eta))
+
+
+@numba.njit(cache=True)
+def _bilinear(gx0, gdx, nx, gy0, gdy, ny, field, x, y, out):
+    for k in range(x.shape[0]):
+        fx = (x[k] - gx0) / gdx
+        fy = (y[k] - gy0) / gdy
+        # Points outside the grid take the edge value (floes that overhang the domain).
+        fx = min(max(fx, 0.0), nx - 1.0)
+        fy = min(max(fy, 0.0), ny - 1.0)
+        i = min(int(fx), nx - 2)
+        j = min(int(fy), ny - 2)
+        a = fx - i
+        b = fy - j
+        out[k] = ((1 - a) * (1 - b) * field[j, i] + a * (1 - b) * field[j, i + 1]
+                  + (1 - a) * b * field[j + 1, i] + a * b * field[j + 1, i + 1])
+
+
+@dataclass
+class GriddedField(VelocityField):
+    """Velocities on a regular (time,) y, x grid from a NetCDF or Zarr file.
+
+    The grid must cover the domain (checked at start); points of floes that
+    overhang it take the edge value.  Time outside the file's range is an error.
+    """
+
+    path: str = "???"
+    u_name: str = "u"
+    v_name: str = "v"
+    x_name: str = "x"
+    y_name: str = "y"
+    time_name: str = "time"
+
+    def load(self, domain, key):
+        import xarray as xr
+
+        try:
+            ds = xr.open_zarr(self.path) if str(self.path).rstrip("/").endswith(".zarr") else xr.open_dataset(self.path)
+        except (FileNotFoundError, OSError, ValueError) as err:
+            raise ConfigError(f"{key}.path: cannot open {self.path!r} ({err})") from None
+        for name in (self.u_name, self.v_name, self.x_name, self.y_name):
+            if name not in ds.variables:
+                raise ConfigError(f"{key}: variable {name!r} not in {self.path}")
+        gx = np.asarray(ds[self.x_name], dtype=float)
+        gy = np.asarray(ds[self.y_name], dtype=float)
+        for name, g in ((self.x_name, gx), (self.y_name, gy)):
+            d = np.diff(g)
+            if g.size < 2 or not np.allclose(d, d[0], rtol=1e-9):
+                raise ConfigError(f"{key}: coordinate {name!r} in {self.path} must be regular and increasing")
+        if gx[0] > domain.x0 or gx[-1] < domain.x1 or gy[0] > domain.y0 or gy[-1] < domain.y1:
+            raise ConfigError(f"{key}.path: grid of {self.path} does not cover the domain")
+        dims = (self.time_name, self.y_name, self.x_name) if self.time_name in ds[self.u_name].dims else (self.y_name, self.x_name)
+        self._u = np.ascontiguousarray(ds[self.u_name].transpose(*dims).values, dtype=float)
+        self._v = np.ascontiguousarray(ds[self.v_name].transpose(*dims).values, dtype=float)
+        if len(dims) == 2:
+            self._u, self._v = self._u[None], self._v[None]
+            self._t = np.zeros(1)
+        else:
+            self._t = np.asarray(ds[self.time_name], dtype=float)
+        if not (np.all(np.isfinite(self._u)) and np.all(np.isfinite(self._v))):
+            raise ConfigError(f"{key}.path: {self.path} has non-finite velocities")
+        self._grid = (gx[0], gx[1] - gx[0], gx.size, gy[0], gy[1] - gy[0], gy.size)
+
+    def velocity(self, x, y, t):
+        k, w = self._time_weights(t)
+        u = np.empty_like(x)
+        v = np.empty_like(x)
+        gx0, gdx, nx, gy0, gdy, ny = self._grid
+        if w == 0.0:
+            _bilinear(gx0, gdx, nx, gy0, gdy, ny, self._u[k], x, y, u)
+            _bilinear(gx0, gdx, nx, gy0, gdy, ny, self._v[k], x, y, v)
+            return u, v
+        fu = (1 - w) * self._u[k] + w * self._u[k + 1]
+        fv = (1 - w) * self._v[k] + w * self._v[k + 1]
+        _bilinear(gx0, gdx, nx, gy0, gdy, ny, fu, x, y, u)
+        _bilinear(gx0, gdx, nx, gy0, gdy, ny, fv, x, y, v)
+        return u, v
+
+    def _time_weights(self, t):
+        times = self._t
+        if times.size == 1:
+            return 0, 0.0
+        if t < times[0] or t > times[-1]:
+            raise ConfigError(f"gridded forcing {self.path}: model time {t:g} s outside the file's "
+                              f"{times[0]:g}..{times[-1]:g} s")
+        k = min(int(np.searchsorted(times, t, side="right")) - 1, times.size - 2)
+        return k, (t - times[k]) / (times[k + 1] - times[k])
+
+
+FIELD_KINDS = {
+    "uniform": UniformField,
+    "shear": ShearField,
+    "rotation": RotationField,
+    "gyres": GyresField,
+    "gridded": GriddedField,
+}
+
+
+def build_field(node, key: str, domain) -> VelocityField | None:
+    """The field a config node describes (``None`` for ``field: none``)."""
+    if node is None:
+        return None
+    kind = node.get("field", None)
+    if kind in (None, "none"):
+        return None
+    if kind not in FIELD_KINDS:
+        raise ConfigError(f"{key}.field: unknown field {kind!r} (known: none, {', '.join(FIELD_KINDS)})")
+    params = {k: v for k, v in node.items() if k != "field"}
+    field = check_structured(FIELD_KINDS[kind], params, key)
+    if isinstance(field, GyresField):
+        for name in ("x0", "x1", "y0", "y1"):
+            if getattr(field, name) is None:
+                setattr(field, name, getattr(domain, name))
+    if isinstance(field, GriddedField):
+        field.load(domain, key)
+    if isinstance(field, UniformField) and not (np.isfinite(field.u) and np.isfinite(field.v)):
+        raise ConfigError(f"{key}: uniform velocity must be finite")
+    return field
+
+
+__all__ = ["VelocityField", "build_field", "FIELD_KINDS"] + [f.__name__ for f in FIELD_KINDS.values()]

@@ -1,0 +1,84 @@
+"""Time integrators (PHYSICS.md section 2).
+
+``ab2``: second-order Adams–Bashforth on position, angle, velocity and
+angular velocity.  A floe without a previous tendency (the first step, or a
+floe just created by a process) takes a forward-Euler step instead of AB2
+with a zero previous tendency, so the scheme stays second order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+
+import floesim
+from floesim.errors import ConfigError
+from floesim.plugin import Plugin
+from floesim.state import FieldSpec
+
+# Previous tendencies: dx/dt, dy/dt, dalpha/dt, du/dt, dv/dt, domega/dt.
+HISTORY = "ab2_previous_tendency"
+HAS_HISTORY = "ab2_has_history"
+
+
+@numba.njit(cache=True)
+def _ab2_step(dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia, previous, has_history):
+    for i in range(x.shape[0]):
+        t0 = u[i]
+        t1 = v[i]
+        t2 = omega[i]
+        t3 = force_x[i] / mass[i]
+        t4 = force_y[i] / mass[i]
+        t5 = torque[i] / inertia[i]
+        if has_history[i]:
+            x[i] += dt * (1.5 * t0 - 0.5 * previous[i, 0])
+            y[i] += dt * (1.5 * t1 - 0.5 * previous[i, 1])
+            alpha[i] += dt * (1.5 * t2 - 0.5 * previous[i, 2])
+            u[i] += dt * (1.5 * t3 - 0.5 * previous[i, 3])
+            v[i] += dt * (1.5 * t4 - 0.5 * previous[i, 4])
+            omega[i] += dt * (1.5 * t5 - 0.5 * previous[i, 5])
+        else:
+            x[i] += dt * t0
+            y[i] += dt * t1
+            alpha[i] += dt * t2
+            u[i] += dt * t3
+            v[i] += dt * t4
+            omega[i] += dt * t5
+            has_history[i] = True
+        previous[i, 0] = t0
+        previous[i, 1] = t1
+        previous[i, 2] = t2
+        previous[i, 3] = t3
+        previous[i, 4] = t4
+        previous[i, 5] = t5
+
+
+class AdamsBashforth2(Plugin):
+    """AB2 with a forward-Euler first step per floe."""
+
+    owns = ("x", "y", "alpha", "u", "v", "omega")
+
+    @dataclass
+    class Params:
+        pass
+
+    @floesim.hookimpl
+    def floesim_state_fields(self):
+        return [
+            FieldSpec(HISTORY, "mixed", "AB2 previous tendencies (u, v, omega, du/dt, dv/dt, domega/dt)", shape=(6,)),
+            FieldSpec(HAS_HISTORY, "1", "floe has an AB2 previous tendency", dtype="bool", fill=False),
+        ]
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        sched = simulation.schedules[self.key]
+        if getattr(sched, "n", None) != 1:
+            raise ConfigError(f"{self.key}.every: an integrator runs every step (every: 1), got {sched!r}")
+
+    @floesim.hookimpl
+    def floesim_integrate(self, state, clock):
+        _ab2_step(clock.dt, state.x, state.y, state.alpha, state.u, state.v, state.omega,
+                  state.force_x, state.force_y, state.torque, state.mass, state.inertia,
+                  state.fields[HISTORY], state.fields[HAS_HISTORY])
+        return True
