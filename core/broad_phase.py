@@ -56,6 +56,10 @@ __all__ = [
 ]
 
 _INT = np.int64
+# relative inflation of the order-independent pre-test (the exact test in
+# canonical order follows, so results do not depend on it as long as it
+# exceeds the rounding error)
+_PRE = 1.0 + 1e-6
 
 
 # ---------------------------------------------------------------------------
@@ -99,58 +103,65 @@ def _spans(x, y, r, x0, y0, inv_hx, inv_hy, ncx, ncy, per_x, per_y):
 
 
 @numba.njit(cache=True)
-def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy):
+def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     """Counting sort of (floe, cell) entries (two passes + prefix sum).
 
-    Returns ``start`` (ncells + 1) and per-entry arrays, stored contiguously in
-    cell order for locality: ``ent`` (floe index, ascending within a cell),
-    ``ex, ey, er`` (floe circle), ``ewx, ewy`` (periodic wrap count of the
-    entry: unwrapped cell = wrapped cell + wrap * n_cells) and ``eflag`` (bit
-    0: the box's lower x edge lies in this cell, bit 1: same for y)."""
+    Every cell is split into 4 buckets by the entry's ``flag`` (bit 0: the
+    box's lower x edge lies in this cell, bit 1: same for y); bucket
+    ``4 * cell + flag`` holds entries ``start[b] : start[b + 1]``, with
+    ascending floe index inside a bucket.  Per-entry arrays are stored
+    contiguously for locality: ``ent`` (floe index, int32), ``ex, ey``
+    (position of the entry's periodic image, ``x - wx * lx``), ``er`` (radius)
+    and ``ewx, ewy`` (int32 periodic wrap count of the entry: unwrapped cell =
+    wrapped cell + wrap * n_cells; 0 in non-periodic directions)."""
     n = lox.shape[0]
-    ncells = ncx * ncy
-    start = np.zeros(ncells + 1, np.int64)
+    nb = 4 * ncx * ncy
+    start = np.zeros(nb + 1, np.int64)
     for i in range(n):
         cy = _imod(loy[i], ncy)
         for uy in range(loy[i], hiy[i] + 1):
             cx = _imod(lox[i], ncx)
+            fy = 2 if uy == loy[i] else 0
             for ux in range(lox[i], hix[i] + 1):
-                start[cy * ncx + cx + 1] += 1
+                f = fy + (1 if ux == lox[i] else 0)
+                start[4 * (cy * ncx + cx) + f + 1] += 1
                 cx += 1
                 if cx == ncx:
                     cx = 0
             cy += 1
             if cy == ncy:
                 cy = 0
-    for c in range(ncells):
-        start[c + 1] += start[c]
-    total = start[ncells]
-    ent = np.empty(total, np.int64)
+    for k in range(nb):
+        start[k + 1] += start[k]
+    total = start[nb]
+    ent = np.empty(total, np.int32)
     ex = np.empty(total, np.float64)
     ey = np.empty(total, np.float64)
     er = np.empty(total, np.float64)
-    ewx = np.empty(total, np.int64)
-    ewy = np.empty(total, np.int64)
-    eflag = np.empty(total, np.uint8)
-    fill = start[:ncells].copy()
+    ewx = np.empty(total, np.int32)
+    ewy = np.empty(total, np.int32)
+    fill = start[:nb].copy()
     for i in range(n):
         cy = _imod(loy[i], ncy)
         wy = (loy[i] - cy) // ncy
+        xi = x[i]
+        yi = y[i]
+        ri = r[i]
         for uy in range(loy[i], hiy[i] + 1):
             cx = _imod(lox[i], ncx)
             wx = (lox[i] - cx) // ncx
-            fy = np.uint8(2) if uy == loy[i] else np.uint8(0)
+            fy = 2 if uy == loy[i] else 0
             for ux in range(lox[i], hix[i] + 1):
-                c = cy * ncx + cx
-                k = fill[c]
+                f = fy + (1 if ux == lox[i] else 0)
+                bk = 4 * (cy * ncx + cx) + f
+                k = fill[bk]
                 ent[k] = i
-                ex[k] = x[i]
-                ey[k] = y[i]
-                er[k] = r[i]
+                ex[k] = xi - wx * lx
+                ey[k] = yi - wy * ly
+                er[k] = ri
                 ewx[k] = wx
                 ewy[k] = wy
-                eflag[k] = fy | (np.uint8(1) if ux == lox[i] else np.uint8(0))
-                fill[c] = k + 1
+                fill[bk] = k + 1
                 cx += 1
                 if cx == ncx:
                     cx = 0
@@ -159,62 +170,79 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy):
             if cy == ncy:
                 cy = 0
                 wy += 1
-    return start, ent, ex, ey, er, ewx, ewy, eflag
+    return start, ent, ex, ey, er, ewx, ewy
 
 
 @numba.njit(cache=True)
-def _self_pairs(start, ent, ex, ey, er, ewx, ewy, eflag, lx, ly, cap):
+def _self_pairs(x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, cap):
     """All (i < j, shift) with overlapping circles, each reported once.
-
-    Fills at most ``cap`` pairs and returns the true count ``m`` with the
-    (length ``cap``) output arrays; the caller reruns with ``cap = m`` if
-    ``m > cap`` (growing arrays inside the loop is very slow in numba).
 
     Two entries of one cell are a pair only in the cell that holds the lower
     left corner of the intersection of their boxes (exact integer rule): in
-    the canonical frame of the cell, max(lo_p, lo_q) == cell, i.e. one of the
-    two boxes starts in this cell, in x and in y (``eflag`` bits)."""
-    ncells = start.shape[0] - 1
+    the canonical frame of the cell max(lo_p, lo_q) == cell in x and in y,
+    i.e. flags (f_p | f_q) == 3.  With the flag buckets this means: pairs
+    inside bucket 3, bucket 3 x buckets 0-2, and bucket 1 x bucket 2.
+
+    Fills at most ``cap`` pairs and returns the true count ``m`` with the
+    (length ``cap``) output arrays; the caller reruns with ``cap = m`` if
+    ``m > cap``.  (Growing arrays, or passing them to a helper, inside the
+    loop costs numba reference counting per iteration: ~10x slower.)"""
+    ncells = (start.shape[0] - 1) // 4
     pi = np.empty(cap, np.int64)
     pj = np.empty(cap, np.int64)
     sx = np.empty(cap, np.float64)
     sy = np.empty(cap, np.float64)
     m = 0
     for c in range(ncells):
-        s = start[c]
-        e = start[c + 1]
-        for p in range(s, e - 1):
-            a = ent[p]
-            fa = eflag[p]
-            xa = ex[p]
-            ya = ey[p]
-            ra = er[p]
-            wxa = ewx[p]
-            wya = ewy[p]
-            for q in range(p + 1, e):
-                if (fa | eflag[q]) != 3:
-                    continue
-                b = ent[q]  # b >= a: entries are in ascending floe order
-                if b == a:
-                    continue  # two images of one floe (tiny periodic domain)
-                shx = (wxa - ewx[q]) * lx
-                shy = (wya - ewy[q]) * ly
-                dx = ex[q] + shx - xa
-                dy = ey[q] + shy - ya
-                rr = ra + er[q]
-                if dx * dx + dy * dy < rr * rr:
-                    if m < cap:
-                        pi[m] = a
-                        pj[m] = b
-                        sx[m] = shx
-                        sy[m] = shy
-                    m += 1
+        s0 = start[4 * c]
+        s1 = start[4 * c + 1]
+        s2 = start[4 * c + 2]
+        s3 = start[4 * c + 3]
+        e = start[4 * c + 4]
+        for blk in range(3):
+            if blk == 0:  # bucket 3 with itself
+                pa, pb, qa, qb = s3, e, s3, e
+            elif blk == 1:  # bucket 3 x buckets 0, 1, 2
+                pa, pb, qa, qb = s3, e, s0, s3
+            else:  # bucket 1 x bucket 2
+                pa, pb, qa, qb = s1, s2, s2, s3
+            for p0 in range(pa, pb):
+                q_start = p0 + 1 if blk == 0 else qa
+                for q0 in range(q_start, qb):
+                    # cheap order-independent pre-test, slightly inflated ...
+                    dx = ex[q0] - ex[p0]
+                    dy = ey[q0] - ey[p0]
+                    rr = er[p0] + er[q0]
+                    if dx * dx + dy * dy >= rr * rr * _PRE:
+                        continue
+                    # ... then the exact test in canonical order (p: lower index)
+                    if ent[p0] <= ent[q0]:
+                        p = p0
+                        q = q0
+                    else:
+                        p = q0
+                        q = p0
+                    a = np.int64(ent[p])
+                    b = np.int64(ent[q])
+                    if a == b:
+                        continue  # two images of one floe (tiny periodic domain)
+                    shx = (ewx[p] - ewx[q]) * lx
+                    shy = (ewy[p] - ewy[q]) * ly
+                    dx = x[b] + shx - x[a]
+                    dy = y[b] + shy - y[a]
+                    if dx * dx + dy * dy < rr * rr:
+                        if m < cap:
+                            pi[m] = a
+                            pj[m] = b
+                            sx[m] = shx
+                            sy[m] = shy
+                        m += 1
     return m, pi, pj, sx, sy
 
 
 @numba.njit(cache=True)
-def _cross_pairs(x, y, r, lox, hix, loy, hiy, start, ent, ex, ey, er, ewx, ewy,
-                 eflag, ncx, ncy, lx, ly, cap):
+def _cross_pairs(x, y, r, lox, hix, loy, hiy, ox, oy, start, ent, ex, ey, er,
+                 ewx, ewy, ncx, ncy, lx, ly, cap):
     """(floe, obstacle, shift) with overlapping circles, each reported once.
     The grid holds the obstacles; every floe visits the cells of its box.
     Same output protocol as :func:`_self_pairs`."""
@@ -228,27 +256,29 @@ def _cross_pairs(x, y, r, lox, hix, loy, hiy, start, ent, ex, ey, er, ewx, ewy,
         cy = _imod(loy[i], ncy)
         wy = (loy[i] - cy) // ncy
         for uy in range(loy[i], hiy[i] + 1):
-            fy = np.uint8(2) if uy == loy[i] else np.uint8(0)
+            fy = 2 if uy == loy[i] else 0
             cx = _imod(lox[i], ncx)
             wx = (lox[i] - cx) // ncx
             for ux in range(lox[i], hix[i] + 1):
-                f = fy | (np.uint8(1) if ux == lox[i] else np.uint8(0))
+                f = fy | (1 if ux == lox[i] else 0)
                 c = cy * ncx + cx
-                for q in range(start[c], start[c + 1]):
-                    if (f | eflag[q]) != 3:
+                for fq in range(4):
+                    if (f | fq) != 3:
                         continue
-                    shx = (wx - ewx[q]) * lx
-                    shy = (wy - ewy[q]) * ly
-                    dx = ex[q] + shx - x[i]
-                    dy = ey[q] + shy - y[i]
-                    rr = r[i] + er[q]
-                    if dx * dx + dy * dy < rr * rr:
-                        if m < cap:
-                            pi[m] = i
-                            pj[m] = ent[q]
-                            sx[m] = shx
-                            sy[m] = shy
-                        m += 1
+                    for q in range(start[4 * c + fq], start[4 * c + fq + 1]):
+                        shx = (wx - ewx[q]) * lx
+                        shy = (wy - ewy[q]) * ly
+                        j = ent[q]
+                        dx = ox[j] + shx - x[i]
+                        dy = oy[j] + shy - y[i]
+                        rr = r[i] + er[q]
+                        if dx * dx + dy * dy < rr * rr:
+                            if m < cap:
+                                pi[m] = i
+                                pj[m] = j
+                                sx[m] = shx
+                                sy[m] = shy
+                            m += 1
                 cx += 1
                 if cx == ncx:
                     cx = 0
@@ -418,9 +448,10 @@ def candidate_pairs(x, y, r, domain=None, periodic_x=False, periodic_y=False,
         return e, e.copy(), f, f.copy()
     lox, hix, loy, hiy = _spans(x, y, r, x0, y0, ihx, ihy, ncx, ncy,
                                 bool(periodic_x), bool(periodic_y))
-    grid = _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy)
-    out = _run_capped(_self_pairs, grid + (lx_ if periodic_x else 0.0,
-                                           ly_ if periodic_y else 0.0), 6 * x.size + 64)
+    lxp = lx_ if periodic_x else 0.0
+    lyp = ly_ if periodic_y else 0.0
+    grid = _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lxp, lyp)
+    out = _run_capped(_self_pairs, (x, y) + grid + (lxp, lyp), 6 * x.size + 64)
     return _sorted(*out) if sort else out
 
 
@@ -460,10 +491,11 @@ def candidate_obstacle_pairs(x, y, r, ox, oy, orad, domain=None,
     px_, py_ = bool(periodic_x), bool(periodic_y)
     lox, hix, loy, hiy = _spans(x, y, r, x0, y0, ihx, ihy, ncx, ncy, px_, py_)
     olox, ohix, oloy, ohiy = _spans(ox, oy, orad, x0, y0, ihx, ihy, ncx, ncy, px_, py_)
-    grid = _build_grid(ox, oy, orad, olox, ohix, oloy, ohiy, ncx, ncy)
-    out = _run_capped(_cross_pairs, (x, y, r, lox, hix, loy, hiy) + grid
-                      + (ncx, ncy, lx_ if periodic_x else 0.0,
-                         ly_ if periodic_y else 0.0), 2 * x.size + 64)
+    lxp = lx_ if periodic_x else 0.0
+    lyp = ly_ if periodic_y else 0.0
+    grid = _build_grid(ox, oy, orad, olox, ohix, oloy, ohiy, ncx, ncy, lxp, lyp)
+    out = _run_capped(_cross_pairs, (x, y, r, lox, hix, loy, hiy, ox, oy) + grid
+                      + (ncx, ncy, lxp, lyp), 2 * x.size + 64)
     return _sorted(*out) if sort else out
 
 

@@ -7,6 +7,9 @@ area exactly:
 * ``monte_carlo`` — the paper's method: ``points`` uniform random points
   inside the polygon (rejection sampling in its bounding box), each weighted
   ``area / points``.  Error ~ ``points**-0.5`` (about 5 % at 100 points).
+  The sample is then shifted so its mean is the centroid exactly: without
+  that, a uniform stress (uniform wind, a floe drifting in still water)
+  would exert a spurious torque and spin the floe.
 * ``gauss`` — deterministic: the polygon is fanned into triangles from its
   centroid, each split into ``k²`` similar sub-triangles evaluated at their
   centroids with their signed areas as weights (exact for linear integrands,
@@ -119,5 +122,8 @@ def monte_carlo_points(vx, vy, offsets, points: int, rng: np.random.Generator, a
         cand_y = ymin[rows, None] + uy * (ymax - ymin)[rows, None]
         _accept(vx, vy, offsets, rows, cand_x, cand_y, per_row, points, filled, qx, qy, qoffsets)
         rows = rows[filled[rows] < points]
+    # Match the first moment: body frame has the centroid at the origin.
+    qx -= np.repeat(qx.reshape(n, points).mean(axis=1), points)
+    qy -= np.repeat(qy.reshape(n, points).mean(axis=1), points)
     qw = np.repeat(np.asarray(area, dtype=np.float64) / points, points)
     return qx, qy, qw, qoffsets

@@ -1,0 +1,23 @@
+import numpy as np
+import pytest
+
+import floesim
+
+
+@pytest.fixture
+def compose():
+    """Compose the shipped config with overrides (no output unless asked)."""
+    return floesim.compose
+
+
+def square(cx, cy, side):
+    h = side / 2
+    return np.array([[cx - h, cy - h], [cx + h, cy - h], [cx + h, cy + h], [cx - h, cy + h]])
+
+
+def single_floe_sim(overrides, polygon=None, h=1.0, u=0.0, v=0.0, omega=0.0, output=False, **kw):
+    """A simulation of one floe (default: a 1 km square at the origin)."""
+    cfg = floesim.compose(["floes.count=0", *overrides])
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(0.0, 0.0, 1000.0) if polygon is None else polygon], h, u=u, v=v, omega=omega)
+    return floesim.Simulation(cfg, state=state, output=output, **kw)
