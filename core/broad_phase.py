@@ -15,11 +15,13 @@ floes or pairs):
    many cells).
 2. Counting sort of the (floe, cell) entries into cells: one counting pass,
    a prefix sum and one filling pass (flat arrays only).
-3. Every pair of entries sharing a cell is tested.  A pair is accepted in only
+3. Pairs of entries sharing a cell are tested.  A pair is accepted in only
    one cell, the one holding the lower-left corner of the intersection of the
    two bounding boxes (the "reference point" rule, evaluated in integer cell
    coordinates so it is exact); hence every pair is reported exactly once and
-   no de-duplication pass is needed.
+   no de-duplication pass is needed.  The entries of a cell are bucketed by
+   whether their box *starts* in the cell (in x, in y), so only the entry
+   pairs that can satisfy the rule are visited at all.
 
 Periodic directions use *unwrapped* integer cell coordinates: a floe whose box
 sticks out of the domain by ``m`` periods is stored in the wrapped cell with
@@ -55,7 +57,6 @@ __all__ = [
     "brute_force_pairs",
 ]
 
-_INT = np.int64
 # relative inflation of the order-independent pre-test (the exact test in
 # canonical order follows, so results do not depend on it as long as it
 # exceeds the rounding error)
@@ -84,21 +85,17 @@ def _spans(x, y, r, x0, y0, inv_hx, inv_hy, ncx, ncy, per_x, per_y):
     hix = np.empty(n, np.int64)
     loy = np.empty(n, np.int64)
     hiy = np.empty(n, np.int64)
+    # clamp in floating point before the integer conversion (robust to floes
+    # far outside a non-periodic grid); periodic directions are unwrapped
+    bx = 1e18 if per_x else ncx - 1.0
+    by = 1e18 if per_y else ncy - 1.0
+    ax = -1e18 if per_x else 0.0
+    ay = -1e18 if per_y else 0.0
     for i in range(n):
-        a = np.int64(np.floor((x[i] - r[i] - x0) * inv_hx))
-        b = np.int64(np.floor((x[i] + r[i] - x0) * inv_hx))
-        c = np.int64(np.floor((y[i] - r[i] - y0) * inv_hy))
-        d = np.int64(np.floor((y[i] + r[i] - y0) * inv_hy))
-        if not per_x:
-            a = min(max(a, 0), ncx - 1)
-            b = min(max(b, 0), ncx - 1)
-        if not per_y:
-            c = min(max(c, 0), ncy - 1)
-            d = min(max(d, 0), ncy - 1)
-        lox[i] = a
-        hix[i] = b
-        loy[i] = c
-        hiy[i] = d
+        lox[i] = np.int64(min(max(np.floor((x[i] - r[i] - x0) * inv_hx), ax), bx))
+        hix[i] = np.int64(min(max(np.floor((x[i] + r[i] - x0) * inv_hx), ax), bx))
+        loy[i] = np.int64(min(max(np.floor((y[i] - r[i] - y0) * inv_hy), ay), by))
+        hiy[i] = np.int64(min(max(np.floor((y[i] + r[i] - y0) * inv_hy), ay), by))
     return lox, hix, loy, hiy
 
 
@@ -386,7 +383,8 @@ def _run_capped(kernel, args, cap):
         m, pi, pj, sx, sy = kernel(*args, m)
     if m == pi.size:
         return pi, pj, sx, sy
-    return pi[:m].copy(), pj[:m].copy(), sx[:m].copy(), sy[:m].copy()
+    # views into the (slightly larger) buffers: cheaper than copying
+    return pi[:m], pj[:m], sx[:m], sy[:m]
 
 
 def _sorted(pi, pj, sx, sy):

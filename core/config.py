@@ -12,6 +12,7 @@ names the full key.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -19,6 +20,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from .errors import ConfigError
+
+log = logging.getLogger("floesim")
 
 SIDE_TYPES = ("wall", "periodic", "open", "moving")
 
@@ -144,9 +147,16 @@ def check_structured(schema, node, key: str):
 
 def check_core(cfg: DictConfig) -> CoreConfig:
     """Check the core sections of a composed config; return typed settings."""
-    unknown = [k for k in cfg.keys() if k not in CORE_KEYS and k not in cfg.get("pipeline", [])]
-    if unknown:
-        raise ConfigError(f"{unknown[0]}: unknown top-level key (not a core section and not in pipeline)")
+    pipeline = list(cfg.get("pipeline") or [])
+    for key in cfg.keys():
+        if key in CORE_KEYS or key in pipeline:
+            continue
+        node = cfg[key]
+        if isinstance(node, DictConfig) and ("plugin" in node or "_target_" in node):
+            if node.get("plugin", None) != "none":
+                log.warning("%s: configured but not in pipeline, so it does not run", key)
+            continue
+        raise ConfigError(f"{key}: unknown top-level key (not a core section nor a process config)")
     core = CoreConfig(
         run=check_structured(RunConfig, cfg.get("run"), "run"),
         output=check_structured(OutputConfig, cfg.get("output"), "output"),

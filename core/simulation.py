@@ -147,7 +147,9 @@ class Simulation:
     def step(self) -> None:
         """Advance the simulation by one time step ``clock.dt``."""
         state, clock = self.state, self.clock
-        due = frozenset(p.key for p in self.plugins if self.schedules[p.key](clock))
+        # Schedules see the step being taken: "every: 3" runs on steps 3, 6, 9 ...
+        ending = Clock(time=clock.time + clock.dt, iteration=clock.iteration + 1, dt=clock.dt)
+        due = frozenset(p.key for p in self.plugins if self.schedules[p.key](ending))
         callers = self._due_callers(due)
         state.force_x[:] = 0.0
         state.force_y[:] = 0.0
