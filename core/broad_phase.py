@@ -356,6 +356,9 @@ def _grid_geometry(x, y, r, domain, periodic_x, periodic_y, cell_size, max_cells
     if max_cells is None:
         max_cells = 4 * n + 64
     # enlarge h until the grid is small enough (memory / empty-cell scans)
+    h = max(h, lx_ / max_cells, ly_ / max_cells)
+    if (lx_ / h) * (ly_ / h) > max_cells:
+        h = np.sqrt(lx_ * ly_ / max_cells)
     while True:
         ncx = max(1, int(np.floor(lx_ / h))) if periodic_x else max(1, int(np.ceil(lx_ / h)))
         ncy = max(1, int(np.floor(ly_ / h))) if periodic_y else max(1, int(np.ceil(ly_ / h)))

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -185,7 +186,12 @@ class OutputWriter:
                                 for k, v in attrs.items()})
 
     def close(self) -> None:
+        """Flush and consolidate the metadata (a store left unclosed stays readable)."""
         self.flush()
+        with warnings.catch_warnings():
+            # Consolidated metadata is a zarr-python extension of v3; xarray reads it.
+            warnings.simplefilter("ignore", UserWarning)
+            zarr.consolidate_metadata(str(self.path))
 
 
 def open_output(path):
@@ -196,15 +202,42 @@ def open_output(path):
     """
     import xarray as xr
 
-    tree = xr.open_datatree(str(path), engine="zarr", consolidated=False, chunks=None)
+    try:
+        with warnings.catch_warnings():
+            # A store of a run that never closed has no consolidated metadata.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            tree = xr.open_datatree(str(path), engine="zarr", consolidated=None, chunks=None)
+    except ValueError:
+        # Killed mid-flush: arrays of one dimension differ in length.  Rebuild from zarr.
+        tree = _open_partial(path)
     summary = tree["summary"].to_dataset()
     n_time = summary.sizes.get("time", 0)
-    if n_time:
-        records = int(summary.record_start[-1] + summary.floe_count[-1])
-        floes = tree["floes"].to_dataset()
-        nodes = int(floes.node_count[:records].sum())
-        tree["floes"] = xr.DataTree(floes.isel(record=slice(0, records), node=slice(0, nodes)))
+    records = int(summary.record_start[-1] + summary.floe_count[-1]) if n_time else 0
+    floes = tree["floes"].to_dataset()
+    nodes = int(floes.node_count[:records].sum()) if records else 0
+    tree["floes"] = xr.DataTree(floes.isel(record=slice(0, records), node=slice(0, nodes)))
     return tree
+
+
+def _open_partial(path):
+    import xarray as xr
+
+    root = zarr.open_group(str(path), mode="r")
+    groups = {}
+    for name in ("summary", "floes"):
+        arrays = dict(root[name].arrays())
+        lengths = {}
+        for arr in arrays.values():
+            for dim, size in zip(arr.metadata.dimension_names or (), arr.shape):
+                lengths[dim] = min(lengths.get(dim, size), size)
+        variables = {}
+        for key, arr in arrays.items():
+            dims = tuple(arr.metadata.dimension_names or ())
+            data = arr[tuple(slice(0, lengths[d]) for d in dims)] if dims else arr[()]
+            variables[key] = xr.Variable(dims, data, attrs=dict(arr.attrs))
+        groups[f"/{name}"] = xr.Dataset(variables, attrs=dict(root[name].attrs))
+    groups["/"] = xr.Dataset(attrs=dict(root.attrs))
+    return xr.DataTree.from_dict(groups)
 
 
 def floes_at(tree, index: int):

@@ -1,0 +1,404 @@
+"""Exact polygon / grid-cell overlap areas for Lagrangian -> Eulerian transfer.
+
+The Eulerian grid is regular: ``grid = (x0, x1, y0, y1, nx, ny)`` (metres,
+cells ``dx = (x1 - x0) / nx`` by ``dy = (y1 - y0) / ny``).  Cell ``(ix, iy)``
+is ``[x0 + ix dx, x0 + (ix+1) dx] x [y0 + iy dy, y0 + (iy+1) dy]`` and has the
+flat index ``cell = iy * nx + ix`` (row-major, i.e. a field of ``n_cells =
+nx * ny`` values reshapes to ``(ny, nx)``).
+
+Polygons (floes) are given in the world frame as flat ``px, py`` (metres) with
+``offsets`` (int64, ``n + 1`` entries): polygon ``k`` has the vertices
+``offsets[k] : offsets[k+1]``, not closed (the first vertex is not repeated).
+Polygons may be concave (no holes, no self-intersection).  Either orientation
+is accepted (the sign is normalised; CCW is the project convention).
+
+:func:`polygon_cell_overlaps` clips every polygon against the cells of its
+bounding box, exactly: first against each column slab of the box, then each
+non-empty strip against the row slabs of the strip's own y-range
+(Sutherland-Hodgman against an axis-aligned slab; for a concave subject the
+result may contain zero-width "bridges", which leave the area and first
+moments exact).  In a periodic direction the parts of a polygon beyond the
+domain are wrapped back in (cells are taken modulo ``nx`` / ``ny``, piece
+centroids are shifted back into the domain); in a non-periodic direction
+they are ignored.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area"]
+
+
+# ---------------------------------------------------------------------------
+# kernels
+# ---------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _imod(a, n):
+    c = a % n
+    if c < 0:
+        c += n
+    return c
+
+
+@numba.njit(cache=True)
+def _clip(xin, yin, n, xout, yout, axis, val, keep_ge):
+    """Sutherland-Hodgman clip of polygon (xin, yin)[:n] against the half-plane
+    ``coord >= val`` (keep_ge) or ``coord <= val``, coord = x (axis 0) or y.
+    Writes the result into (xout, yout) and returns its vertex count.  Points
+    created on the clipping line get the coordinate ``val`` exactly."""
+    m = 0
+    if n == 0:
+        return 0
+    sx = xin[n - 1]
+    sy = yin[n - 1]
+    sc = sx if axis == 0 else sy
+    s_in = sc >= val if keep_ge else sc <= val
+    for k in range(n):
+        ex = xin[k]
+        ey = yin[k]
+        ec = ex if axis == 0 else ey
+        e_in = ec >= val if keep_ge else ec <= val
+        if e_in != s_in:
+            t = (val - sc) / (ec - sc)
+            if axis == 0:
+                xout[m] = val
+                yout[m] = sy + t * (ey - sy)
+            else:
+                xout[m] = sx + t * (ex - sx)
+                yout[m] = val
+            m += 1
+        if e_in:
+            xout[m] = ex
+            yout[m] = ey
+            m += 1
+        sx = ex
+        sy = ey
+        sc = ec
+        s_in = e_in
+    return m
+
+
+@numba.njit(cache=True)
+def _area_moments(xs, ys, n):
+    """Signed area and centroid of polygon (xs, ys)[:n] (relative to the
+    first vertex internally, to limit cancellation)."""
+    if n < 3:
+        return 0.0, 0.0, 0.0
+    ox = xs[0]
+    oy = ys[0]
+    a2 = 0.0
+    mx = 0.0
+    my = 0.0
+    xa = 0.0
+    ya = 0.0
+    for k in range(1, n):
+        xb = xs[k] - ox
+        yb = ys[k] - oy
+        cr = xa * yb - xb * ya
+        a2 += cr
+        mx += (xa + xb) * cr
+        my += (ya + yb) * cr
+        xa = xb
+        ya = yb
+    # closing edge back to the origin vertex (0, 0) has zero cross product
+    if a2 == 0.0:
+        return 0.0, ox, oy
+    return 0.5 * a2, ox + mx / (3.0 * a2), oy + my / (3.0 * a2)
+
+
+@numba.njit(cache=True)
+def _spans(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y):
+    """Per-polygon column / row spans (unwrapped if periodic, clipped to the
+    grid otherwise; empty span: lo > hi), local buffer widths and row bound."""
+    n = offsets.shape[0] - 1
+    ulo = np.empty(n, np.int64)
+    uhi = np.empty(n, np.int64)
+    vlo = np.empty(n, np.int64)
+    vhi = np.empty(n, np.int64)
+    bound = np.zeros(n + 1, np.int64)
+    for k in range(n):
+        s = offsets[k]
+        e = offsets[k + 1]
+        if e - s < 3:
+            ulo[k] = 0
+            uhi[k] = -1
+            vlo[k] = 0
+            vhi[k] = -1
+            continue
+        xmin = px[s]
+        xmax = px[s]
+        ymin = py[s]
+        ymax = py[s]
+        for q in range(s + 1, e):
+            xmin = min(xmin, px[q])
+            xmax = max(xmax, px[q])
+            ymin = min(ymin, py[q])
+            ymax = max(ymax, py[q])
+        a = np.floor((xmin - x0) / dx)
+        b = np.floor((xmax - x0) / dx)
+        c = np.floor((ymin - y0) / dy)
+        d = np.floor((ymax - y0) / dy)
+        if not per_x:
+            a = max(a, 0.0)
+            b = min(b, nx - 1.0)
+        if not per_y:
+            c = max(c, 0.0)
+            d = min(d, ny - 1.0)
+        if a > b or c > d:
+            ulo[k] = 0
+            uhi[k] = -1
+            vlo[k] = 0
+            vhi[k] = -1
+            continue
+        ulo[k] = np.int64(a)
+        uhi[k] = np.int64(b)
+        vlo[k] = np.int64(c)
+        vhi[k] = np.int64(d)
+        wx = min(uhi[k] - ulo[k] + 1, nx)
+        wy = min(vhi[k] - vlo[k] + 1, ny)
+        bound[k + 1] = wx * wy
+    for k in range(n):
+        bound[k + 1] += bound[k]
+    return ulo, uhi, vlo, vhi, bound
+
+
+@numba.njit(cache=True)
+def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
+              lx, ly, min_area):
+    n = offsets.shape[0] - 1
+    ulo, uhi, vlo, vhi, bound = _spans(px, py, offsets, x0, y0, dx, dy,
+                                       nx, ny, per_x, per_y)
+    total = bound[n]
+    o_f = np.empty(total, np.int64)
+    o_c = np.empty(total, np.int64)
+    o_a = np.empty(total, np.float64)
+    o_x = np.empty(total, np.float64)
+    o_y = np.empty(total, np.float64)
+    # work buffers, sized for the largest polygon / box
+    vmax = 3
+    bmax = 1
+    for k in range(n):
+        vmax = max(vmax, offsets[k + 1] - offsets[k])
+        bmax = max(bmax, bound[k + 1] - bound[k])
+    nbuf = 6 * vmax + 16  # SH output <= 1.5 x input per half-plane
+    px_loc = np.empty(nbuf)
+    py_loc = np.empty(nbuf)
+    t1x = np.empty(nbuf)
+    t1y = np.empty(nbuf)
+    sxb = np.empty(nbuf)
+    syb = np.empty(nbuf)
+    t2x = np.empty(nbuf)
+    t2y = np.empty(nbuf)
+    cx_b = np.empty(nbuf)
+    cy_b = np.empty(nbuf)
+    acc_a = np.zeros(bmax)
+    acc_x = np.zeros(bmax)
+    acc_y = np.zeros(bmax)
+    m = 0
+    for k in range(n):
+        if ulo[k] > uhi[k]:
+            continue
+        s = offsets[k]
+        nv = offsets[k + 1] - s
+        # polygon relative to the grid origin
+        for q in range(nv):
+            px_loc[q] = px[s + q] - x0
+            py_loc[q] = py[s + q] - y0
+        a_tot, _, _ = _area_moments(px_loc, py_loc, nv)
+        if a_tot == 0.0:
+            continue
+        sgn = 1.0 if a_tot > 0.0 else -1.0
+        spanx = uhi[k] - ulo[k] + 1
+        spany = vhi[k] - vlo[k] + 1
+        # local accumulation buffer; if the box spans more than a period the
+        # local index is the wrapped cell index, else the offset in the box
+        wrapx = spanx > nx
+        wrapy = spany > ny
+        wx = nx if wrapx else spanx
+        wy = ny if wrapy else spany
+        for q in range(wx * wy):
+            acc_a[q] = 0.0
+            acc_x[q] = 0.0
+            acc_y[q] = 0.0
+        for u in range(ulo[k], uhi[k] + 1):
+            xa = u * dx
+            xb = (u + 1) * dx
+            n1 = _clip(px_loc, py_loc, nv, t1x, t1y, 0, xa, True)
+            ns = _clip(t1x, t1y, n1, sxb, syb, 0, xb, False)
+            if ns < 3:
+                continue
+            # rows under this strip only
+            ymin = syb[0]
+            ymax = syb[0]
+            for q in range(1, ns):
+                ymin = min(ymin, syb[q])
+                ymax = max(ymax, syb[q])
+            v0 = max(vlo[k], np.int64(np.floor(ymin / dy)))
+            v1 = min(vhi[k], np.int64(np.floor(ymax / dy)))
+            ix = _imod(u, nx) if per_x else u
+            shx = (u - ix) // nx * lx if per_x else 0.0
+            lxi = ix if wrapx else u - ulo[k]
+            for v in range(v0, v1 + 1):
+                ya = v * dy
+                yb = (v + 1) * dy
+                n2 = _clip(sxb, syb, ns, t2x, t2y, 1, ya, True)
+                nc = _clip(t2x, t2y, n2, cx_b, cy_b, 1, yb, False)
+                if nc < 3:
+                    continue
+                a, cx, cy = _area_moments(cx_b, cy_b, nc)
+                a *= sgn
+                if a <= 0.0:
+                    continue
+                iy = _imod(v, ny) if per_y else v
+                shy = (v - iy) // ny * ly if per_y else 0.0
+                lyi = iy if wrapy else v - vlo[k]
+                q = lyi * wx + lxi
+                acc_a[q] += a
+                acc_x[q] += a * (cx - shx)
+                acc_y[q] += a * (cy - shy)
+        for lyi in range(wy):
+            iy = lyi if wrapy else (_imod(vlo[k] + lyi, ny) if per_y else vlo[k] + lyi)
+            for lxi in range(wx):
+                q = lyi * wx + lxi
+                a = acc_a[q]
+                if a > min_area:
+                    ix = lxi if wrapx else (_imod(ulo[k] + lxi, nx) if per_x
+                                            else ulo[k] + lxi)
+                    o_f[m] = k
+                    o_c[m] = iy * nx + ix
+                    o_a[m] = a
+                    o_x[m] = x0 + acc_x[q] / a
+                    o_y[m] = y0 + acc_y[q] / a
+                    m += 1
+    return m, o_f, o_c, o_a, o_x, o_y
+
+
+@numba.njit(cache=True)
+def _cell_sums(floe_index, cell_index, area, values, n_cells):
+    out = np.zeros(n_cells)
+    for p in range(floe_index.shape[0]):
+        out[cell_index[p]] += area[p] * values[floe_index[p]]
+    return out
+
+
+@numba.njit(cache=True)
+def _cell_sums_area(cell_index, area, n_cells):
+    out = np.zeros(n_cells)
+    for p in range(cell_index.shape[0]):
+        out[cell_index[p]] += area[p]
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Python launchers
+# ---------------------------------------------------------------------------
+
+
+def _parse_grid(grid):
+    x0, x1, y0, y1, nx, ny = grid
+    x0, x1, y0, y1 = float(x0), float(x1), float(y0), float(y1)
+    if int(nx) != nx or int(ny) != ny or nx < 1 or ny < 1:
+        raise ValueError("grid nx, ny must be positive integers")
+    nx, ny = int(nx), int(ny)
+    if not (x1 > x0 and y1 > y0):
+        raise ValueError("grid must satisfy x1 > x0 and y1 > y0")
+    return x0, x1, y0, y1, nx, ny
+
+
+def cell_area(grid):
+    """Area of one grid cell (m^2) of ``grid = (x0, x1, y0, y1, nx, ny)``."""
+    x0, x1, y0, y1, nx, ny = _parse_grid(grid)
+    return (x1 - x0) / nx * ((y1 - y0) / ny)
+
+
+def polygon_cell_overlaps(px, py, offsets, grid, periodic_x=False,
+                          periodic_y=False, rel_tol=1e-12):
+    """Exact overlap of polygons with the cells of a regular grid.
+
+    Parameters
+    ----------
+    px, py : (V,) float arrays, metres
+        Vertices of all polygons, world frame, concatenated.
+    offsets : (n + 1,) int array
+        Polygon ``k`` is ``px[offsets[k]:offsets[k+1]]`` (not closed; CCW by
+        convention, CW accepted; concave allowed, no holes).  Polygons with
+        fewer than 3 vertices or zero area give no rows.
+    grid : (x0, x1, y0, y1, nx, ny)
+        Grid extent (metres) and number of cells.
+    periodic_x, periodic_y : bool
+        Wrap the parts of polygons beyond the grid back in (period ``x1 - x0``
+        resp. ``y1 - y0``).  Otherwise those parts are ignored.
+    rel_tol : float
+        Pieces with area ``<= rel_tol * cell_area`` are dropped (round-off
+        slivers where a polygon only touches a cell along a grid line).
+
+    Returns
+    -------
+    floe_index : (M,) int64
+        Polygon index of every piece.
+    cell_index : (M,) int64
+        Flat cell index ``iy * nx + ix`` (fields reshape to ``(ny, nx)``).
+    area : (M,) float64, m^2
+        Area of polygon ∩ cell (> 0).  Exactly one row per (polygon, cell);
+        rows are grouped by polygon, in increasing polygon order.
+    cx, cy : (M,) float64, metres
+        Centroid of that piece (inside the cell, i.e. in the domain also in
+        periodic directions).
+    """
+    x0, x1, y0, y1, nx, ny = _parse_grid(grid)
+    px = np.ascontiguousarray(px, dtype=np.float64)
+    py = np.ascontiguousarray(py, dtype=np.float64)
+    offsets = np.ascontiguousarray(offsets, dtype=np.int64)
+    if px.ndim != 1 or px.shape != py.shape:
+        raise ValueError("px, py must be 1-D arrays of equal length")
+    if offsets.ndim != 1 or offsets.size < 1:
+        raise ValueError("offsets must be a 1-D array of n + 1 entries")
+    if offsets[0] != 0 or offsets[-1] != px.size or np.any(np.diff(offsets) < 0):
+        raise ValueError("offsets must start at 0, be non-decreasing and end at len(px)")
+    if px.size and not (np.isfinite(px).all() and np.isfinite(py).all()):
+        raise ValueError("polygon vertices must be finite")
+    dx = (x1 - x0) / nx
+    dy = (y1 - y0) / ny
+    m, f, c, a, cx, cy = _overlaps(
+        px, py, offsets, x0, y0, dx, dy, nx, ny, bool(periodic_x),
+        bool(periodic_y), x1 - x0, y1 - y0, float(rel_tol) * dx * dy)
+    return f[:m], c[:m], a[:m], cx[:m], cy[:m]
+
+
+def cell_sums(floe_index, cell_index, area, values=None, n_cells=None):
+    """Per-cell sum over pieces of ``area * values[floe_index]``.
+
+    ``values`` (per polygon, any unit U) gives a field in U m^2 per cell;
+    ``values=None`` sums the areas (m^2).  Dividing by :func:`cell_area`
+    gives e.g. the concentration (``values=None``) or, with ``values =
+    thickness * density``, the mass per unit area; a mass-weighted velocity is
+    ``cell_sums(..., m_per_area * u) / cell_sums(..., m_per_area)``.
+    ``n_cells`` (= nx * ny) is required.  ``values`` may also be 2-D
+    ``(n_polygons, k)``, giving an ``(n_cells, k)`` result.
+    """
+    if n_cells is None:
+        raise ValueError("n_cells is required")
+    floe_index = np.ascontiguousarray(floe_index, dtype=np.int64)
+    cell_index = np.ascontiguousarray(cell_index, dtype=np.int64)
+    area = np.ascontiguousarray(area, dtype=np.float64)
+    if not (floe_index.shape == cell_index.shape == area.shape):
+        raise ValueError("floe_index, cell_index, area must have the same length")
+    if cell_index.size and (cell_index.min() < 0 or cell_index.max() >= n_cells):
+        raise ValueError("cell_index out of range [0, n_cells)")
+    if values is None:
+        return _cell_sums_area(cell_index, area, int(n_cells))
+    values = np.asarray(values, dtype=np.float64)
+    if floe_index.size and floe_index.max() >= values.shape[0]:
+        raise ValueError("floe_index out of range of values")
+    if values.ndim == 1:
+        return _cell_sums(floe_index, cell_index, area,
+                          np.ascontiguousarray(values), int(n_cells))
+    if values.ndim == 2:
+        return np.stack([_cell_sums(floe_index, cell_index, area,
+                                    np.ascontiguousarray(values[:, j]), int(n_cells))
+                         for j in range(values.shape[1])], axis=1)
+    raise ValueError("values must be 1-D or 2-D")
