@@ -454,9 +454,12 @@ def _decompose_kernel(px, py, offsets, conv):
                     # at w: prev(w) in b, w, next(w) in a
                     yw = PV[b, (eb - 1 + nbv) % nbv]
                     zw = PV[a, (e + 2) % na]
+                    # strictly convex: pieces never have 180-degree vertices, so a
+                    # piece meets any line through one of its edges only in that
+                    # edge (keeps the SH edge flags exact; see _clip)
                     if (
-                        _cross3(px, py, cl[pu], cl[u], cl[xu]) >= 0.0
-                        and _cross3(px, py, cl[yw], cl[w], cl[zw]) >= 0.0
+                        _cross3(px, py, cl[pu], cl[u], cl[xu]) > 0.0
+                        and _cross3(px, py, cl[yw], cl[w], cl[zw]) > 0.0
                     ):
                         cnt = 0
                         for t in range(na):

@@ -205,9 +205,13 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
         s = offsets[k]
         nv = offsets[k + 1] - s
         # polygon relative to the grid origin
+        pxmin = np.inf
+        pxmax = -np.inf
         for q in range(nv):
             px_loc[q] = px[s + q] - x0
             py_loc[q] = py[s + q] - y0
+            pxmin = min(pxmin, px_loc[q])
+            pxmax = max(pxmax, px_loc[q])
         a_tot, _, _ = _area_moments(px_loc, py_loc, nv)
         if a_tot == 0.0:
             continue
@@ -227,16 +231,23 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
         for u in range(ulo[k], uhi[k] + 1):
             xa = u * dx
             xb = (u + 1) * dx
-            n1 = _clip(px_loc, py_loc, nv, t1x, t1y, 0, xa, True)
-            ns = _clip(t1x, t1y, n1, sxb, syb, 0, xb, False)
+            if pxmin >= xa and pxmax <= xb:  # polygon inside the column
+                stx = px_loc
+                sty = py_loc
+                ns = nv
+            else:
+                n1 = _clip(px_loc, py_loc, nv, t1x, t1y, 0, xa, True)
+                ns = _clip(t1x, t1y, n1, sxb, syb, 0, xb, False)
+                stx = sxb
+                sty = syb
             if ns < 3:
                 continue
             # rows under this strip only
-            ymin = syb[0]
-            ymax = syb[0]
+            ymin = sty[0]
+            ymax = sty[0]
             for q in range(1, ns):
-                ymin = min(ymin, syb[q])
-                ymax = max(ymax, syb[q])
+                ymin = min(ymin, sty[q])
+                ymax = max(ymax, sty[q])
             v0 = max(vlo[k], np.int64(np.floor(ymin / dy)))
             v1 = min(vhi[k], np.int64(np.floor(ymax / dy)))
             ix = _imod(u, nx) if per_x else u
@@ -245,11 +256,14 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
             for v in range(v0, v1 + 1):
                 ya = v * dy
                 yb = (v + 1) * dy
-                n2 = _clip(sxb, syb, ns, t2x, t2y, 1, ya, True)
-                nc = _clip(t2x, t2y, n2, cx_b, cy_b, 1, yb, False)
-                if nc < 3:
-                    continue
-                a, cx, cy = _area_moments(cx_b, cy_b, nc)
+                if ymin >= ya and ymax <= yb:  # strip inside the row
+                    a, cx, cy = _area_moments(stx, sty, ns)
+                else:
+                    n2 = _clip(stx, sty, ns, t2x, t2y, 1, ya, True)
+                    nc = _clip(t2x, t2y, n2, cx_b, cy_b, 1, yb, False)
+                    if nc < 3:
+                        continue
+                    a, cx, cy = _area_moments(cx_b, cy_b, nc)
                 a *= sgn
                 if a <= 0.0:
                     continue

@@ -97,7 +97,7 @@ def test_killed_run_leaves_readable_store(tmp_path):
             if summary_time.exists() and b'"shape": [\n    0' not in summary_time.read_bytes():
                 import zarr
 
-                if zarr.open_array(str(path / "summary" / "time"), mode="r").shape[0] >= 20:
+                if zarr.open_array(str(path / "summary" / "time"), mode="r").shape[0] >= 25:  # the other summary arrays may lag by one buffer
                     break
             time.sleep(0.2)
         else:
