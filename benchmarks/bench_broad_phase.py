@@ -124,10 +124,10 @@ def main(argv=None):
         sel = [w for w in rows if w["periodic"] == per and w["n"] in args.sizes]
         if len(sel) >= 2:
             ln = np.log([w["n"] for w in sel])
-            lt = np.log([w["time_ms_median"] for w in sel])
+            lt = np.log([w["time_ms_min"] for w in sel])  # min: robust to load
             fits["periodic" if per else "open"] = float(np.polyfit(ln, lt, 1)[0])
     for k, v in fits.items():
-        print(f"fitted scaling exponent time ~ N^p ({k}): p = {v:.3f}")
+        print(f"fitted scaling exponent of min time ~ N^p ({k}): p = {v:.3f}")
 
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     res = dict(
