@@ -132,8 +132,9 @@ def test_plugins_run_in_pipeline_order():
 def test_entry_point_plugin(tmp_path):
     """A third-party package registers a plugin through the entry-point group."""
     site = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
-                    "--target", str(site), str(PLUGIN_PKG)], check=True, capture_output=True)
+    built = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                            "--target", str(site), str(PLUGIN_PKG)], capture_output=True, text=True)
+    assert built.returncode == 0, built.stderr
     code = f"""
 import sys; sys.path.insert(0, {str(site)!r})
 import floesim, numpy as np
