@@ -3,6 +3,7 @@
 defaults:
   - _self_
   - drag: quadratic
+  - collision: default
   - integrator: ab2
   - boundaries: domain
   - ocean: uniform
@@ -10,12 +11,13 @@ defaults:
   - scene: default
 
 # Processes, in the order their hooks run within each phase of a step.
-pipeline: [drag, integrator, boundaries]
+pipeline: [drag, collision, integrator, boundaries]
 
 run:
   dt: 10.0          # s
   steps: 1000
   seed: 0
+  substeps: 1       # force/integration sub-steps per step (stiff contacts)
   max_speed: 10.0   # m/s: a faster floe stops the run (instability guard)
   progress: null    # null: progress bar only on a terminal
 
@@ -47,3 +49,6 @@ floes:
   u: 0.0
   v: 0.0
   min_vertices: 3
+
+coast:
+  source: null      # GeoJSON FeatureCollection of static coast/island polygons (model metres)

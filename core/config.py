@@ -33,6 +33,7 @@ class RunConfig:
     dt: float = 10.0  # s
     steps: int = 1000
     seed: int = 0
+    substeps: int = 1  # force/integration sub-steps per step (stiff contacts)
     max_speed: float = 10.0  # m/s; a floe faster than this stops the run
     progress: Optional[bool] = None  # None: a bar only when stderr is a terminal
 
@@ -97,12 +98,20 @@ class FloesConfig:
 
 
 @dataclass
+class CoastConfig:
+    """``coast``: static coast and island polygons (GeoJSON FeatureCollection, model metres)."""
+
+    source: Optional[str] = None
+
+
+@dataclass
 class CoreConfig:
     run: RunConfig = field(default_factory=RunConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     domain: DomainConfig = field(default_factory=DomainConfig)
     ice: IceConfig = field(default_factory=IceConfig)
     floes: FloesConfig = field(default_factory=FloesConfig)
+    coast: CoastConfig = field(default_factory=CoastConfig)
 
 
 # Environment sections read by several processes (forcing fields); checked by their users.
@@ -163,10 +172,12 @@ def check_core(cfg: DictConfig) -> CoreConfig:
         domain=check_structured(DomainConfig, cfg.get("domain"), "domain"),
         ice=check_structured(IceConfig, cfg.get("ice"), "ice"),
         floes=check_structured(FloesConfig, cfg.get("floes"), "floes"),
+        coast=check_structured(CoastConfig, cfg.get("coast"), "coast"),
     )
     run, dom = core.run, core.domain
     _require(run.dt > 0, "run.dt", f"time step must be positive, got {run.dt}")
     _require(run.steps >= 0, "run.steps", f"must be >= 0, got {run.steps}")
+    _require(run.substeps >= 1, "run.substeps", f"must be >= 1, got {run.substeps}")
     _require(run.max_speed > 0, "run.max_speed", f"must be positive, got {run.max_speed}")
     _require(core.output.every >= 1, "output.every", f"must be >= 1, got {core.output.every}")
     _require(core.output.buffer >= 1, "output.buffer", f"must be >= 1, got {core.output.buffer}")

@@ -26,7 +26,18 @@ def initial_floes(state, cfg, domain, rng) -> None:
     state.add(polygons, h, u=cfg.u, v=cfg.v)
 
 
-def read_geojson(path, *, default_h=None):
+def load_coast(source):
+    """Coast/island polygons as flat ``(x, y, offsets)`` arrays (CCW), empty without a source."""
+    if not source:
+        return np.zeros(0), np.zeros(0), np.zeros(1, dtype=np.int64)
+    polygons, _ = read_geojson(source, default_h=1.0, key="coast.source")
+    rings = [np.asarray(shapely.orient_polygons(p).exterior.coords)[:-1] for p in polygons]
+    offsets = np.concatenate(([0], np.cumsum([len(r) for r in rings]))).astype(np.int64)
+    xy = np.concatenate(rings)
+    return np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), offsets
+
+
+def read_geojson(path, *, default_h=None, key="floes.source"):
     """Polygons and per-floe properties from a GeoJSON FeatureCollection (model metres).
 
     Each feature is a Polygon (holes are an error) with properties ``h`` (m;
@@ -37,9 +48,9 @@ def read_geojson(path, *, default_h=None):
     try:
         doc = json.loads(path.read_text())
     except FileNotFoundError:
-        raise ConfigError(f"floes.source: no such file {str(path)!r}") from None
+        raise ConfigError(f"{key}: no such file {str(path)!r}") from None
     except json.JSONDecodeError as err:
-        raise ConfigError(f"floes.source: {path} is not valid JSON ({err})") from None
+        raise ConfigError(f"{key}: {path} is not valid JSON ({err})") from None
     if doc.get("type") != "FeatureCollection":
         raise FloeError(f"{path}: expected a GeoJSON FeatureCollection, got type {doc.get('type')!r}")
     polygons, props = [], {"h": [], "u": [], "v": [], "omega": []}

@@ -25,6 +25,7 @@ from .clock import Clock
 from .config import CoreConfig, check_core, pipeline_entries
 from .domain import Domain
 from .errors import ConfigError, InstabilityError
+from .floe_field import initial_floes, load_coast
 from .output import OutputWriter
 from .plugin import build_plugin
 from .state import FloeState
@@ -81,10 +82,9 @@ class Simulation:
             for spec in specs or ():
                 self.state.declare(spec)
         if state is None:
-            from .floe_field import initial_floes
-
             initial_floes(self.state, self.core.floes, self.domain, self.rng_for("floes"))
         self.state.ice_density = self.core.ice.density
+        self.coast = load_coast(self.core.coast.source)
         self.writer = None
         self.output_path = None
         if output:
@@ -151,11 +151,15 @@ class Simulation:
         ending = Clock(time=clock.time + clock.dt, iteration=clock.iteration + 1, dt=clock.dt)
         due = frozenset(p.key for p in self.plugins if self.schedules[p.key](ending))
         callers = self._due_callers(due)
-        state.force_x[:] = 0.0
-        state.force_y[:] = 0.0
-        state.torque[:] = 0.0
-        callers["floesim_add_forces"](state=state, clock=clock)
-        callers["floesim_integrate"](state=state, clock=clock)
+        substeps = self.core.run.substeps
+        sub = clock if substeps == 1 else Clock(time=clock.time, iteration=clock.iteration, dt=clock.dt / substeps)
+        for k in range(substeps):
+            sub.time = clock.time + k * sub.dt
+            state.force_x[:] = 0.0
+            state.force_y[:] = 0.0
+            state.torque[:] = 0.0
+            callers["floesim_add_forces"](state=state, clock=sub)
+            callers["floesim_integrate"](state=state, clock=sub)
         clock.tick()
         callers["floesim_constrain"](state=state, clock=clock)
         self.check_stability()

@@ -5,6 +5,7 @@
 * open: a floe whose bounding circle lies entirely beyond an open side has
   left the domain; it is removed and its mass added to
   ``state.exported_mass`` (and to this plugin's per-side tally);
+* moving: the side moves inward at its ``velocity`` (m/s) each step;
 * wall and moving sides are contact boundaries, handled by the collision
   plugin.
 """
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import floesim
+from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 
 SIDES = ("north", "south", "east", "west")
@@ -36,6 +38,16 @@ class DomainBoundaries(Plugin):
     @floesim.hookimpl
     def floesim_constrain(self, state, clock):
         d = self.domain
+        if d.north == "moving":
+            d.y1 -= d.north_velocity * clock.dt
+        if d.south == "moving":
+            d.y0 += d.south_velocity * clock.dt
+        if d.east == "moving":
+            d.x1 -= d.east_velocity * clock.dt
+        if d.west == "moving":
+            d.x0 += d.west_velocity * clock.dt
+        if d.x1 <= d.x0 or d.y1 <= d.y0:
+            raise ConfigError(f"domain: moving walls met at step {clock.iteration} (domain closed)")
         if d.periodic_x:
             state.x[:] = d.x0 + np.mod(state.x - d.x0, d.width)
         if d.periodic_y:

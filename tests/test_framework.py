@@ -104,7 +104,7 @@ def test_periodic_sides_must_pair():
 
 def test_pipeline_order_and_none():
     sim = floesim.Simulation(floesim.compose(["drag=none", "floes.count=5"]), output=False)
-    assert [p.key for p in sim.plugins] == ["integrator", "boundaries"]
+    assert [p.key for p in sim.plugins] == ["collision", "integrator", "boundaries"]
     assert "drag" not in sim.describe()
     hooks = sim.pm.hook.floesim_constrain.get_hookimpls()
     assert [h.plugin_name for h in hooks] == ["boundaries"]
@@ -122,7 +122,7 @@ def test_plugins_run_in_pipeline_order():
     mod = types.ModuleType("recorder_mod")
     mod.Recorder = Recorder
     sys.modules["recorder_mod"] = mod
-    cfg = floesim.compose(["floes.count=3", "pipeline=[second,drag,integrator,first]",
+    cfg = floesim.compose(["floes.count=3", "pipeline=[second,drag,collision,integrator,first]",
                            "+first={_target_: recorder_mod.Recorder}", "+second={_target_: recorder_mod.Recorder, every: 2}"])
     sim = floesim.Simulation(cfg, output=False)
     sim.run(4, progress=False)

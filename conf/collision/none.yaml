@@ -1,0 +1,2 @@
+# No contacts: floes pass through each other.
+plugin: none
