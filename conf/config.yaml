@@ -4,6 +4,8 @@ defaults:
   - _self_
   - drag: quadratic
   - collision: default
+  - stress_history: exponential
+  - grid: default
   - integrator: ab2
   - boundaries: domain
   - ocean: uniform
@@ -11,7 +13,7 @@ defaults:
   - scene: default
 
 # Processes, in the order their hooks run within each phase of a step.
-pipeline: [drag, collision, integrator, boundaries]
+pipeline: [drag, collision, integrator, boundaries, stress_history, grid]
 
 run:
   dt: 10.0          # s

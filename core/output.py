@@ -7,6 +7,7 @@ Layout (read it with ``xarray.open_datatree(path, engine="zarr")`` or
     /summary     dim time:   time, iteration, floe_count, record_start, total_mass,
                              momentum_x, momentum_y, angular_momentum, kinetic_energy,
                              exported_mass
+    /grid        dims time, y, x: Eulerian fields of the grid plugin (if any)
     /floes       dim record: one row per living floe per output time:
                              time, floe_id, x, y, alpha, u, v, omega, h, area, mass,
                              inertia, rmax, node_count (+ plugin fields)
@@ -137,8 +138,15 @@ class OutputWriter:
                 "exported_mass": state.exported_mass,
             },
         }
+        snap["groups"] = {}
         for name, (values, attrs) in (extra or {}).items():
             values = np.asarray(values)
+            if "/" in name:
+                # "group/field": a gridded field, one (…) array per output time.
+                group, field = name.split("/", 1)
+                snap["groups"].setdefault(group, {})[field] = values
+                self._extra_attrs.setdefault(name, dict(attrs))
+                continue
             if values.shape[0] != n:
                 raise ValueError(f"output field {name!r}: expected {n} values, got {values.shape[0]}")
             snap["floes"][name] = values
@@ -160,6 +168,8 @@ class OutputWriter:
             if name not in self.floes:
                 self._create_extra(name, data)
             self.floes[name].append(data)
+        for group in pending[0]["groups"]:
+            self._append_group(group, pending)
         starts = []
         for p in pending:
             starts.append(self._records_written)
@@ -171,6 +181,32 @@ class OutputWriter:
                 values = np.asarray([p["summary"][name] for p in pending])
             # Summary last: readers trust floes rows up to what the summary covers.
             self.summary[name].append(values.astype(self.summary[name].dtype))
+
+    def set_group_coords(self, group: str, coords: dict) -> None:
+        """Create group ``group`` with static coordinates ``{name: (values, attrs)}``,
+        each on a dimension of its own name (e.g. cell centres ``x``, ``y``)."""
+        g = self.root.require_group(group)
+        for name, (values, attrs) in coords.items():
+            values = np.asarray(values)
+            arr = g.create_array(name, shape=values.shape, dtype=values.dtype, dimension_names=[name],
+                                 attributes=dict(attrs))
+            arr[...] = values
+        self._group_dims = getattr(self, "_group_dims", {})
+        self._group_dims[group] = tuple(coords)[::-1]  # (y, x) for coords given as x, y
+
+    def _append_group(self, group, pending):
+        g = self.root.require_group(group)
+        if "time" not in g:
+            g.create_array("time", shape=(0,), chunks=(TIME_CHUNK,), dtype="f8", dimension_names=["time"],
+                           attributes={"units": "s", "long_name": "model time"})
+        for field in pending[0]["groups"][group]:
+            data = np.stack([p["groups"][group][field] for p in pending])
+            if field not in g:
+                dims = self._group_dims.get(group) or tuple(f"{field}_dim{k}" for k in range(1, data.ndim))
+                g.create_array(field, shape=(0, *data.shape[1:]), chunks=(16, *data.shape[1:]), dtype=data.dtype,
+                               dimension_names=["time", *dims], attributes=self._extra_attrs.get(f"{group}/{field}", {}))
+            g[field].append(data)
+        g["time"].append(np.asarray([p["summary"]["time"] for p in pending]))
 
     def _create_extra(self, name, data):
         attrs = self._extra_attrs.get(name, {})
@@ -216,6 +252,9 @@ def open_output(path):
     floes = tree["floes"].to_dataset()
     nodes = int(floes.node_count[:records].sum()) if records else 0
     tree["floes"] = xr.DataTree(floes.isel(record=slice(0, records), node=slice(0, nodes)))
+    for name in tree.children:
+        if name not in ("floes", "summary") and "time" in tree[name].dims:
+            tree[name] = xr.DataTree(tree[name].to_dataset().isel(time=slice(0, n_time)))
     return tree
 
 

@@ -104,7 +104,7 @@ def test_periodic_sides_must_pair():
 
 def test_pipeline_order_and_none():
     sim = floesim.Simulation(floesim.compose(["drag=none", "floes.count=5"]), output=False)
-    assert [p.key for p in sim.plugins] == ["collision", "integrator", "boundaries"]
+    assert [p.key for p in sim.plugins] == ["collision", "integrator", "boundaries", "stress_history", "grid"]
     assert "drag" not in sim.describe()
     hooks = sim.pm.hook.floesim_constrain.get_hookimpls()
     assert [h.plugin_name for h in hooks] == ["boundaries"]

@@ -1,0 +1,4 @@
+# Eulerian grid diagnostics at output steps: concentration, thickness, velocity, stress.
+plugin: eulerian_grid
+nx: 10
+ny: 10

@@ -1,0 +1,90 @@
+"""Eulerian grid diagnostics (PHYSICS.md section 7, paper 6.2).
+
+At output steps only (no cost otherwise), floes are rasterized onto a
+regular ``nx × ny`` grid over the initial domain by exact polygon ∩ cell
+areas (:mod:`floesim.rasterize`, periodic sides wrapped), giving per cell:
+
+==================  =======  =============================================
+``concentration``   1        ice area / cell area
+``thickness``       m        ice volume / ice area (mean over the ice)
+``u``, ``v``        m s-1    mass-weighted ice velocity
+``mass``            kg m-2   ice mass per unit area
+``stress_xx/xy/yy`` Pa       volume-weighted floe stress (with a collision plugin)
+==================  =======  =============================================
+
+written to the output group ``/grid`` with dims ``(time, y, x)`` and cell
+centre coordinates ``x``, ``y``.  Cells without ice hold NaN for
+thickness, velocity and stress.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+import floesim
+from floesim.errors import ConfigError
+from floesim.plugin import Plugin
+from floesim.rasterize import cell_sums, polygon_cell_overlaps
+
+
+class EulerianGrid(Plugin):
+    """Concentration, thickness, velocity and stress on a coarse grid."""
+
+    @dataclass
+    class Params:
+        nx: int = 10
+        ny: int = 10
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        if params.nx < 1 or params.ny < 1:
+            raise ConfigError(f"nx, ny: must be >= 1, got {params.nx} x {params.ny}")
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        d = simulation.domain
+        self.grid = (d.x0, d.x1, d.y0, d.y1, self.params.nx, self.params.ny)
+        self.periodic = (d.periodic_x, d.periodic_y)
+        self.cell_area = (d.width / self.params.nx) * (d.height / self.params.ny)
+        dx, dy = d.width / self.params.nx, d.height / self.params.ny
+        self.x = d.x0 + dx * (np.arange(self.params.nx) + 0.5)
+        self.y = d.y0 + dy * (np.arange(self.params.ny) + 0.5)
+        if simulation.writer is not None:
+            simulation.writer.set_group_coords("grid", {
+                "x": (self.x, {"units": "m", "axis": "X", "long_name": "cell centre x"}),
+                "y": (self.y, {"units": "m", "axis": "Y", "long_name": "cell centre y"}),
+            })
+
+    def fields(self, state):
+        """The gridded fields as ``{name: ((ny, nx) array, attrs)}``."""
+        shape = (self.params.ny, self.params.nx)
+        n_cells = shape[0] * shape[1]
+        px, py = state.world_vertices()
+        floe, cell, area, _, _ = polygon_cell_overlaps(px, py, state.offsets, self.grid, *self.periodic)
+        ice = cell_sums(floe, cell, area, None, n_cells)
+        volume = cell_sums(floe, cell, area, state.h, n_cells)
+        weight = state.h * state.ice_density
+        mass = cell_sums(floe, cell, area, weight, n_cells)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = {
+                "concentration": (ice / self.cell_area, "1", "sea-ice concentration"),
+                "thickness": (np.where(ice > 0, volume / ice, np.nan), "m", "mean floe thickness over ice"),
+                "mass": (mass / self.cell_area, "kg m-2", "ice mass per unit area"),
+                "u": (np.where(mass > 0, cell_sums(floe, cell, area, weight * state.u, n_cells) / mass, np.nan),
+                      "m s-1", "mass-weighted ice velocity, x"),
+                "v": (np.where(mass > 0, cell_sums(floe, cell, area, weight * state.v, n_cells) / mass, np.nan),
+                      "m s-1", "mass-weighted ice velocity, y"),
+            }
+            if "stress" in state.fields:
+                st = state.fields["stress"]
+                for name, (a, b) in (("stress_xx", (0, 0)), ("stress_xy", (0, 1)), ("stress_yy", (1, 1))):
+                    s = cell_sums(floe, cell, area, state.h * st[:, a, b], n_cells)
+                    out[name] = (np.where(volume > 0, s / volume, np.nan), "Pa", f"volume-weighted floe {name}")
+        return {name: (values.reshape(shape), {"units": units, "long_name": long_name})
+                for name, (values, units, long_name) in out.items()}
+
+    @floesim.hookimpl
+    def floesim_diagnostics(self, state, clock):
+        return {f"grid/{name}": value for name, value in self.fields(state).items()}

@@ -1,0 +1,102 @@
+"""Accumulated floe stress (PHYSICS.md section 5): the stress a fracture criterion sees.
+
+Two parameterizations of the history of the contact stress ``stress``
+(written each step by the collision plugin) into ``stress_accumulated``:
+
+* ``exponential`` (Subzero.jl): ``S ← (1 − λ) S + λ σ`` each step, λ = ``rate``;
+* ``moving_average`` (MATLAB SubZero, window 1000): the mean of the last
+  ``window`` steps, exact, from a per-floe ring buffer (memory
+  ``32 * window`` bytes per floe; a floe younger than the window averages
+  the steps it has lived).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+import floesim
+from floesim.errors import ConfigError
+from floesim.plugin import Plugin
+from floesim.state import FieldSpec
+
+ACCUMULATED = "stress_accumulated"
+log = logging.getLogger("floesim.stress_history")
+
+
+class _StressHistory(Plugin):
+    active = True
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        if "stress" not in simulation.state.fields:
+            # collision=none: there is no contact stress to accumulate.
+            log.warning("%s: no contact stress (collision=none); accumulated stress stays zero", self.key)
+            self.active = False
+
+    @floesim.hookimpl
+    def floesim_diagnostics(self, state, clock):
+        return {ACCUMULATED: (state.fields[ACCUMULATED].copy(),
+                              {"units": "Pa", "long_name": f"accumulated floe stress ({self.key})"})}
+
+
+class ExponentialStress(_StressHistory):
+    """``S ← (1 − rate) S + rate σ`` every step."""
+
+    @dataclass
+    class Params:
+        rate: float = 0.2
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        if not 0 < params.rate <= 1:
+            raise ConfigError(f"rate: must be in (0, 1], got {params.rate}")
+
+    @floesim.hookimpl
+    def floesim_state_fields(self):
+        return [FieldSpec(ACCUMULATED, "Pa", "accumulated stress tensor", shape=(2, 2))]
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        if not self.active:
+            return
+        acc = state.fields[ACCUMULATED]
+        acc *= 1.0 - self.params.rate
+        acc += self.params.rate * state.fields["stress"]
+
+
+class MovingAverageStress(_StressHistory):
+    """Mean of the contact stress over the last ``window`` steps."""
+
+    @dataclass
+    class Params:
+        window: int = 1000
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        if params.window < 1:
+            raise ConfigError(f"window: must be >= 1, got {params.window}")
+        self.slot = 0
+
+    @floesim.hookimpl
+    def floesim_state_fields(self):
+        w = self.params.window
+        return [FieldSpec(ACCUMULATED, "Pa", "accumulated stress tensor", shape=(2, 2)),
+                FieldSpec("stress_ring", "Pa", f"last {w} contact stresses", shape=(w, 2, 2)),
+                FieldSpec("stress_ring_sum", "Pa", "sum of the ring buffer", shape=(2, 2)),
+                FieldSpec("stress_samples", "1", "steps in the ring buffer", dtype="int64")]
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        if not self.active:
+            return
+        f = state.fields
+        ring, total, count = f["stress_ring"], f["stress_ring_sum"], f["stress_samples"]
+        total -= ring[:, self.slot]
+        ring[:, self.slot] = f["stress"]
+        total += f["stress"]
+        np.minimum(count + 1, self.params.window, out=count)
+        f[ACCUMULATED][:] = total / np.maximum(count, 1)[:, None, None]
+        self.slot = (self.slot + 1) % self.params.window
