@@ -304,14 +304,9 @@ class Collision(Plugin):
                 offsets, velocities, convex)
 
     # --------------------------------------------------------------- forces
-    @floesim.hookimpl
-    def floesim_add_forces(self, state, clock):
+    def _find_contacts(self, state):
+        """Overlap regions of all floe–floe (ghosts included) and floe–obstacle candidate pairs."""
         n = state.n
-        stress = state.fields[STRESS]
-        stress[:] = 0.0
-        if n == 0:
-            self.contacts = None
-            return
         d = self.domain
         px, py = state.world_vertices()
         pi, pj, sx, sy = candidate_pairs(state.x, state.y, state.rmax, domain=(d.x0, d.x1, d.y0, d.y1),
@@ -321,37 +316,51 @@ class Collision(Plugin):
         all_x = np.concatenate((px, ox)) if ox.size else px
         all_y = np.concatenate((py, oy)) if oy.size else py
         offsets = np.concatenate((state.offsets, state.offsets[-1] + ooff[1:])) if ooff.size > 1 else state.offsets
-        pair_i = np.concatenate((pi, fi))
-        pair_j = np.concatenate((pj, oj))
-        shift_x = np.concatenate((sx, osx))
-        shift_y = np.concatenate((sy, osy))
+        pairs = (np.concatenate((pi, fi)), np.concatenate((pj, oj)), np.concatenate((sx, osx)),
+                 np.concatenate((sy, osy)))
         if self._decomposition_version != state.topology_version:
             self._floe_convex = polygon_is_convex(state.vx, state.vy, state.offsets)
             self._decomposition_version = state.topology_version
         convex = np.concatenate((self._floe_convex, oconvex[:len(offsets) - 1 - n]))
-        regions = overlap_regions(all_x, all_y, offsets, pair_i, pair_j, shift_x, shift_y, is_convex=convex,
+        regions = overlap_regions(all_x, all_y, offsets, *pairs, is_convex=convex,
                                   min_area=self.params.min_overlap_area)
+        return regions, pairs, ovel
+
+    def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x, force_y, torque, stress):
+        """Run the contact kernel; return per-region (force, normal, stable dt)."""
         nreg = regions.n_regions
         region_f = np.zeros((nreg, 4))
         region_n = np.zeros((nreg, 2))
         region_dt = np.full(nreg, np.inf)
-        tangential = self._spring_history(state, regions, pair_i, pair_j, shift_x, shift_y)
-        friction = FRICTIONS.index(self.params.friction)
         _contact_forces(regions.pair, regions.area, regions.cx, regions.cy, regions.n_points,
                         regions.chord_x0, regions.chord_y0, regions.chord_x1, regions.chord_y1, regions.chord,
                         regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
-                        pair_i, pair_j, shift_x, shift_y, n,
+                        *pairs, state.n,
                         state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
                         ovel[:, 0].copy(), ovel[:, 1].copy(),
-                        self.params.E, self.G, self.params.mu, clock.dt, friction, tangential,
-                        self.params.stable_dt_safety,
-                        state.force_x, state.force_y, state.torque, stress, region_f, region_n, region_dt)
-        if friction == 1:
+                        self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
+                        tangential, self.params.stable_dt_safety,
+                        force_x, force_y, torque, stress, region_f, region_n, region_dt)
+        return region_f, region_n, region_dt
+
+    @floesim.hookimpl
+    def floesim_add_forces(self, state, clock):
+        stress = state.fields[STRESS]
+        stress[:] = 0.0
+        if state.n == 0:
+            self.contacts = None
+            return
+        regions, pairs, ovel = self._find_contacts(state)
+        pair_i, pair_j = pairs[0], pairs[1]
+        tangential = self._spring_history(state, regions, *pairs)
+        region_f, region_n, region_dt = self._forces(state, clock.dt, regions, pairs, ovel, tangential,
+                                                     state.force_x, state.force_y, state.torque, stress)
+        if self.params.friction == "spring":
             self._store_spring(tangential)
-        self.contacts = {"regions": regions, "pair_i": pair_i, "pair_j": pair_j, "shift_x": shift_x,
-                         "shift_y": shift_y, "force": region_f, "normal": region_n, "n_floes": n}
-        self._check_pathological(state, regions, pair_i, pair_j, n, clock)
-        self.min_contact_dt = float(region_dt.min()) if nreg else math.inf
+        self.contacts = {"regions": regions, "pair_i": pair_i, "pair_j": pair_j, "shift_x": pairs[2],
+                         "shift_y": pairs[3], "force": region_f, "normal": region_n}
+        self._check_pathological(state, regions, pair_i, pair_j, state.n, clock)
+        self.min_contact_dt = float(region_dt.min()) if regions.n_regions else math.inf
         if clock.dt > self.min_contact_dt:
             self._unstable_dt(state, clock, regions, pair_i, pair_j, region_dt)
 
@@ -425,13 +434,17 @@ class Collision(Plugin):
 
     @floesim.hookimpl
     def floesim_stable_dt(self, state):
-        """Stable step of the current contacts, or for a state without contacts the
-        bound of two equal floes in edge contact, ``C r sqrt(rho / E)``, at the smallest floe."""
-        if self.contacts is not None and self.contacts["regions"].n_regions:
-            return self.min_contact_dt
-        if state.n == 0:
-            return None
-        return float(self.params.stable_dt_safety * np.sqrt(state.area.min() * self.ice_density / self.params.E))
+        """Stable step ``C sqrt(m_red / (K c_k))`` over the contacts of the current
+        state (evaluated into scratch arrays if forces were not computed yet);
+        ``None`` when no floes touch."""
+        if self.contacts is None:
+            if state.n == 0:
+                return None
+            regions, pairs, ovel = self._find_contacts(state)
+            scratch = [np.zeros(state.n) for _ in range(3)] + [np.zeros((state.n, 2, 2))]
+            _, _, region_dt = self._forces(state, 0.0, regions, pairs, ovel, np.zeros(regions.n_regions), *scratch)
+            return float(region_dt.min()) if regions.n_regions else None
+        return self.min_contact_dt if self.contacts["regions"].n_regions else None
 
     @floesim.hookimpl
     def floesim_diagnostics(self, state, clock):

@@ -11,7 +11,7 @@ from floesim import FloeError, ConfigError
 from floesim.floe_field import write_geojson
 from conftest import single_floe_sim, square
 
-BOX = ["domain.x0=0", "domain.x1=10000", "domain.y0=0", "domain.y1=10000", "ocean=none", "atmos=none"]
+BOX = ["run.dt=10", "domain.x0=0", "domain.x1=10000", "domain.y0=0", "domain.y1=10000", "ocean=none", "atmos=none"]
 WALLS = [f"domain.{side}.type=wall" for side in ("north", "south", "east", "west")]
 
 

@@ -139,7 +139,7 @@ def test_entry_point_plugin(tmp_path):
 import sys; sys.path.insert(0, {str(site)!r})
 import floesim, numpy as np
 assert "tracer" in floesim.available_plugins()
-cfg = floesim.compose(["floes.count=10", "floes.u=0.2", "drag=none", "pipeline=[integrator,boundaries,tracer]",
+cfg = floesim.compose(["floes.count=10", "floes.u=0.2", "drag=none", "run.dt=10", "pipeline=[integrator,boundaries,tracer]",
                        "+tracer={{plugin: tracer, scale: 2.0}}", "output.every=5", "output.path={tmp_path / 'o.zarr'}"])
 sim = floesim.Simulation(cfg)
 sim.run(10, progress=False)
