@@ -50,7 +50,7 @@ floes:
   h_std: 0.0        # m
   u: 0.0
   v: 0.0
-  min_vertices: 3
+  relax: 0         # Lloyd iterations of the Voronoi seeds (rounder floes, no slivers)
 
 coast:
   source: null      # GeoJSON FeatureCollection of static coast/island polygons (model metres)

@@ -83,8 +83,9 @@ class FloesConfig:
 
     With ``source`` set, floes are read from a GeoJSON FeatureCollection of
     polygons in model metres (properties ``h``, optional ``u``, ``v``,
-    ``omega``); otherwise a Voronoi tessellation of ``count`` cells is shrunk
-    about each cell's centroid to the target ``concentration``.
+    ``omega``); otherwise a Voronoi tessellation of ``count`` cells (after
+    ``relax`` Lloyd iterations) is shrunk about each cell's centroid to the
+    target ``concentration``.
     """
 
     source: Optional[str] = None
@@ -94,7 +95,7 @@ class FloesConfig:
     h_std: float = 0.0  # m, thickness spread (normal, truncated at 0.1 h)
     u: float = 0.0  # m/s
     v: float = 0.0
-    min_vertices: int = 3
+    relax: int = 0  # Lloyd iterations on the Voronoi seeds (0: the paper's plain Voronoi field)
 
 
 @dataclass
@@ -195,6 +196,7 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     _require(0 < fl.concentration <= 1, "floes.concentration", f"must be in (0, 1], got {fl.concentration}")
     _require(fl.h > 0, "floes.h", f"thickness must be positive, got {fl.h}")
     _require(fl.h_std >= 0, "floes.h_std", "must be >= 0")
+    _require(fl.relax >= 0, "floes.relax", "must be >= 0")
     return core
 
 

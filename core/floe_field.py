@@ -19,7 +19,7 @@ def initial_floes(state, cfg, domain, rng) -> None:
         return
     if cfg.count == 0:
         return
-    polygons = voronoi_floes(cfg.count, cfg.concentration, domain, rng)
+    polygons = voronoi_floes(cfg.count, cfg.concentration, domain, rng, relax=cfg.relax)
     h = np.full(len(polygons), cfg.h)
     if cfg.h_std > 0:
         h = np.maximum(rng.normal(cfg.h, cfg.h_std, len(polygons)), 0.1 * cfg.h)
@@ -93,18 +93,48 @@ def write_geojson(path, polygons, h, u=None, v=None) -> None:
     Path(path).write_text(json.dumps(doc))
 
 
-def voronoi_floes(count: int, concentration: float, domain, rng) -> list:
+def voronoi_floes(count: int, concentration: float, domain, rng, relax: int = 0) -> list:
     """``count`` Voronoi floes covering ``concentration`` of the domain.
 
-    Seeds are uniform random points (reproducible from ``rng``); each Voronoi
-    cell is shrunk about its own centroid by ``sqrt(concentration)``, so the
-    floe count and the concentration are both exact and no two floes overlap
-    (a convex cell scaled about an interior point stays inside itself).  In a
-    periodic direction the seeds are tiled across the side, so cells are
-    continuous through it and may stick out of the domain (their centroids do
-    not); against other sides the cells are clipped to the domain.
+    Seeds are uniform random points (reproducible from ``rng``), optionally
+    moved ``relax`` times to their cell's centroid (Lloyd relaxation: rounder,
+    more equal floes and no slivers, whose contact stiffness would demand a
+    tiny time step).  Each cell is shrunk about its own centroid by
+    ``sqrt(concentration)``, so the floe count and the concentration are both
+    exact and no two floes overlap (a convex cell scaled about an interior
+    point stays inside itself).  In a periodic direction the seeds are tiled
+    across the side, so cells are continuous through it and may stick out of
+    the domain (their centroids do not); against other sides the cells are
+    clipped to the domain.
     """
     seeds = np.column_stack((rng.uniform(domain.x0, domain.x1, count), rng.uniform(domain.y0, domain.y1, count)))
+    cells = _voronoi_cells(seeds, domain)
+    for _ in range(relax):
+        seeds = shapely.get_coordinates(shapely.centroid(cells))
+        seeds = _wrap(seeds, domain)
+        cells = _voronoi_cells(seeds, domain)
+    factor = np.sqrt(concentration)
+    out = []
+    for cell in cells:
+        c = np.array(cell.centroid.coords[0])
+        xy = (np.asarray(cell.exterior.coords)[:-1] - c) * factor
+        out.append(xy + _wrap(c[None], domain)[0])
+    return out
+
+
+def _wrap(points, domain):
+    """Periodic directions: bring points into the domain."""
+    points = np.array(points, dtype=float)
+    if domain.periodic_x:
+        points[:, 0] = domain.x0 + (points[:, 0] - domain.x0) % domain.width
+    if domain.periodic_y:
+        points[:, 1] = domain.y0 + (points[:, 1] - domain.y0) % domain.height
+    return points
+
+
+def _voronoi_cells(seeds, domain):
+    """Voronoi cells of the seeds, one per seed in seed order, tiled or clipped per side."""
+    count = len(seeds)
     W, H = domain.width, domain.height
     sx = (-W, 0.0, W) if domain.periodic_x else (0.0,)
     sy = (-H, 0.0, H) if domain.periodic_y else (0.0,)
@@ -116,16 +146,4 @@ def voronoi_floes(count: int, concentration: float, domain, rng) -> list:
     cells = np.asarray(shapely.get_parts(cells))[centre * count:(centre + 1) * count]
     big_x = (domain.x0 - 2 * W, domain.x1 + 2 * W) if domain.periodic_x else (domain.x0, domain.x1)
     big_y = (domain.y0 - 2 * H, domain.y1 + 2 * H) if domain.periodic_y else (domain.y0, domain.y1)
-    cells = shapely.intersection(cells, shapely.box(big_x[0], big_y[0], big_x[1], big_y[1]))
-    factor = np.sqrt(concentration)
-    out = []
-    for cell in cells:
-        c = np.array(cell.centroid.coords[0])
-        xy = (np.asarray(cell.exterior.coords)[:-1] - c) * factor
-        # Periodic: put every centroid inside the domain.
-        if domain.periodic_x:
-            c[0] = domain.x0 + (c[0] - domain.x0) % W
-        if domain.periodic_y:
-            c[1] = domain.y0 + (c[1] - domain.y0) % H
-        out.append(xy + c)
-    return out
+    return shapely.intersection(cells, shapely.box(big_x[0], big_y[0], big_x[1], big_y[1]))

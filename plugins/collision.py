@@ -32,8 +32,10 @@ carries its velocity into friction); coasts are static polygons from
 ``coast.source``.  Ice-on-ice regions larger than
 ``pathological_fraction`` of the smaller floe (one floe deep inside another)
 are counted and logged every step they occur, or stop the run
-(``on_pathological: error``).  The stable step ``C sqrt(m_red / (K c_k))``
-over current contacts is compared with the step each time forces are
+(``on_pathological: error``).  The stable step ``C sqrt(m_eff / (K c_k))``
+over current contacts (``m_eff`` the effective mass of the contact along
+``n``, rotation included: ``1/m_eff = Σ 1/m + (r × n)²/I``) is compared
+with the step each time forces are
 computed (``on_unstable_dt: warn | error``); ``run.substeps`` sub-steps the
 force/integration cycle.
 """
@@ -64,7 +66,7 @@ STRESS = "stress"
 @numba.njit(cache=True)
 def _contact_forces(pair, area, cx, cy, n_points, c0x, c0y, c1x, c1y, chord, eix, eiy, ejx, ejy,
                     pair_i, pair_j, shift_x, shift_y, n_floes,
-                    x, y, u, v, omega, h, floe_area, mass, obstacle_u, obstacle_v,
+                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
                     E, G, mu, dt, friction, tangential, safety,
                     force_x, force_y, torque, stress, region_f, region_n, region_dt):
     """Contact forces of every overlap region; accumulate on both floes.
@@ -107,31 +109,32 @@ def _contact_forces(pair, area, cx, cy, n_points, c0x, c0y, c1x, c1y, chord, eix
             nx = -nx
             ny = -ny
         ri = math.sqrt(floe_area[i])
-        if floe_j:
-            rj = math.sqrt(floe_area[j])
-            K = E * h[i] * h[j] / (h[i] * rj + h[j] * ri)
-            m_red = mass[i] * mass[j] / (mass[i] + mass[j])
-        else:
-            K = E * h[i] / ri
-            m_red = mass[i]
-        fn = K * area[r]
-        c = chord[r] if chord[r] > 0.0 else math.sqrt(area[r])
-        region_dt[r] = safety * math.sqrt(m_red / (K * c))
         # Rigid-body velocities at the contact point R (region centroid).
         rix = cx[r] - x[i]
         riy = cy[r] - y[i]
         vix = u[i] - omega[i] * riy
         viy = v[i] + omega[i] * rix
+        # Inverse effective mass of the contact along n, rotation included.
+        arm = rix * ny - riy * nx
+        inv_mass = 1.0 / mass[i] + arm * arm / inertia[i]
         if floe_j:
+            rj = math.sqrt(floe_area[j])
+            K = E * h[i] * h[j] / (h[i] * rj + h[j] * ri)
             rjx = cx[r] - (x[j] + shift_x[p])
             rjy = cy[r] - (y[j] + shift_y[p])
             vjx = u[j] - omega[j] * rjy
             vjy = v[j] + omega[j] * rjx
+            arm = rjx * ny - rjy * nx
+            inv_mass += 1.0 / mass[j] + arm * arm / inertia[j]
         else:
+            K = E * h[i] / ri
             rjx = 0.0
             rjy = 0.0
             vjx = obstacle_u[j - n_floes]
             vjy = obstacle_v[j - n_floes]
+        fn = K * area[r]
+        c = chord[r] if chord[r] > 0.0 else math.sqrt(area[r])
+        region_dt[r] = safety / math.sqrt(K * c * inv_mass)
         tx = -ny
         ty = nx
         vt = (vjx - vix) * tx + (vjy - viy) * ty
@@ -191,7 +194,7 @@ class Collision(Plugin):
         min_overlap_area: float = 0.0  # m²; smaller regions exert no force
         pathological_fraction: float = 0.5  # region area / smaller floe area counted as pathological
         on_pathological: str = "warn"  # warn | error
-        stable_dt_safety: float = 0.3  # C in dt <= C sqrt(m_red / (K c))
+        stable_dt_safety: float = 0.3  # C in dt <= C sqrt(m_eff / (K c)), m_eff the contact's effective mass
         on_unstable_dt: str = "warn"  # warn | error
         wall_thickness: Optional[float] = None  # m, slab depth of walls (default: domain size)
 
@@ -336,7 +339,7 @@ class Collision(Plugin):
                         regions.chord_x0, regions.chord_y0, regions.chord_x1, regions.chord_y1, regions.chord,
                         regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
                         *pairs, state.n,
-                        state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
+                        state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass, state.inertia,
                         ovel[:, 0].copy(), ovel[:, 1].copy(),
                         self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
                         tangential, self.params.stable_dt_safety,
@@ -434,7 +437,7 @@ class Collision(Plugin):
 
     @floesim.hookimpl
     def floesim_stable_dt(self, state):
-        """Stable step ``C sqrt(m_red / (K c_k))`` over the contacts of the current
+        """Stable step ``C sqrt(m_eff / (K c_k))`` over the contacts of the current
         state (evaluated into scratch arrays if forces were not computed yet);
         ``None`` when no floes touch."""
         if self.contacts is None:

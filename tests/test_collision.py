@@ -149,7 +149,7 @@ def test_moving_walls_compress_and_stress_rises_with_E():
     means = []
     steps, dt = 1500, 1.0
     for E in (5e7, 1e8, 1.5e8):
-        cfg = floesim.compose(["ocean=uniform", "atmos=none", "floes.count=40", "floes.concentration=1.0",
+        cfg = floesim.compose(["ocean=uniform", "atmos=none", "floes.count=40", "floes.concentration=1.0", "floes.relax=3",
                                "domain.x0=0", "domain.x1=20000", "domain.y0=0", "domain.y1=20000", *WALLS,
                                "domain.north.type=moving", "domain.south.type=moving", "domain.north.velocity=0.1",
                                "domain.south.velocity=0.1", f"collision.E={E}", f"run.dt={dt}", "run.seed=3",

@@ -3,6 +3,7 @@
 # for 3 h, under a uniform 10 m/s wind over four ocean gyres, with contacts.
 defaults:
   - override /ocean: gyres
+  - override /atmos: westerly
 run:
   dt: 3.0
   steps: 3600
@@ -14,8 +15,5 @@ domain:
 floes:
   count: 300
   concentration: 0.9
-atmos:
-  u: 10.0
-  v: 0.0
 output:
   every: 200

@@ -1,5 +1,7 @@
 # @package _global_
 # Free drift of floes in a channel: wind along x, periodic east-west, open north-south.
+defaults:
+  - override /atmos: westerly
 run:
   steps: 720
 domain:
@@ -7,6 +9,3 @@ domain:
   south: {type: open}
   east: {type: periodic}
   west: {type: periodic}
-atmos:
-  u: 10.0
-  v: 2.0

@@ -1,0 +1,28 @@
+# @package _global_
+# Uniaxial compression (paper section 7.1): 200 fully packed floes (Lloyd-relaxed
+# Voronoi: no slivers), dt = 2.5 s (the paper's 5 s needed its force clamps), no wind or
+# current (still-ocean drag), walls moving in from north and south at 0.1 m/s,
+# east and west walls fixed, Mohr-Coulomb fracture every 100 steps (once the
+# fracture plugin lands), A_min = 4 km2.  Sweep: -m collision.E=5e7,1e8,1.5e8
+defaults:
+  - override /atmos: none
+run:
+  dt: 2.5
+  steps: 4000
+domain:
+  x0: 0.0
+  x1: 100000.0
+  y0: 0.0
+  y1: 100000.0
+  north: {type: moving, velocity: 0.1}
+  south: {type: moving, velocity: 0.1}
+  east: {type: wall}
+  west: {type: wall}
+floes:
+  count: 200
+  concentration: 1.0
+  relax: 3
+collision:
+  E: 1.0e8
+output:
+  every: 100
