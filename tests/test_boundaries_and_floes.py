@@ -148,3 +148,16 @@ def test_state_add_remove_lineage():
     assert s.lineage.parents_of(2) == [0, 1] and s.birth_time[0] == 30.0
     assert np.isclose(s.inertia[0], 920 * 2 * 5**4 / 6)
     assert s.offsets.tolist() == [0, 4] and np.allclose(s.polygon(0), square(100, 0, 5))
+
+
+def test_lloyd_relaxation_removes_slivers():
+    base = ["floes.count=200", "floes.concentration=1.0", *sides()]
+    plain = floesim.Simulation(floesim.compose(base), output=False)
+    relaxed = floesim.Simulation(floesim.compose([*base, "floes.relax=3"]), output=False)
+    for sim in (plain, relaxed):
+        assert np.isclose(sim.state.area.sum(), sim.domain.area, rtol=1e-9)
+        assert np.all(cover_counts(sim.state.polygons(), sim.domain) == 1)
+    # Relaxed cells are rounder: their bounding radius is closer to the equal-area disc's.
+    roundness = lambda s: np.max(s.rmax / np.sqrt(s.area / np.pi))
+    assert roundness(relaxed.state) < 0.6 * roundness(plain.state)
+    assert relaxed.state.area.min() > 3 * plain.state.area.min()
