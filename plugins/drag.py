@@ -30,7 +30,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 
-from .forcing_fields import build_field
+from .forcing_fields import _NO_GRID, POINTS, UNIFORM, build_field, field_fill
 from .quadrature import gauss_points, monte_carlo_points
 
 QUADRATURES = ("gauss", "monte_carlo")
@@ -47,39 +47,57 @@ def _world_points(qx, qy, qoffsets, x, y, alpha, out_x, out_y):
 
 
 @numba.njit(cache=True)
-def _ocean_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, uniform,
-                coefficient, cos_turn, sin_turn, air_tx, air_ty, air_uniform, force_x, force_y, torque):
-    """Add ocean (and non-uniform wind) stress integrals to force (N) and torque (N m).
+def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+                  ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+                  air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
+                  force_x, force_y, torque):
+    """Add the surface integrals of ocean stress (and of a non-uniform wind stress
+    if ``air``) to force (N) and torque (N m about the centroid).
 
-    ``ocean_u/v`` hold the ocean velocity at every point, or one value if
-    ``uniform``; ``air_tx/ty`` hold the wind stress (Pa) per point, or one
-    value if ``air_uniform`` (then it is added outside this kernel).
+    Per floe: its points in the world frame, the fields there
+    (``forcing_fields.field_fill``, into scratch buffers), then the stresses.
     """
+    most = 0
+    for i in range(u.shape[0]):
+        most = max(most, qoffsets[i + 1] - qoffsets[i])
+    rx = np.empty(most)
+    ry = np.empty(most)
+    px = np.empty(most)
+    py = np.empty(most)
+    uo = np.empty(most)
+    vo = np.empty(most)
+    ua = np.empty(most)
+    va = np.empty(most)
     for i in range(u.shape[0]):
         c = math.cos(alpha[i])
         s = math.sin(alpha[i])
+        first = qoffsets[i]
+        n = qoffsets[i + 1] - first
+        for k in range(n):
+            rx[k] = c * qx[first + k] - s * qy[first + k]
+            ry[k] = s * qx[first + k] + c * qy[first + k]
+            px[k] = x[i] + rx[k]
+            py[k] = y[i] + ry[k]
+        field_fill(ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, px, py, n, first, uo, vo)
+        if air:
+            field_fill(air_kind, air_params, air_grid_u, air_grid_v, px, py, n, first, ua, va)
         fx = 0.0
         fy = 0.0
         t = 0.0
-        for k in range(qoffsets[i], qoffsets[i + 1]):
-            rx = c * qx[k] - s * qy[k]
-            ry = s * qx[k] + c * qy[k]
-            if uniform:
-                du = ocean_u[0] - (u[i] - omega[i] * ry)
-                dv = ocean_v[0] - (v[i] + omega[i] * rx)
-            else:
-                du = ocean_u[k] - (u[i] - omega[i] * ry)
-                dv = ocean_v[k] - (v[i] + omega[i] * rx)
+        for k in range(n):
+            du = uo[k] - (u[i] - omega[i] * ry[k])
+            dv = vo[k] - (v[i] + omega[i] * rx[k])
             speed = math.sqrt(du * du + dv * dv)
-            tx = coefficient * speed * (cos_turn * du - sin_turn * dv)
-            ty = coefficient * speed * (sin_turn * du + cos_turn * dv)
-            if not air_uniform:
-                tx += air_tx[k]
-                ty += air_ty[k]
-            w = qw[k]
+            tx = ocean_coefficient * speed * (cos_turn * du - sin_turn * dv)
+            ty = ocean_coefficient * speed * (sin_turn * du + cos_turn * dv)
+            if air:
+                wind = air_coefficient * math.sqrt(ua[k] * ua[k] + va[k] * va[k])
+                tx += wind * ua[k]
+                ty += wind * va[k]
+            w = qw[first + k]
             fx += w * tx
             fy += w * ty
-            t += w * (rx * ty - ry * tx)
+            t += w * (rx[k] * ty - ry[k] * tx)
         force_x[i] += fx
         force_y[i] += fy
         torque[i] += t
@@ -134,38 +152,38 @@ class DragPlugin(Plugin):
             self._cache_version = state.topology_version
         return self._q
 
+    def _kernel_field(self, field, state, points, clock):
+        """``(kind, params, grid_u, grid_v)`` of a field for the drag kernel."""
+        args = field.kernel_args(clock.time)
+        if args is not None:
+            return args
+        # A field with no kernel form: evaluate it at the world points.
+        qx, qy, _, qoff = points
+        wx, wy = np.empty_like(qx), np.empty_like(qy)
+        _world_points(qx, qy, qoff, state.x, state.y, state.alpha, wx, wy)
+        fu, fv = field.velocity(wx, wy, clock.time)
+        return POINTS, np.zeros(1), np.asarray(fu, dtype=float)[None], np.asarray(fv, dtype=float)[None]
+
     @floesim.hookimpl
     def floesim_add_forces(self, state, clock):
         if state.n == 0:
             return
         p = self.params
         ocean, atmos = self.ocean, self.atmos
-        need_points = ocean is not None or (atmos is not None and not atmos.uniform)
         air_coef = p.air_density * p.air_drag_coefficient
-        if need_points:
-            qx, qy, qw, qoff = self._points(state)
-            wx = wy = None
-            if (ocean is not None and not ocean.uniform) or (atmos is not None and not atmos.uniform):
-                wx, wy = np.empty_like(qx), np.empty_like(qy)
-                _world_points(qx, qy, qoff, state.x, state.y, state.alpha, wx, wy)
-            if ocean is None:
-                ou, ov, uniform, coef = np.zeros(1), np.zeros(1), True, 0.0
-            elif ocean.uniform:
-                uo, vo = ocean.value(clock.time)
-                ou, ov, uniform, coef = np.array([uo]), np.array([vo]), True, p.ocean_density * p.ocean_drag_coefficient
+        air_at_points = atmos is not None and not atmos.uniform
+        if ocean is not None or air_at_points:
+            points = self._points(state)
+            if ocean is not None:
+                o_args, o_coef = self._kernel_field(ocean, state, points, clock), p.ocean_density * p.ocean_drag_coefficient
             else:
-                ou, ov = ocean.velocity(wx, wy, clock.time)
-                uniform, coef = False, p.ocean_density * p.ocean_drag_coefficient
-            if atmos is not None and not atmos.uniform:
-                ua, va = atmos.velocity(wx, wy, clock.time)
-                speed = np.hypot(ua, va)
-                atx, aty, air_uniform = air_coef * speed * ua, air_coef * speed * va, False
-            else:
-                atx = aty = np.zeros(1)
-                air_uniform = True
-            _ocean_drag(qx, qy, qw, qoff, state.alpha, state.u, state.v, state.omega, ou, ov, uniform,
-                        coef, self.cos_turn, self.sin_turn, atx, aty, air_uniform,
-                        state.force_x, state.force_y, state.torque)
+                o_args, o_coef = (UNIFORM, np.zeros(2), _NO_GRID, _NO_GRID), 0.0
+            a_args = self._kernel_field(atmos, state, points, clock) if air_at_points else (UNIFORM, np.zeros(2),
+                                                                                            _NO_GRID, _NO_GRID)
+            qx, qy, qw, qoff = points
+            _surface_drag(qx, qy, qw, qoff, state.x, state.y, state.alpha, state.u, state.v, state.omega,
+                          *o_args, o_coef, self.cos_turn, self.sin_turn, air_at_points, *a_args, air_coef,
+                          state.force_x, state.force_y, state.torque)
         if atmos is not None and atmos.uniform:
             ua, va = atmos.value(clock.time)
             speed = math.hypot(ua, va)

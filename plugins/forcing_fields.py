@@ -15,6 +15,7 @@ node; each kind checks its own parameters:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -25,8 +26,19 @@ from floesim.config import check_structured
 from floesim.errors import ConfigError
 
 
+# Field kinds evaluated inside the drag kernel (see field_velocity); POINTS means
+# velocities precomputed at every quadrature point (a field without a kernel form).
+UNIFORM, SHEAR, ROTATION, GYRES, GRID, POINTS = range(6)
+_NO_GRID = np.zeros((1, 1))
+
+
 class VelocityField:
-    """``velocity(x, y, t) -> (u, v)``; ``uniform`` fields also give ``value(t)``."""
+    """``velocity(x, y, t) -> (u, v)`` (m/s, vectorized); ``uniform`` fields also give ``value(t)``.
+
+    ``kernel_args(t)`` returns ``(kind, params, grid_u, grid_v)`` for the
+    numba kernels (:func:`field_fill`); a field that has no kernel form returns ``None`` and is
+    evaluated with ``velocity`` at the points instead.
+    """
 
     uniform = False
 
@@ -35,6 +47,50 @@ class VelocityField:
 
     def value(self, t):
         raise NotImplementedError
+
+    def kernel_args(self, t):
+        return None
+
+
+@numba.njit(cache=True)
+def field_fill(kind, params, grid_u, grid_v, x, y, n, first, out_u, out_v):
+    """Velocities (m/s) of a field at points ``x[:n], y[:n]`` into ``out_u, out_v``.
+
+    The kind is dispatched once per call, outside the point loop (a per-point
+    dispatch costs 8x in numba).  ``first`` is the global index of point 0
+    (POINTS kind: velocities precomputed in ``grid_u[0], grid_v[0]``).
+    """
+    if kind == UNIFORM:
+        for k in range(n):
+            out_u[k] = params[0]
+            out_v[k] = params[1]
+    elif kind == SHEAR:
+        for k in range(n):
+            out_u[k] = params[0] * (y[k] - params[1])
+            out_v[k] = 0.0
+    elif kind == ROTATION:
+        for k in range(n):
+            out_u[k] = -params[0] * (y[k] - params[2])
+            out_v[k] = params[0] * (x[k] - params[1])
+    elif kind == GYRES:
+        ax = 2.0 * math.pi / params[1]
+        ay = 2.0 * math.pi / params[3]
+        ratio = params[3] / params[1]
+        for k in range(n):
+            xi = ax * (x[k] - params[0])
+            eta = ay * (y[k] - params[2])
+            out_u[k] = -params[4] * math.sin(xi) * math.cos(eta)
+            out_v[k] = params[4] * ratio * math.cos(xi) * math.sin(eta)
+    elif kind == GRID:
+        nx = int(params[2])
+        ny = int(params[5])
+        for k in range(n):
+            out_u[k] = _bilinear_at(params[0], params[1], nx, params[3], params[4], ny, grid_u, x[k], y[k])
+            out_v[k] = _bilinear_at(params[0], params[1], nx, params[3], params[4], ny, grid_v, x[k], y[k])
+    else:
+        for k in range(n):
+            out_u[k] = grid_u[0, first + k]
+            out_v[k] = grid_v[0, first + k]
 
 
 @dataclass
@@ -49,6 +105,9 @@ class UniformField(VelocityField):
     def velocity(self, x, y, t):
         return np.full_like(x, self.u), np.full_like(x, self.v)
 
+    def kernel_args(self, t):
+        return UNIFORM, np.array([self.u, self.v]), _NO_GRID, _NO_GRID
+
 
 @dataclass
 class ShearField(VelocityField):
@@ -57,6 +116,9 @@ class ShearField(VelocityField):
 
     def velocity(self, x, y, t):
         return self.rate * (y - self.y_ref), np.zeros_like(x)
+
+    def kernel_args(self, t):
+        return SHEAR, np.array([self.rate, self.y_ref]), _NO_GRID, _NO_GRID
 
 
 @dataclass
@@ -67,6 +129,9 @@ class RotationField(VelocityField):
 
     def velocity(self, x, y, t):
         return -self.rate * (y - self.y_center), self.rate * (x - self.x_center)
+
+    def kernel_args(self, t):
+        return ROTATION, np.array([self.rate, self.x_center, self.y_center]), _NO_GRID, _NO_GRID
 
 
 @dataclass
@@ -84,25 +149,31 @@ class GyresField(VelocityField):
         W, H = self.x1 - self.x0, self.y1 - self.y0
         xi = 2 * np.pi * (x - self.x0) / W
         eta = 2 * np.pi * (y - self.y0) / H
-        psi0 = self.speed * H / (2 * np.pi)
-        return (-psi0 * 2 * np.pi / H * np.sin(xi) * np.cos(eta),
-                psi0 * 2 * np.pi / W * np.cos(xi) * np.sin(eta))
+        return -self.speed * np.sin(xi) * np.cos(eta), self.speed * H / W * np.cos(xi) * np.sin(eta)
+
+    def kernel_args(self, t):
+        return GYRES, np.array([self.x0, self.x1 - self.x0, self.y0, self.y1 - self.y0, self.speed]), _NO_GRID, _NO_GRID
+
+
+@numba.njit(cache=True)
+def _bilinear_at(gx0, gdx, nx, gy0, gdy, ny, field, x, y):
+    fx = (x - gx0) / gdx
+    fy = (y - gy0) / gdy
+    # Points outside the grid take the edge value (floes that overhang the domain).
+    fx = min(max(fx, 0.0), nx - 1.0)
+    fy = min(max(fy, 0.0), ny - 1.0)
+    i = min(int(fx), nx - 2)
+    j = min(int(fy), ny - 2)
+    a = fx - i
+    b = fy - j
+    return ((1 - a) * (1 - b) * field[j, i] + a * (1 - b) * field[j, i + 1]
+            + (1 - a) * b * field[j + 1, i] + a * b * field[j + 1, i + 1])
 
 
 @numba.njit(cache=True)
 def _bilinear(gx0, gdx, nx, gy0, gdy, ny, field, x, y, out):
     for k in range(x.shape[0]):
-        fx = (x[k] - gx0) / gdx
-        fy = (y[k] - gy0) / gdy
-        # Points outside the grid take the edge value (floes that overhang the domain).
-        fx = min(max(fx, 0.0), nx - 1.0)
-        fy = min(max(fy, 0.0), ny - 1.0)
-        i = min(int(fx), nx - 2)
-        j = min(int(fy), ny - 2)
-        a = fx - i
-        b = fy - j
-        out[k] = ((1 - a) * (1 - b) * field[j, i] + a * (1 - b) * field[j, i + 1]
-                  + (1 - a) * b * field[j + 1, i] + a * b * field[j + 1, i + 1])
+        out[k] = _bilinear_at(gx0, gdx, nx, gy0, gdy, ny, field, x[k], y[k])
 
 
 @dataclass
@@ -150,20 +221,23 @@ class GriddedField(VelocityField):
             raise ConfigError(f"{key}.path: {self.path} has non-finite velocities")
         self._grid = (gx[0], gx[1] - gx[0], gx.size, gy[0], gy[1] - gy[0], gy.size)
 
-    def velocity(self, x, y, t):
+    def _fields_at(self, t):
         k, w = self._time_weights(t)
+        if w == 0.0:
+            return self._u[k], self._v[k]
+        return (1 - w) * self._u[k] + w * self._u[k + 1], (1 - w) * self._v[k] + w * self._v[k + 1]
+
+    def velocity(self, x, y, t):
+        fu, fv = self._fields_at(t)
         u = np.empty_like(x)
         v = np.empty_like(x)
-        gx0, gdx, nx, gy0, gdy, ny = self._grid
-        if w == 0.0:
-            _bilinear(gx0, gdx, nx, gy0, gdy, ny, self._u[k], x, y, u)
-            _bilinear(gx0, gdx, nx, gy0, gdy, ny, self._v[k], x, y, v)
-            return u, v
-        fu = (1 - w) * self._u[k] + w * self._u[k + 1]
-        fv = (1 - w) * self._v[k] + w * self._v[k + 1]
-        _bilinear(gx0, gdx, nx, gy0, gdy, ny, fu, x, y, u)
-        _bilinear(gx0, gdx, nx, gy0, gdy, ny, fv, x, y, v)
+        _bilinear(*self._grid, fu, x, y, u)
+        _bilinear(*self._grid, fv, x, y, v)
         return u, v
+
+    def kernel_args(self, t):
+        fu, fv = self._fields_at(t)
+        return GRID, np.array(self._grid, dtype=float), np.ascontiguousarray(fu), np.ascontiguousarray(fv)
 
     def _time_weights(self, t):
         times = self._t
