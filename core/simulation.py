@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import pickle
 import sys
 import time as wallclock
 import zlib
@@ -20,7 +21,7 @@ import numpy as np
 import pluggy
 from omegaconf import DictConfig, OmegaConf
 
-from . import hookspecs
+from . import __version__, hookspecs
 from .clock import Clock
 from .config import CoreConfig, check_core, pipeline_entries
 from .domain import Domain
@@ -225,6 +226,38 @@ class Simulation:
             self.close()
         return RunSummary(steps, self.state.n, wallclock.perf_counter() - start,
                           str(self.output_path) if self.output_path else None)
+
+    # ---------------------------------------------------------- checkpoints
+    def checkpoint(self, path) -> None:
+        """Write everything needed to continue this run bit-for-bit to ``path``.
+
+        The floe state (AB2 history and plugin fields included), clock,
+        domain (moving walls), schedules, random generators and every
+        plugin's own data (quadrature points, spring displacements, ring
+        buffers …) go into one pickle, so shared references survive.
+        """
+        payload = {
+            "floesim_version": __version__,
+            "config": OmegaConf.to_yaml(self.config, resolve=True),
+            "state": self.state, "clock": self.clock, "domain": self.domain, "rng": self.rng,
+            "schedules": self.schedules,
+            "plugins": {p.key: p.__dict__ for p in self.plugins},
+        }
+        with open(path, "wb") as fh:
+            pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @classmethod
+    def restore(cls, path, **kwargs) -> "Simulation":
+        """Continue a run from :meth:`checkpoint` (``output=...`` as for a new run)."""
+        with open(path, "rb") as fh:
+            payload = pickle.load(fh)
+        cfg = OmegaConf.create(payload["config"])
+        sim = cls(cfg, state=payload["state"], **kwargs)
+        sim.clock, sim.domain, sim.rng = payload["clock"], payload["domain"], payload["rng"]
+        sim.schedules = payload["schedules"]
+        for plugin in sim.plugins:
+            plugin.__dict__.update(payload["plugins"][plugin.key])
+        return sim
 
     def close(self) -> None:
         if self.writer is not None:

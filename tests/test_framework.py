@@ -198,3 +198,34 @@ def test_resolved_config_and_version_in_store(tmp_path):
     tree = floesim.open_output(sim.output_path)
     stored = OmegaConf.create(tree.attrs["config"])
     assert stored.run.steps == 3 and tree.attrs["floesim_version"] == floesim.__version__
+
+
+def test_checkpoint_restart_is_bit_for_bit(tmp_path):
+    over = ["floes.count=40", "floes.concentration=0.95", "drag.quadrature=monte_carlo", "collision.friction=spring",
+            "stress_history=moving_average", "stress_history.window=4", "run.dt=2", "domain.north.type=moving",
+            "domain.south.type=moving", "domain.north.velocity=0.2", "domain.south.velocity=0.2",
+            "domain.east.type=wall", "domain.west.type=wall", "+probe={_target_: recorder_mod.Recorder, every: 3}",
+            "pipeline=[drag,collision,integrator,boundaries,stress_history,probe]"]
+    import types
+    mod = types.ModuleType("recorder_mod")
+
+    class Recorder(floesim.Plugin):
+        @floesim.hookimpl
+        def floesim_process(self, state, clock):
+            self.seen = getattr(self, "seen", []) + [clock.iteration]
+
+    mod.Recorder = Recorder
+    sys.modules["recorder_mod"] = mod
+    straight = floesim.Simulation(floesim.compose(over), output=False)
+    straight.run(30, progress=False)
+    first = floesim.Simulation(floesim.compose(over), output=False)
+    first.run(17, progress=False)
+    first.checkpoint(tmp_path / "ckpt.pkl")
+    resumed = floesim.Simulation.restore(tmp_path / "ckpt.pkl", output=False)
+    resumed.run(13, progress=False)
+    for name in ("x", "y", "alpha", "u", "v", "omega"):
+        assert np.array_equal(straight.state[name], resumed.state[name]), name
+    assert np.array_equal(straight.state.fields["stress_accumulated"], resumed.state.fields["stress_accumulated"])
+    assert straight.domain.y1 == resumed.domain.y1
+    assert straight.plugins[-1].seen == resumed.plugins[-1].seen
+    assert straight.plugins[1].contacts["regions"].n_regions > 0  # the spring history mattered
