@@ -201,7 +201,7 @@ def test_resolved_config_and_version_in_store(tmp_path):
 
 
 def test_checkpoint_restart_is_bit_for_bit(tmp_path):
-    over = ["floes.count=40", "floes.concentration=0.95", "drag.quadrature=monte_carlo", "collision.friction=spring",
+    over = ["floes.count=40", "floes.concentration=1.0", "floes.relax=2", "drag.quadrature=monte_carlo", "collision.friction=spring",
             "stress_history=moving_average", "stress_history.window=4", "run.dt=2", "domain.north.type=moving",
             "domain.south.type=moving", "domain.north.velocity=0.2", "domain.south.velocity=0.2",
             "domain.east.type=wall", "domain.west.type=wall", "+probe={_target_: recorder_mod.Recorder, every: 3}",
