@@ -11,20 +11,24 @@ ghost copies; usually 0).
 Entry points
 ------------
 ``overlap_regions(px, py, offsets, pair_i, pair_j, shift_x, shift_y,
-is_convex=None, min_area=0.0, decomposition=None) -> OverlapRegions``
+is_convex=None, min_area=0.0, decomposition=None, method="auto")
+-> OverlapRegions``
     One row per connected overlap *region* (two concave polygons can overlap
     in several disjoint regions).  Rows are ordered by pair index.
 ``polygon_is_convex(px, py, offsets) -> bool array`` (njit)
 ``decompose_polygons(px, py, offsets, is_convex=None) -> Decomposition``
     Convex pieces of every polygon as *vertex indices*; they are invariant
     under rigid motions, so a caller whose floes move rigidly can compute
-    them once and pass ``decomposition=`` on every step.
+    them once and pass ``decomposition=`` on every step (only used for
+    degenerate concave pairs with the default method).
+``overlap_regions_shapely(...)``: batched shapely reference (tests, bench).
 
 Fields of :class:`OverlapRegions` (flat arrays, one entry per region)
 ----------------------------------------------------------------------
 ``pair``       int64, index into the pair list.
 ``area``       m², > ``min_area``.
-``cx, cy``     region centroid (world frame, i.e. in polygon i's frame).
+``cx, cy``     region centroid, world frame (that of polygon i; polygon j is
+               the one translated by the shift).  Points below likewise.
 ``n_points``   int64, number of *crossing points* of the region: vertices of
                the region's boundary at which the boundary switches from
                running along polygon i's boundary to running along polygon
@@ -35,7 +39,8 @@ Fields of :class:`OverlapRegions` (flat arrays, one entry per region)
                (no switch) does not count.  One polygon inside the other, or
                identical polygons: 0.
 ``chord_x0, chord_y0, chord_x1, chord_y1``  the two crossing points of the
-               region that are farthest apart (NaN if ``n_points < 2``).
+               region that are farthest apart (NaN if ``n_points < 2``),
+               ordered lexicographically: x0 < x1, or x0 == x1 and y0 <= y1.
 ``chord``      their distance (NaN if ``n_points < 2``).
 ``edge_nx, edge_ny``  sum over the region's boundary edges lying on polygon
                i's boundary of (edge length x outward unit normal of i).
@@ -43,50 +48,78 @@ Fields of :class:`OverlapRegions` (flat arrays, one entry per region)
                An edge lying on both boundaries counts in both sums.  When no
                edge lies on both, ``edge_n + edge_j = 0`` (closed boundary).
 
-Method and why (measured on this machine, one core, numba 0.68, shapely 2.2;
-see ``benchmarks/bench_overlap.py`` / ``benchmarks/results/overlap.json``)
+Method and why (measured on this machine, one core, numba 0.68, shapely 2.2,
+``benchmarks/bench_overlap.py`` -> ``benchmarks/results/overlap.json``; random
+overlapping pairs of 10-20-vertex, ~1 km polygons at world coordinates ~3e4 m)
 --------------------------------------------------------------------------
 * convex x convex: Sutherland-Hodgman (SH) clipping of i by the half-planes
   of j, each output edge carrying two flag bits (lies on i's boundary / on
   j's boundary).  The flags give the edge-normal sums and the crossing
-  points (flag changes along the clipped ring) in the same pass.
-  Measured ~2.2 M pairs/s for overlapping 10-20-vertex pairs (more when many
-  pairs do not overlap: bounding-box rejection), versus ~33 k pairs/s for
-  batched shapely (``shapely.intersection`` on geometry arrays + explode +
-  area/centroid only, geometry construction not counted): ~65x.
-* any pair with a concave polygon: each polygon is decomposed once per call
-  into convex pieces (ear-clipping triangulation merged by Hertel-Mehlhorn,
-  typically 3-6 pieces for a 15-vertex floe); piece x piece is clipped with
-  the same flagged SH (with bounding-box culling); clipped pieces are grouped
-  into regions by union-find over pieces that share an interior boundary
-  segment of positive length (an edge carrying neither flag, i.e. a piece
-  diagonal, collinear with an oppositely directed one of another piece, with
-  overlapping extents); area and first moments are summed per region;
-  crossing points are found where a boundary fragment of one kind ends and
-  no fragment of the same kind continues from that point.
-  Measured ~110 k pairs/s for overlapping random star-shaped 10-20-vertex
-  pairs, versus ~25 k pairs/s for batched shapely: ~4x (and shapely does
-  not give crossing points or normals).
-  A numba Greiner-Hormann/Weiler-Atherton clipper was not written: its
-  degenerate cases (vertex on edge, collinear overlapping edges, identical
-  polygons) need symbolic perturbation or special-case labelling, whereas
-  SH on convex pieces handles all of them with one closed-half-plane test;
-  the decomposition cost is paid once per polygon per call, not per pair.
+  points (flag changes along the clipped ring) in the same pass.  Clip edges
+  whose half-plane contains the running bounding box are skipped; when a
+  clip line cuts the (convex) ring in two places the kept run is copied
+  without per-vertex branching.  ~0.9 M pairs/s (1.0 M with ``is_convex``
+  given) vs ~51 k pairs/s for batched shapely (``shapely.intersection`` on
+  geometry arrays, explode, area + centroid only, construction not
+  counted): ~18x.  A textbook area-only SH loop does ~1.7 M pairs/s on the
+  same pairs; the rest is the flags, crossing points, normals, tolerances.
+  (Boundary tracing, below, does ~0.7 M pairs/s on these convex pairs.)
+* a pair with a concave polygon, generic (the usual case): direct boundary
+  tracing in the manner of Greiner-Hormann.  All edge-edge crossings
+  (bounding-box culled) with their parameters along both rings; sort along
+  each ring; entries of i into j and exits alternate along both rings; each
+  unvisited entry starts a region ring: follow i to the next crossing, then
+  j to the next, ... back to the start (the intersection of two simple
+  polygons has no holes, so every traced ring is one region).  The visited
+  crossings are the region's crossing points; area, moments and normal sums
+  are accumulated along the way.  No crossing: one ring inside the other
+  (point-in-polygon) or disjoint.  The tracer gives up (-> next item) on
+  anything degenerate: a crossing within 1e-9 (relative) of an edge end,
+  nearly parallel edges (|sin| < 1e-6) that are not clearly apart, an odd
+  number of crossings or in/out not alternating.
+  0.43-0.56 M pairs/s (over runs on a shared machine) on random
+  star-shaped 10-20-vertex pairs (none degenerate) vs ~30 k pairs/s for
+  batched shapely: 14-18x.
+* degenerate pairs with a concave polygon (touching or collinear
+  overlapping edges, a vertex on the other's edge, identical polygons...):
+  convex decomposition.  The polygons involved are decomposed (ear
+  clipping, then Hertel-Mehlhorn merging into strictly convex pieces; ~5.9
+  pieces, ~2.5 us for a 15-vertex star) and piece x piece (bounding-box
+  culled) is clipped with the flagged SH; clipped pieces are grouped into
+  regions by union-find over pieces sharing an interior boundary segment of
+  positive length (an edge with neither flag, i.e. on a piece diagonal,
+  collinear with an oppositely directed one of another piece and
+  overlapping it); area and first moments are summed per region; crossing
+  points are where a region-boundary fragment of one kind (on i / on j /
+  on both) ends and no fragment of the same kind continues.  SH with a
+  closed half-plane test handles every coincidence without special cases.
+  ~78 k pairs/s on the star pairs when forced (``method="pieces"``,
+  decomposition included), ~120 k pairs/s with a cached decomposition:
+  2.6x / 4x shapely; this path was the first implementation and is kept as
+  the robust fallback.  Per pair (~15 piece clips): clipping ~5 us,
+  grouping ~1.7 us, crossings and output ~1 us.  Grid-aligned L/U/comb
+  pairs (6-12 vertices, 40 % of them degenerate): ~0.47 M pairs/s with the
+  default method vs ~66 k pairs/s for shapely.
 
 Robustness conventions
 ----------------------
-All tolerances are relative to ``S = pair extent + |world coordinates|``:
-a vertex within ``1e-14 S`` of a clip line counts as inside; a clipped
-piece whose mean width (2 area / perimeter) is below ``1e-14 S`` is a
-degenerate sliver and dropped (so touching polygons give no region, never
-NaN); edges within ``1e-13 S`` of a boundary line of the other polygon are
-flagged as lying on it.  Areas are therefore exact to ~``1e-14 S x
-perimeter``.  Polygons with fewer than 3 vertices give no regions.
-Limitations: polygons must be simple and counter-clockwise (a clockwise or
-self-intersecting polygon gives wrong areas, no error is raised); passing
-``is_convex=True`` for a concave polygon gives wrong results.  The kernel is
-serial (one thread); pairs are independent, so callers may split the pair
-list across processes.
+All tolerances are relative to ``S = pair extent + |world coordinates| +
+|shift|``: a vertex within ``4e-15 S`` of a clip line counts as inside; a
+clipped piece whose mean width (2 area / L1 perimeter) is below about that
+is a degenerate sliver and dropped (so polygons that only touch give no
+region, never a NaN); a kept edge within ``4e-14 S`` of a boundary line of
+the other polygon is flagged as lying on it; pieces sharing a diagonal are
+matched within ``1e-12 S``.  Areas are exact to ~``1e-14 S x perimeter``
+(test: 1e-9 relative vs shapely).  Polygons with fewer than 3 vertices
+give no regions.  In degenerate configurations the crossing points follow
+the definition above: a stretch where the two boundaries coincide adds its
+two end points (e.g. two equal-height overlapping rectangles: 4 points).
+
+Limitations: polygons must be simple and counter-clockwise (a clockwise
+polygon gives no or wrong regions, a self-intersecting one wrong areas, a
+NaN vertex meaningless (but finite) rows; no error is raised); passing ``is_convex=True`` for a
+concave polygon gives wrong results.  The kernels are serial (one thread); pairs are independent, so a
+caller may split the pair list across processes.
 """
 
 from __future__ import annotations
@@ -107,10 +140,15 @@ __all__ = [
 ]
 
 # Relative tolerances (multiplied by the pair scale S, see module docstring).
-_TOL_IN = 1e-14  # closed half-plane test slack; sliver (mean width) threshold
-_TOL_FLAG = 1e-13  # "edge lies on the other polygon's boundary line"
+_TOL_IN = 4e-15  # closed half-plane test slack; sliver (mean width) threshold
+_TOL_FLAG = 4e-14  # "edge lies on the other polygon's boundary line"
 _TOL_ADJ = 1e-12  # shared-diagonal test, zero-length edges, point matching
 _CONVEX_TOL = 1e-12  # relative turn tolerance in polygon_is_convex
+_CLEAN_SIN = 1e-12  # decomposition: drop vertices turning by less (nearly collinear)
+_DEC_SIN = 1e-8  # decomposition: ears and merged pieces turn by more at each vertex
+_DEC_NEAR = 1e-10  # decomposition: no vertex within this x edge length of an ear
+_GH_EPS_T = 1e-9  # boundary tracing: intersection this close to an edge end -> degenerate
+_GH_EPS_PAR = 1e-6  # boundary tracing: |sin| of edge angle below -> parallel, check separation
 
 _NFIELDS_F = 12  # area cx cy x0 y0 x1 y1 chord enx eny ejx ejy
 
@@ -255,21 +293,46 @@ def _cross3(px, py, a, b, c):
 
 
 @numba.njit(cache=True)
-def _in_tri(px, py, a, b, c, w):
-    """w inside or on the CCW triangle (a, b, c)."""
+def _turn(px, py, a, b, c):
+    """(cross, |ab|^2 |bc|^2) of the turn a -> b -> c."""
+    e1x = px[b] - px[a]
+    e1y = py[b] - py[a]
+    e2x = px[c] - px[b]
+    e2y = py[c] - py[b]
+    return e1x * e2y - e1y * e2x, (e1x * e1x + e1y * e1y) * (e2x * e2x + e2y * e2y)
+
+
+@numba.njit(cache=True)
+def _strict_left(px, py, a, b, c):
+    """a -> b -> c turns left by more than ~_DEC_SIN radians."""
+    cr, l2 = _turn(px, py, a, b, c)
+    return cr > 0.0 and cr * cr > _DEC_SIN * _DEC_SIN * l2
+
+
+@numba.njit(cache=True)
+def _near_tri(px, py, a, b, c, w):
+    """w inside the CCW triangle (a, b, c), on it, or within _DEC_NEAR x edge
+    length outside one of its edges."""
     xw = px[w]
     yw = py[w]
-    if (px[b] - px[a]) * (yw - py[a]) - (py[b] - py[a]) * (xw - px[a]) < 0.0:
+    ex = px[b] - px[a]
+    ey = py[b] - py[a]
+    if ex * (yw - py[a]) - ey * (xw - px[a]) < -_DEC_NEAR * (ex * ex + ey * ey):
         return False
-    if (px[c] - px[b]) * (yw - py[b]) - (py[c] - py[b]) * (xw - px[b]) < 0.0:
+    ex = px[c] - px[b]
+    ey = py[c] - py[b]
+    if ex * (yw - py[b]) - ey * (xw - px[b]) < -_DEC_NEAR * (ex * ex + ey * ey):
         return False
-    if (px[a] - px[c]) * (yw - py[c]) - (py[a] - py[c]) * (xw - px[c]) < 0.0:
+    ex = px[a] - px[c]
+    ey = py[a] - py[c]
+    if ex * (yw - py[c]) - ey * (xw - px[c]) < -_DEC_NEAR * (ex * ex + ey * ey):
         return False
     return True
 
 
 @numba.njit(cache=True)
-def _decompose_kernel(px, py, offsets, conv):
+def _decompose_kernel(px, py, offsets, conv, need):
+    """Pieces of the polygons with need[k] (the others get no piece)."""
     npoly = offsets.shape[0] - 1
     maxn = 3
     np_ub = 0
@@ -278,6 +341,8 @@ def _decompose_kernel(px, py, offsets, conv):
         n = offsets[k + 1] - offsets[k]
         if n > maxn:
             maxn = n
+        if not need[k]:
+            continue
         if conv[k]:
             np_ub += 1
             nv_ub += n
@@ -294,6 +359,8 @@ def _decompose_kernel(px, py, offsets, conv):
     prv = np.empty(maxn, dtype=np.int64)
     nxt = np.empty(maxn, dtype=np.int64)
     nbf = np.empty(maxn, dtype=np.int8)
+    lx = np.empty(maxn)  # cleaned ring, coordinates relative to its polygon's first vertex
+    ly = np.empty(maxn)
     ntmax = max(maxn - 2, 1)
     PV = np.empty((ntmax, maxn), dtype=np.int64)  # positions in cl
     PF = np.empty((ntmax, maxn), dtype=np.int8)
@@ -308,6 +375,9 @@ def _decompose_kernel(px, py, offsets, conv):
     for k in range(npoly):
         s = offsets[k]
         n = offsets[k + 1] - s
+        if not need[k]:
+            poff[k + 1] = npc
+            continue
         if conv[k]:
             for t in range(n):
                 vidx[nvt] = s + t
@@ -330,7 +400,8 @@ def _decompose_kernel(px, py, offsets, conv):
                 b = cl[t]
                 c = cl[(t + 1) % m]
                 dup = px[a] == px[b] and py[a] == py[b]
-                if dup or _cross3(px, py, a, b, c) == 0.0:
+                cr, l2 = _turn(px, py, a, b, c)
+                if dup or cr * cr <= _CLEAN_SIN * _CLEAN_SIN * l2:
                     for u in range(t, m - 1):
                         cl[u] = cl[u + 1]
                     m -= 1
@@ -340,7 +411,10 @@ def _decompose_kernel(px, py, offsets, conv):
         if m < 3:
             poff[k + 1] = npc
             continue
-        # ---- ear clipping on positions 0..m-1 of cl
+        # ---- ear clipping on positions 0..m-1 of cl (local coordinates lx, ly)
+        for t in range(m):
+            lx[t] = px[cl[t]] - px[s]
+            ly[t] = py[cl[t]] - py[s]
         for t in range(m):
             prv[t] = (t - 1 + m) % m
             nxt[t] = (t + 1) % m
@@ -359,17 +433,33 @@ def _decompose_kernel(px, py, offsets, conv):
             for _it in range(rem):
                 p = prv[vv]
                 q = nxt[vv]
-                if _cross3(px, py, cl[p], cl[vv], cl[q]) > 0.0:
+                if _strict_left(lx, ly, p, vv, q):
                     ear = True
+                    # triangle bbox, padded: cheap rejection of far vertices
+                    pad = _DEC_NEAR * (
+                        abs(lx[vv] - lx[p]) + abs(ly[vv] - ly[p]) + abs(lx[q] - lx[vv]) + abs(ly[q] - ly[vv])
+                    )
+                    tx0 = min(lx[p], lx[vv], lx[q]) - pad
+                    tx1 = max(lx[p], lx[vv], lx[q]) + pad
+                    ty0 = min(ly[p], ly[vv], ly[q]) - pad
+                    ty1 = max(ly[p], ly[vv], ly[q]) + pad
                     w = nxt[q]
                     while w != p:
-                        gw = cl[w]
+                        # every vertex is tested (not only reflex ones), with a
+                        # tolerance: a vertex on or next to the new diagonal
+                        # (collinear vertices, e.g. a comb's base line) would
+                        # make a T-junction between pieces
+                        xw = lx[w]
+                        yw = ly[w]
+                        if xw < tx0 or xw > tx1 or yw < ty0 or yw > ty1:
+                            w = nxt[w]
+                            continue
                         same = (
-                            (px[gw] == px[cl[p]] and py[gw] == py[cl[p]])
-                            or (px[gw] == px[cl[vv]] and py[gw] == py[cl[vv]])
-                            or (px[gw] == px[cl[q]] and py[gw] == py[cl[q]])
+                            (xw == lx[p] and yw == ly[p])
+                            or (xw == lx[vv] and yw == ly[vv])
+                            or (xw == lx[q] and yw == ly[q])
                         )
-                        if (not same) and _in_tri(px, py, cl[p], cl[vv], cl[q], gw):
+                        if (not same) and _near_tri(lx, ly, p, vv, q, w):
                             ear = False
                             break
                         w = nxt[w]
@@ -383,7 +473,7 @@ def _decompose_kernel(px, py, offsets, conv):
                 w = v
                 vv = v
                 for _it in range(rem):
-                    c = _cross3(px, py, cl[prv[w]], cl[w], cl[nxt[w]])
+                    c = _cross3(lx, ly, prv[w], w, nxt[w])
                     if c > best:
                         best = c
                         vv = w
@@ -454,13 +544,11 @@ def _decompose_kernel(px, py, offsets, conv):
                     # at w: prev(w) in b, w, next(w) in a
                     yw = PV[b, (eb - 1 + nbv) % nbv]
                     zw = PV[a, (e + 2) % na]
-                    # strictly convex: pieces never have 180-degree vertices, so a
-                    # piece meets any line through one of its edges only in that
-                    # edge (keeps the SH edge flags exact; see _clip)
-                    if (
-                        _cross3(px, py, cl[pu], cl[u], cl[xu]) > 0.0
-                        and _cross3(px, py, cl[yw], cl[w], cl[zw]) > 0.0
-                    ):
+                    # strictly convex (by more than _DEC_SIN): pieces have no
+                    # ~180-degree vertices, so a piece meets any line through one
+                    # of its edges only near that edge (keeps the SH edge flags
+                    # exact; see _clip)
+                    if _strict_left(lx, ly, pu, u, xu) and _strict_left(lx, ly, yw, w, zw):
                         cnt = 0
                         for t in range(na):
                             pos = (e + 1 + t) % na  # starts at w, ends at u
@@ -506,22 +594,38 @@ def _decompose_kernel(px, py, offsets, conv):
 
 
 @numba.njit(cache=True)
-def _clip(ax, ay, ak, n, bx, by, bk, cx, cy, ck, m, dbuf, tol_in, tol_flag):
-    """Clip ring (ax, ay, ak)[:n] by the convex CCW ring (cx, cy, ck)[:m].
+def _clip(W, K, n, cx, cy, ck, m, dbuf, tol_in, tol_flag):
+    """Clip the ring in buffer 0 by the convex CCW ring (cx, cy, ck)[:m].
 
-    ``ak[k]`` / ``ck[c]`` are flag bits of the edge starting at vertex k / c
-    (bit 0: on polygon i's boundary, bit 1: on polygon j's boundary).  The
-    result is in the a-buffers or, if the second return value is True, in
-    the b-buffers.  Returns (n_out, in_b).
+    Buffers: ``W[2 b], W[2 b + 1]`` are x, y and ``K[b]`` the edge flags of
+    buffer b (0 or 1); the subject is ``W[0:2, :n], K[0, :n]``.  Flags are
+    bits of the edge starting at a vertex (bit 0: on polygon i's boundary,
+    bit 1: on polygon j's boundary).  A kept subject edge whose both ends
+    lie within ``tol_flag`` of a clip edge's line gets that clip edge's flag
+    too (the clip ring must be strictly convex where its edges carry
+    different flags, so that the line meets the ring only in that edge).
+    Returns (n_out, b_out): the result is in buffer b_out.  Both buffers are
+    overwritten.  (Two fixed buffers indexed by parity instead of swapping
+    array variables: no reference counting in the loop.)
     """
-    cap = ax.shape[0]
-    in_b = False
-    sx = ax
-    sy = ay
-    sk = ak
-    tx = bx
-    ty = by
-    tk = bk
+    cap = W.shape[1]
+    src = 0
+    # bounding box of the running subject: lets whole clip edges be skipped
+    xmin = W[0, 0]
+    xmax = W[0, 0]
+    ymin = W[1, 0]
+    ymax = W[1, 0]
+    for k in range(1, n):
+        x = W[0, k]
+        y = W[1, k]
+        if x < xmin:
+            xmin = x
+        elif x > xmax:
+            xmax = x
+        if y < ymin:
+            ymin = y
+        elif y > ymax:
+            ymax = y
     for c in range(m):
         c1 = c + 1
         if c1 == m:
@@ -530,91 +634,169 @@ def _clip(ax, ay, ak, n, bx, by, bk, cx, cy, ck, m, dbuf, tol_in, tol_flag):
         c0y = cy[c]
         ex = cx[c1] - c0x
         ey = cy[c1] - c0y
-        elen = math.sqrt(ex * ex + ey * ey)
+        elen = abs(ex) + abs(ey)  # L1 length: tolerances are only fuzzy bounds
         if elen == 0.0:
             continue
-        inv = 1.0 / elen
+        thr_in = tol_in * elen  # the signed distances below are scaled by |e|
+        thr_fl = tol_flag * elen
+        # min over the subject's bbox of the (scaled) signed distance
+        dmin = ex * ((ymin if ex >= 0.0 else ymax) - c0y) - ey * ((xmax if ey >= 0.0 else xmin) - c0x)
+        if dmin > thr_fl:
+            continue  # subject strictly inside this half-plane, nothing to flag
         fb = ck[c]
+        rx = 2 * src
+        ry = rx + 1
+        dst = 1 - src
+        tx = 2 * dst
+        ty = tx + 1
         n_in = 0
+        n_tr = 0  # number of inside/outside transitions around the ring
+        entry = 0
+        prev_in = (ex * (W[ry, n - 1] - c0y) - ey * (W[rx, n - 1] - c0x)) >= -thr_in
         for k in range(n):
-            d = (ex * (sy[k] - c0y) - ey * (sx[k] - c0x)) * inv
+            d = ex * (W[ry, k] - c0y) - ey * (W[rx, k] - c0x)
             dbuf[k] = d
-            if d >= -tol_in:
-                n_in += 1
+            cur_in = d >= -thr_in
+            # branch-free bookkeeping (the in/out pattern is unpredictable)
+            n_in += cur_in
+            n_tr += cur_in != prev_in
+            entry = k if (cur_in and not prev_in) else entry
+            prev_in = cur_in
         if n_in == 0:
-            return 0, in_b
+            return 0, src
         if n_in == n:
             if fb != 0:
                 for k in range(n):
                     k1 = k + 1
                     if k1 == n:
                         k1 = 0
-                    if abs(dbuf[k]) <= tol_flag and abs(dbuf[k1]) <= tol_flag:
-                        sk[k] = sk[k] | fb
+                    if abs(dbuf[k]) <= thr_fl and abs(dbuf[k1]) <= thr_fl:
+                        K[src, k] = K[src, k] | fb
             continue
+        if n_tr == 2 and n_in + 2 <= cap:
+            # convex case: one contiguous run of inside vertices, starting at
+            # `entry`: entry point, the run, exit point (branch-light path)
+            kp = entry - 1 if entry > 0 else n - 1
+            ds = dbuf[kp]
+            de = dbuf[entry]
+            t = ds / (ds - de)
+            t = min(max(t, 0.0), 1.0)
+            x = W[rx, kp] + t * (W[rx, entry] - W[rx, kp])
+            y = W[ry, kp] + t * (W[ry, entry] - W[ry, kp])
+            W[tx, 0] = x
+            W[ty, 0] = y
+            K[dst, 0] = K[src, kp]
+            xmin = x
+            xmax = x
+            ymin = y
+            ymax = y
+            k = entry
+            for r in range(n_in):
+                k1 = k + 1
+                if k1 == n:
+                    k1 = 0
+                x = W[rx, k]
+                y = W[ry, k]
+                lab = K[src, k]
+                if fb != 0 and r + 1 < n_in and abs(dbuf[k]) <= thr_fl and abs(dbuf[k1]) <= thr_fl:
+                    lab = lab | fb
+                W[tx, r + 1] = x
+                W[ty, r + 1] = y
+                K[dst, r + 1] = lab
+                xmin = min(xmin, x)
+                xmax = max(xmax, x)
+                ymin = min(ymin, y)
+                ymax = max(ymax, y)
+                k = k1
+            # k is now the first outside vertex after the run; exit on (kl -> k)
+            kl = k - 1 if k > 0 else n - 1
+            ds = dbuf[kl]
+            de = dbuf[k]
+            t = ds / (ds - de)
+            t = min(max(t, 0.0), 1.0)
+            x = W[rx, kl] + t * (W[rx, k] - W[rx, kl])
+            y = W[ry, kl] + t * (W[ry, k] - W[ry, kl])
+            W[tx, n_in + 1] = x
+            W[ty, n_in + 1] = y
+            K[dst, n_in + 1] = fb
+            xmin = min(xmin, x)
+            xmax = max(xmax, x)
+            ymin = min(ymin, y)
+            ymax = max(ymax, y)
+            n = n_in + 2
+            src = dst
+            continue
+        # general case (rounding made the ring slightly non-convex)
         out = 0
+        xmin = np.inf
+        xmax = -np.inf
+        ymin = np.inf
+        ymax = -np.inf
         for k in range(n):
             k1 = k + 1
             if k1 == n:
                 k1 = 0
             ds = dbuf[k]
             de = dbuf[k1]
-            if ds >= -tol_in:
-                lab = sk[k]
-                if de >= -tol_in:
-                    if fb != 0 and abs(ds) <= tol_flag and abs(de) <= tol_flag:
+            if ds >= -thr_in:
+                if out + 1 >= cap:
+                    break  # cannot happen for convex input; guard only
+                lab = K[src, k]
+                x = W[rx, k]
+                y = W[ry, k]
+                xmin = min(xmin, x)
+                xmax = max(xmax, x)
+                ymin = min(ymin, y)
+                ymax = max(ymax, y)
+                if de >= -thr_in:
+                    if fb != 0 and abs(ds) <= thr_fl and abs(de) <= thr_fl:
                         lab = lab | fb
-                    if out < cap:
-                        tx[out] = sx[k]
-                        ty[out] = sy[k]
-                        tk[out] = lab
-                        out += 1
+                    W[tx, out] = x
+                    W[ty, out] = y
+                    K[dst, out] = lab
+                    out += 1
                 else:
                     t = ds / (ds - de)
-                    if t < 0.0:
-                        t = 0.0
-                    elif t > 1.0:
-                        t = 1.0
-                    if out + 1 < cap:
-                        tx[out] = sx[k]
-                        ty[out] = sy[k]
-                        tk[out] = lab
-                        out += 1
-                        tx[out] = sx[k] + t * (sx[k1] - sx[k])
-                        ty[out] = sy[k] + t * (sy[k1] - sy[k])
-                        tk[out] = fb
-                        out += 1
-            elif de >= -tol_in:
-                t = ds / (ds - de)
-                if t < 0.0:
-                    t = 0.0
-                elif t > 1.0:
-                    t = 1.0
-                if out < cap:
-                    tx[out] = sx[k] + t * (sx[k1] - sx[k])
-                    ty[out] = sy[k] + t * (sy[k1] - sy[k])
-                    tk[out] = sk[k]
+                    t = min(max(t, 0.0), 1.0)
+                    W[tx, out] = x
+                    W[ty, out] = y
+                    K[dst, out] = lab
                     out += 1
+                    x = x + t * (W[rx, k1] - x)
+                    y = y + t * (W[ry, k1] - y)
+                    W[tx, out] = x
+                    W[ty, out] = y
+                    K[dst, out] = fb
+                    out += 1
+                    xmin = min(xmin, x)
+                    xmax = max(xmax, x)
+                    ymin = min(ymin, y)
+                    ymax = max(ymax, y)
+            elif de >= -thr_in:
+                if out >= cap:
+                    break
+                t = ds / (ds - de)
+                t = min(max(t, 0.0), 1.0)
+                x = W[rx, k] + t * (W[rx, k1] - W[rx, k])
+                y = W[ry, k] + t * (W[ry, k1] - W[ry, k])
+                W[tx, out] = x
+                W[ty, out] = y
+                K[dst, out] = K[src, k]
+                out += 1
+                xmin = min(xmin, x)
+                xmax = max(xmax, x)
+                ymin = min(ymin, y)
+                ymax = max(ymax, y)
         n = out
+        src = dst
         if n < 3:
-            return 0, in_b
-        # swap buffers
-        in_b = not in_b
-        ux = sx
-        uy = sy
-        uk = sk
-        sx = tx
-        sy = ty
-        sk = tk
-        tx = ux
-        ty = uy
-        tk = uk
-    return n, in_b
+            return 0, src
+    return n, src
 
 
 @numba.njit(cache=True)
 def _area_moments(x, y, n):
-    """(area, area*cx, area*cy, perimeter) of ring (x, y)[:n], frame of x, y."""
+    """(area, area*cx, area*cy, L1 perimeter) of ring (x, y)[:n], frame of x, y."""
     x0 = x[0]
     y0 = y[0]
     a2 = 0.0
@@ -633,7 +815,7 @@ def _area_moments(x, y, n):
         a2 += cr
         sx += (xa + xb) * cr
         sy += (ya + yb) * cr
-        per += math.sqrt((xb - xa) * (xb - xa) + (yb - ya) * (yb - ya))
+        per += abs(xb - xa) + abs(yb - ya)
     area = 0.5 * a2
     if a2 != 0.0:
         return area, area * x0 + sx / 6.0, area * y0 + sy / 6.0, per
@@ -721,6 +903,11 @@ def _write_region(outf, outi, row, p, area, mx, my, ox, oy, cpx, cpy, ncp, enx, 
                     best = d2
                     bi = a
                     bj = b
+        # canonical order: lexicographic in (x, y)
+        if cpx[bj] < cpx[bi] or (cpx[bj] == cpx[bi] and cpy[bj] < cpy[bi]):
+            t = bi
+            bi = bj
+            bj = t
         outf[row, 3] = cpx[bi] + ox
         outf[row, 4] = cpy[bi] + oy
         outf[row, 5] = cpx[bj] + ox
@@ -736,15 +923,9 @@ def _write_region(outf, outi, row, p, area, mx, my, ox, oy, cpx, cpy, ncp, enx, 
 
 
 @numba.njit(cache=True)
-def _shared_segment(ax0, ay0, ax1, ay1, bx0, by0, bx1, by1, tol):
-    """Edges a and b are collinear (within tol), opposite, overlapping > tol."""
-    dx = ax1 - ax0
-    dy = ay1 - ay0
-    ln = math.sqrt(dx * dx + dy * dy)
-    if ln <= tol:
-        return False
-    ux = dx / ln
-    uy = dy / ln
+def _shared_segment(ax0, ay0, ux, uy, ln, bx0, by0, bx1, by1, tol):
+    """Edge a (start, unit direction, length) and edge b are collinear within
+    tol, oppositely directed, and overlap by more than tol."""
     rx0 = bx0 - ax0
     ry0 = by0 - ay0
     rx1 = bx1 - ax0
@@ -776,6 +957,13 @@ def _grow_f1(a, n):
 
 
 @numba.njit(cache=True)
+def _grow_f2(a, n):
+    b = np.empty((n, a.shape[1]), dtype=np.float64)
+    b[: a.shape[0]] = a
+    return b
+
+
+@numba.njit(cache=True)
 def _grow_i1(a, n):
     b = np.empty(n, dtype=np.int64)
     b[: a.shape[0]] = a
@@ -790,6 +978,240 @@ def _grow_b1(a, n):
 
 
 # --------------------------------------------------------------------------
+# Direct boundary tracing for generic pairs (Greiner-Hormann style)
+# --------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _acc_point(acc, x, y, kind):
+    """Append point (x, y) to the ring accumulated in acc (see _trace_regions);
+    the segment from the previous point lies on polygon i (kind 1) or j (2)."""
+    xp = acc[8]
+    yp = acc[9]
+    cr = xp * y - x * yp
+    acc[0] += cr
+    acc[1] += (xp + x) * cr
+    acc[2] += (yp + y) * cr
+    dx = x - xp
+    dy = y - yp
+    acc[3] += abs(dx) + abs(dy)
+    if kind == 1:
+        acc[4] += dy
+        acc[5] -= dx
+    else:
+        acc[6] += dy
+        acc[7] -= dx
+    acc[8] = x
+    acc[9] = y
+
+
+@numba.njit(cache=True)
+def _point_in_ring(x, y, rx, ry, n):
+    inside = False
+    for e in range(n):
+        e1 = e + 1
+        if e1 == n:
+            e1 = 0
+        y0 = ry[e]
+        y1 = ry[e1]
+        if (y0 > y) != (y1 > y):
+            xi = rx[e] + (y - y0) * (rx[e1] - rx[e]) / (y1 - y0)
+            if x < xi:
+                inside = not inside
+    return inside
+
+
+@numba.njit(cache=True)
+def _trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc, cpx, cpy):
+    """Overlap regions of rings a (ni) and b (nj) by tracing their boundaries.
+
+    For generic configurations only: returns -1 as soon as anything is
+    degenerate (an intersection within _GH_EPS_T of an edge end, nearly
+    parallel edges that are not clearly apart, inconsistent in/out order),
+    and the caller then uses the convex-piece path.  Returns -2 if the
+    scratch arrays are too small (caller grows them and retries), else the
+    number of regions R: ``rg[r] = (2 area, 6 Sx, 6 Sy, L1 perimeter, enx,
+    eny, ejx, ejy, ., ., ox, oy)`` (moments about the ring origin (ox, oy))
+    and crossing points ``cpx, cpy[rc[r, 0]:rc[r, 1]]``.
+    """
+    cap = ix_f.shape[0]
+    rcap = rg.shape[0]
+    for e in range(nj):
+        e1 = e + 1
+        if e1 == nj:
+            e1 = 0
+        ebb[e, 0] = min(bx[e], bx[e1]) - tol_len
+        ebb[e, 1] = min(by[e], by[e1]) - tol_len
+        ebb[e, 2] = max(bx[e], bx[e1]) + tol_len
+        ebb[e, 3] = max(by[e], by[e1]) + tol_len
+    eps = _GH_EPS_T
+    k = 0
+    for a in range(ni):
+        a1 = a + 1
+        if a1 == ni:
+            a1 = 0
+        x0 = ax[a]
+        y0 = ay[a]
+        rx = ax[a1] - x0
+        ry = ay[a1] - y0
+        xa0 = min(x0, ax[a1])
+        xa1 = max(x0, ax[a1])
+        ya0 = min(y0, ay[a1])
+        ya1 = max(y0, ay[a1])
+        rl = abs(rx) + abs(ry)
+        for b in range(nj):
+            if ebb[b, 0] > xa1 or ebb[b, 2] < xa0 or ebb[b, 1] > ya1 or ebb[b, 3] < ya0:
+                continue
+            b1 = b + 1
+            if b1 == nj:
+                b1 = 0
+            sx = bx[b1] - bx[b]
+            sy = by[b1] - by[b]
+            qx = bx[b] - x0
+            qy = by[b] - y0
+            den = rx * sy - ry * sx
+            if abs(den) <= _GH_EPS_PAR * rl * (abs(sx) + abs(sy)):
+                # (nearly) parallel: fine only if clearly apart
+                d0 = rx * qy - ry * qx
+                d1 = rx * (by[b1] - y0) - ry * (bx[b1] - x0)
+                thr = tol_len * rl
+                if (d0 > thr and d1 > thr) or (d0 < -thr and d1 < -thr):
+                    continue
+                return -1
+            t = (qx * sy - qy * sx) / den
+            u = (qx * ry - qy * rx) / den
+            if t < -eps or t > 1.0 + eps or u < -eps or u > 1.0 + eps:
+                continue
+            if t < eps or t > 1.0 - eps or u < eps or u > 1.0 - eps:
+                return -1
+            if k >= cap:
+                return -2
+            ix_f[k, 0] = a + t  # position along ring a
+            ix_f[k, 1] = b + u  # position along ring b
+            ix_f[k, 2] = x0 + t * rx
+            ix_f[k, 3] = y0 + t * ry
+            ix_i[k, 0] = a
+            ix_i[k, 1] = b
+            ix_i[k, 2] = 1 if den < 0.0 else 0  # ring a enters ring b here
+            k += 1
+    if k == 0:
+        # no boundary contact: one inside the other, or disjoint
+        if _point_in_ring(ax[0], ay[0], bx, by, nj):
+            src = 0
+        elif _point_in_ring(bx[0], by[0], ax, ay, ni):
+            src = 1
+        else:
+            return 0
+        for f in range(12):
+            rg[0, f] = 0.0
+        if src == 0:
+            rg[0, 10] = ax[0]
+            rg[0, 11] = ay[0]
+            rg[0, 8] = 0.0
+            rg[0, 9] = 0.0
+            for t in range(1, ni + 1):
+                tt = t if t < ni else 0
+                _acc_point(rg[0], ax[tt] - ax[0], ay[tt] - ay[0], 1)
+        else:
+            rg[0, 10] = bx[0]
+            rg[0, 11] = by[0]
+            for t in range(1, nj + 1):
+                tt = t if t < nj else 0
+                _acc_point(rg[0], bx[tt] - bx[0], by[tt] - by[0], 2)
+        rc[0, 0] = 0
+        rc[0, 1] = 0
+        return 1
+    if k & 1:
+        return -1
+    # order of the intersections along each ring (insertion sort, k is small)
+    for q in range(k):
+        ordA[q] = q
+        ordB[q] = q
+    for q in range(1, k):
+        v = ordA[q]
+        key = ix_f[v, 0]
+        r = q - 1
+        while r >= 0 and ix_f[ordA[r], 0] > key:
+            ordA[r + 1] = ordA[r]
+            r -= 1
+        ordA[r + 1] = v
+        v = ordB[q]
+        key = ix_f[v, 1]
+        r = q - 1
+        while r >= 0 and ix_f[ordB[r], 1] > key:
+            ordB[r + 1] = ordB[r]
+            r -= 1
+        ordB[r + 1] = v
+    for q in range(k):
+        q1 = q + 1 if q + 1 < k else 0
+        if ix_i[ordA[q], 2] == ix_i[ordA[q1], 2] or ix_i[ordB[q], 2] == ix_i[ordB[q1], 2]:
+            return -1  # entries and exits must alternate along both rings
+        posA[ordA[q]] = q
+        posB[ordB[q]] = q
+        vis[q] = False
+    # trace: from an entry of a into b, follow a to the next intersection (an
+    # exit), then b to the next intersection (an entry), ... back to the start
+    nring = 0
+    ncp = 0
+    for q0 in range(k):
+        s0 = ordA[q0]
+        if ix_i[s0, 2] == 0 or vis[s0]:
+            continue
+        if nring >= rcap:
+            return -2
+        acc = rg[nring]
+        for f in range(12):
+            acc[f] = 0.0
+        xr = ix_f[s0, 2]
+        yr = ix_f[s0, 3]
+        acc[10] = xr
+        acc[11] = yr
+        rc[nring, 0] = ncp
+        cur = s0
+        steps = 0
+        while True:
+            vis[cur] = True
+            cpx[ncp] = ix_f[cur, 2]
+            cpy[ncp] = ix_f[cur, 3]
+            ncp += 1
+            # along ring a (inside b)
+            nx = ordA[posA[cur] + 1 if posA[cur] + 1 < k else 0]
+            e = ix_i[cur, 0]
+            if not (ix_i[nx, 0] == e and ix_f[nx, 0] > ix_f[cur, 0]):
+                while True:
+                    e = e + 1 if e + 1 < ni else 0
+                    _acc_point(acc, ax[e] - xr, ay[e] - yr, 1)
+                    if e == ix_i[nx, 0]:
+                        break
+            _acc_point(acc, ix_f[nx, 2] - xr, ix_f[nx, 3] - yr, 1)
+            if vis[nx] or ix_i[nx, 2] != 0:
+                return -1
+            vis[nx] = True
+            cpx[ncp] = ix_f[nx, 2]
+            cpy[ncp] = ix_f[nx, 3]
+            ncp += 1
+            # along ring b (inside a)
+            nb = ordB[posB[nx] + 1 if posB[nx] + 1 < k else 0]
+            e = ix_i[nx, 1]
+            if not (ix_i[nb, 1] == e and ix_f[nb, 1] > ix_f[nx, 1]):
+                while True:
+                    e = e + 1 if e + 1 < nj else 0
+                    _acc_point(acc, bx[e] - xr, by[e] - yr, 2)
+                    if e == ix_i[nb, 1]:
+                        break
+            _acc_point(acc, ix_f[nb, 2] - xr, ix_f[nb, 3] - yr, 2)
+            cur = nb
+            if cur == s0:
+                break
+            steps += 1
+            if vis[cur] or ix_i[cur, 2] == 0 or steps > k:
+                return -1
+        rc[nring, 1] = ncp
+        nring += 1
+    return nring
+
+
+# --------------------------------------------------------------------------
 # Main kernel
 # --------------------------------------------------------------------------
 
@@ -798,11 +1220,15 @@ def _grow_b1(a, n):
 def _overlap_kernel(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
     dpoff, dvoff, dvidx, dvbnd, qbb, min_area, start, outf, outi, out_n,
+    use_trace, have_dec, pending,
 ):
     """Fill outf/outi from row out_n on, pairs start.. ; returns (next_pair, out_n).
 
     Stops early (next_pair < n_pairs) when the output arrays are full; the
-    caller grows them and calls again from next_pair.
+    caller grows them and calls again from next_pair.  Pairs with a concave
+    polygon are first tried by boundary tracing (if use_trace); degenerate
+    ones go to the convex-piece path, or, without a decomposition
+    (have_dec False), are flagged in ``pending`` for a second call.
     """
     n_pairs = pair_i.shape[0]
     cap_out = outf.shape[0]
@@ -813,12 +1239,8 @@ def _overlap_kernel(
         if nk > maxv:
             maxv = nk
     wcap = 4 * maxv + 16
-    ax = np.empty(wcap)
-    ay = np.empty(wcap)
-    ak = np.empty(wcap, dtype=np.int8)
-    bx = np.empty(wcap)
-    by = np.empty(wcap)
-    bk = np.empty(wcap, dtype=np.int8)
+    W = np.empty((4, wcap))  # two SH ping-pong buffers (x, y rows)
+    K = np.empty((2, wcap), dtype=np.int8)
     dbuf = np.empty(wcap)
     qx = np.empty(maxv)
     qy = np.empty(maxv)
@@ -834,6 +1256,9 @@ def _overlap_kernel(
     e_y0 = np.empty(scap)
     e_x1 = np.empty(scap)
     e_y1 = np.empty(scap)
+    e_ux = np.empty(scap)
+    e_uy = np.empty(scap)
+    e_ln = np.empty(scap)
     e_o = np.empty(scap, dtype=np.int64)  # owner piece / region
     e_k = np.empty(scap, dtype=np.int8)
     c_x = np.empty(scap)  # crossing points of a pair
@@ -850,8 +1275,28 @@ def _overlap_kernel(
     r_mx = np.empty(pcap)
     r_my = np.empty(pcap)
     r_n = np.empty((pcap, 4))
+    st_bb = np.empty((pcap, 4))  # piece bounding boxes (+ tol_adj)
+    ie_start = np.empty(pcap + 1, dtype=np.int64)  # interior edges of piece q
     rcx = np.empty(scap)
     rcy = np.empty(scap)
+    # boundary-tracing scratch (grown on demand)
+    gax = np.empty(maxv)
+    gay = np.empty(maxv)
+    gbx = np.empty(maxv)
+    gby = np.empty(maxv)
+    ebb = np.empty((maxv, 4))
+    icap = 64
+    ix_f = np.empty((icap, 4))
+    ix_i = np.empty((icap, 3), dtype=np.int64)
+    ordA = np.empty(icap, dtype=np.int64)
+    ordB = np.empty(icap, dtype=np.int64)
+    posA = np.empty(icap, dtype=np.int64)
+    posB = np.empty(icap, dtype=np.int64)
+    vis = np.empty(icap, dtype=np.bool_)
+    rg = np.empty((icap, 12))
+    rc = np.empty((icap, 2), dtype=np.int64)
+    gcx = np.empty(icap)
+    gcy = np.empty(icap)
 
     for p in range(start, n_pairs):
         i = pair_i[p]
@@ -885,26 +1330,21 @@ def _overlap_kernel(
         if conv[i] and conv[j]:
             # ---------------- convex x convex fast path
             for t in range(ni):
-                ax[t] = px[si + t] - ox
-                ay[t] = py[si + t] - oy
-                ak[t] = 1
+                W[0, t] = px[si + t] - ox
+                W[1, t] = py[si + t] - oy
+                K[0, t] = 1
             for t in range(nj):
                 qx[t] = px[sj + t] + sx - ox
                 qy[t] = py[sj + t] + sy - oy
                 qk[t] = 2
-            n_out, in_b = _clip(ax, ay, ak, ni, bx, by, bk, qx, qy, qk, nj, dbuf, tol_in, tol_flag)
+            n_out, rb = _clip(W, K, ni, qx, qy, qk, nj, dbuf, tol_in, tol_flag)
             if n_out < 3:
                 continue
-            if in_b:
-                rx = bx
-                ry = by
-                rk = bk
-            else:
-                rx = ax
-                ry = ay
-                rk = ak
+            rx = W[2 * rb]
+            ry = W[2 * rb + 1]
+            rk = K[rb]
             area, mx, my, per = _area_moments(rx, ry, n_out)
-            if area <= 0.5 * tol_in * per or area <= min_area:
+            if not (area > 0.5 * tol_in * per and area > min_area):  # also drops NaN
                 continue
             ncp = _walk_crossings(rx, ry, rk, n_out, tol_adj, cpx, cpy)
             enx, eny, ejx, ejy = _edge_sums(rx, ry, rk, n_out)
@@ -912,6 +1352,58 @@ def _overlap_kernel(
                 return p, out_n
             _write_region(outf, outi, out_n, p, area, mx, my, ox, oy, cpx, cpy, ncp, enx, eny, ejx, ejy)
             out_n += 1
+            continue
+
+        if use_trace:
+            # ---------------- generic pair: trace the two boundaries directly
+            for t in range(ni):
+                gax[t] = px[si + t] - ox
+                gay[t] = py[si + t] - oy
+            for t in range(nj):
+                gbx[t] = px[sj + t] + sx - ox
+                gby[t] = py[sj + t] + sy - oy
+            while True:
+                nring = _trace_regions(
+                    gax, gay, ni, gbx, gby, nj, tol_adj, ebb, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc, gcx, gcy
+                )
+                if nring != -2:
+                    break
+                icap *= 2
+                ix_f = np.empty((icap, 4))
+                ix_i = np.empty((icap, 3), dtype=np.int64)
+                ordA = np.empty(icap, dtype=np.int64)
+                ordB = np.empty(icap, dtype=np.int64)
+                posA = np.empty(icap, dtype=np.int64)
+                posB = np.empty(icap, dtype=np.int64)
+                vis = np.empty(icap, dtype=np.bool_)
+                rg = np.empty((icap, 12))
+                rc = np.empty((icap, 2), dtype=np.int64)
+                gcx = np.empty(icap)
+                gcy = np.empty(icap)
+            if nring >= 0:
+                nkeep = 0
+                for r in range(nring):
+                    area = 0.5 * rg[r, 0]
+                    if area > 0.5 * tol_in * rg[r, 3] and area > min_area:
+                        nkeep += 1
+                if out_n + nkeep > cap_out:
+                    return p, out_n
+                for r in range(nring):
+                    area = 0.5 * rg[r, 0]
+                    if not (area > 0.5 * tol_in * rg[r, 3] and area > min_area):
+                        continue
+                    mx = area * rg[r, 10] + rg[r, 1] / 6.0
+                    my = area * rg[r, 11] + rg[r, 2] / 6.0
+                    c0 = rc[r, 0]
+                    c1 = rc[r, 1]
+                    _write_region(
+                        outf, outi, out_n, p, area, mx, my, ox, oy, gcx[c0:c1], gcy[c0:c1], c1 - c0,
+                        rg[r, 4], rg[r, 5], rg[r, 6], rg[r, 7],
+                    )
+                    out_n += 1
+                continue
+        if not have_dec:
+            pending[p] = True
             continue
 
         # ---------------- general path: convex pieces x convex pieces
@@ -943,27 +1435,22 @@ def _overlap_kernel(
                     continue
                 for t in range(na):
                     v = dvidx[va + t]
-                    ax[t] = px[v] - ox
-                    ay[t] = py[v] - oy
-                    ak[t] = dvbnd[va + t]
+                    W[0, t] = px[v] - ox
+                    W[1, t] = py[v] - oy
+                    K[0, t] = dvbnd[va + t]
                 for t in range(nb_):
                     v = dvidx[vb + t]
                     qx[t] = px[v] + sx - ox
                     qy[t] = py[v] + sy - oy
                     qk[t] = 2 * dvbnd[vb + t]
-                n_out, in_b = _clip(ax, ay, ak, na, bx, by, bk, qx, qy, qk, nb_, dbuf, tol_in, tol_flag)
+                n_out, rb = _clip(W, K, na, qx, qy, qk, nb_, dbuf, tol_in, tol_flag)
                 if n_out < 3:
                     continue
-                if in_b:
-                    rx = bx
-                    ry = by
-                    rk = bk
-                else:
-                    rx = ax
-                    ry = ay
-                    rk = ak
+                rx = W[2 * rb]
+                ry = W[2 * rb + 1]
+                rk = K[rb]
                 area, mx, my, per = _area_moments(rx, ry, n_out)
-                if area <= 0.5 * tol_in * per:
+                if not (area > 0.5 * tol_in * per):  # sliver (or NaN input)
                     continue
                 # store the piece
                 if sused + n_out > scap:
@@ -975,6 +1462,9 @@ def _overlap_kernel(
                     e_y0 = np.empty(ncap)
                     e_x1 = np.empty(ncap)
                     e_y1 = np.empty(ncap)
+                    e_ux = np.empty(ncap)
+                    e_uy = np.empty(ncap)
+                    e_ln = np.empty(ncap)
                     e_o = np.empty(ncap, dtype=np.int64)
                     e_k = np.empty(ncap, dtype=np.int8)
                     c_x = np.empty(ncap)
@@ -995,11 +1485,27 @@ def _overlap_kernel(
                     r_mx = np.empty(ncap)
                     r_my = np.empty(ncap)
                     r_n = np.empty((ncap, 4))
+                    st_bb = _grow_f2(st_bb, ncap)
+                    ie_start = np.empty(ncap + 1, dtype=np.int64)
                     pcap = ncap
+                bx0 = np.inf
+                by0 = np.inf
+                bx1 = -np.inf
+                by1 = -np.inf
                 for t in range(n_out):
-                    st_x[sused + t] = rx[t]
-                    st_y[sused + t] = ry[t]
+                    x = rx[t]
+                    y = ry[t]
+                    st_x[sused + t] = x
+                    st_y[sused + t] = y
                     st_k[sused + t] = rk[t]
+                    bx0 = min(bx0, x)
+                    by0 = min(by0, y)
+                    bx1 = max(bx1, x)
+                    by1 = max(by1, y)
+                st_bb[nst, 0] = bx0 - tol_adj
+                st_bb[nst, 1] = by0 - tol_adj
+                st_bb[nst, 2] = bx1 + tol_adj
+                st_bb[nst, 3] = by1 + tol_adj
                 st_off[nst] = sused
                 sused += n_out
                 st_off[nst + 1] = sused
@@ -1011,7 +1517,7 @@ def _overlap_kernel(
             continue
         if nst == 1:
             area = st_a[0]
-            if area <= min_area:
+            if not (area > min_area):
                 continue
             ncp = _walk_crossings(st_x, st_y, st_k, sused, tol_adj, cpx, cpy)
             enx, eny, ejx, ejy = _edge_sums(st_x, st_y, st_k, sused)
@@ -1026,6 +1532,7 @@ def _overlap_kernel(
             parent[q] = q
         ne = 0
         for q in range(nst):
+            ie_start[q] = ne
             s0 = st_off[q]
             nq = st_off[q + 1] - s0
             for t in range(nq):
@@ -1040,25 +1547,49 @@ def _overlap_kernel(
                 y1 = st_y[s0 + t1]
                 if abs(x1 - x0) + abs(y1 - y0) <= tol_adj:
                     continue
+                ln = math.sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0))
                 e_x0[ne] = x0
                 e_y0[ne] = y0
                 e_x1[ne] = x1
                 e_y1[ne] = y1
+                e_ux[ne] = (x1 - x0) / ln
+                e_uy[ne] = (y1 - y0) / ln
+                e_ln[ne] = ln
                 e_o[ne] = q
                 ne += 1
-        for e1 in range(ne):
-            q1 = e_o[e1]
-            for e2 in range(e1 + 1, ne):
-                q2 = e_o[e2]
-                if q1 == q2:
+        ie_start[nst] = ne
+        for q1 in range(nst):
+            if ie_start[q1] == ie_start[q1 + 1]:
+                continue
+            for q2 in range(q1 + 1, nst):
+                if ie_start[q2] == ie_start[q2 + 1]:
+                    continue
+                if (
+                    st_bb[q1, 2] < st_bb[q2, 0]
+                    or st_bb[q2, 2] < st_bb[q1, 0]
+                    or st_bb[q1, 3] < st_bb[q2, 1]
+                    or st_bb[q2, 3] < st_bb[q1, 1]
+                ):
                     continue
                 r1 = _find(parent, q1)
                 r2 = _find(parent, q2)
                 if r1 == r2:
                     continue
-                if _shared_segment(
-                    e_x0[e1], e_y0[e1], e_x1[e1], e_y1[e1], e_x0[e2], e_y0[e2], e_x1[e2], e_y1[e2], tol_adj
-                ):
+                found = False
+                for e1 in range(ie_start[q1], ie_start[q1 + 1]):
+                    ux = e_ux[e1]
+                    uy = e_uy[e1]
+                    for e2 in range(ie_start[q2], ie_start[q2 + 1]):
+                        if ux * e_ux[e2] + uy * e_uy[e2] > -0.9:
+                            continue
+                        if _shared_segment(
+                            e_x0[e1], e_y0[e1], ux, uy, e_ln[e1], e_x0[e2], e_y0[e2], e_x1[e2], e_y1[e2], tol_adj
+                        ):
+                            found = True
+                            break
+                    if found:
+                        break
+                if found:
                     if r1 < r2:
                         parent[r2] = r1
                     else:
@@ -1146,7 +1677,7 @@ def _overlap_kernel(
         if out_n + nkeep > cap_out:
             return p, out_n
         for r in range(nreg):
-            if r_a[r] <= min_area:
+            if not (r_a[r] > min_area):
                 continue
             ncp = 0
             for t in range(ncr):
@@ -1179,9 +1710,10 @@ def decompose_polygons(px, py, offsets, is_convex=None) -> Decomposition:
     """Convex decomposition (ear clipping + Hertel-Mehlhorn) of every polygon.
 
     Convex polygons (``is_convex[k]``, computed if None) are one piece.
-    Exactly duplicated consecutive vertices and exactly collinear vertices
-    of concave polygons are dropped first (the pieces still cover the same
-    region).  Pieces reference vertex indices, so the result stays valid
+    Duplicated consecutive vertices and vertices of concave polygons where
+    the boundary turns by less than 1e-12 rad are dropped first (the pieces
+    cover the polygon up to that tolerance).  Every piece is strictly convex
+    (turn > 1e-8 rad at each vertex).  Pieces reference vertex indices, so the result stays valid
     under rigid motions of the polygons.
     """
     px = _f64(px)
@@ -1190,13 +1722,41 @@ def decompose_polygons(px, py, offsets, is_convex=None) -> Decomposition:
     if is_convex is None:
         is_convex = polygon_is_convex(px, py, offsets)
     conv = np.ascontiguousarray(is_convex, dtype=np.bool_)
-    return Decomposition(*_decompose_kernel(px, py, offsets, conv))
+    return Decomposition(*_decompose_kernel(px, py, offsets, conv, np.ones(conv.shape[0], dtype=np.bool_)))
 
 
 def _empty_decomposition(npoly):
     return Decomposition(
         np.zeros(npoly + 1, np.int64), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8)
     )
+
+
+def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, min_area, use_trace, have_dec):
+    """Kernel launches with output growth; returns (outf, outi, n_rows, pending)."""
+    n_pairs = pair_i.shape[0]
+    dpoff, dvoff, dvidx, dvbnd = dec
+    qbb = _piece_bboxes(px, py, dvoff, dvidx)
+    pending = np.zeros(n_pairs, dtype=np.bool_)
+    cap = max(16, n_pairs + n_pairs // 8)
+    outf = np.empty((cap, _NFIELDS_F))
+    outi = np.empty((cap, 2), dtype=np.int64)
+    start = 0
+    n = 0
+    while True:
+        start, n = _overlap_kernel(
+            px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
+            dpoff, dvoff, dvidx, dvbnd, qbb, min_area, start, outf, outi, n,
+            use_trace, have_dec, pending,
+        )
+        if start >= n_pairs:
+            break
+        cap *= 2
+        of = np.empty((cap, _NFIELDS_F))
+        oi = np.empty((cap, 2), dtype=np.int64)
+        of[:n] = outf[:n]
+        oi[:n] = outi[:n]
+        outf, outi = of, oi
+    return outf, outi, n, pending
 
 
 def overlap_regions(
@@ -1210,16 +1770,22 @@ def overlap_regions(
     is_convex=None,
     min_area=0.0,
     decomposition=None,
+    method="auto",
 ) -> OverlapRegions:
     """Overlap regions of polygon pairs (i, j + shift); see module docstring.
 
     ``shift_x, shift_y`` may be arrays (one per pair) or scalars.
     ``is_convex`` (bool per polygon) selects the convex fast path; it is
-    computed with :func:`polygon_is_convex` if None.  ``decomposition`` (from
-    :func:`decompose_polygons` on the same vertex layout) is computed if None
-    and only needed when a pair involves a concave polygon.  Regions with
-    area <= ``min_area`` are dropped.
+    computed with :func:`polygon_is_convex` if None.  Regions with area <=
+    ``min_area`` are dropped.  Pairs with a concave polygon: ``method="auto"``
+    traces the two boundaries directly and uses the convex decomposition only
+    for degenerate pairs (touching / collinear edges, vertex on an edge, ...);
+    ``method="pieces"`` always uses the decomposition.  ``decomposition``
+    (from :func:`decompose_polygons` on the same vertex layout) is computed
+    when needed (only for the polygons of such pairs) if None.
     """
+    if method not in ("auto", "pieces"):
+        raise ValueError("method must be 'auto' or 'pieces'")
     px = _f64(px)
     py = _f64(py)
     offsets = _i64(offsets)
@@ -1239,34 +1805,37 @@ def overlap_regions(
         conv = np.ascontiguousarray(is_convex, dtype=np.bool_)
         if conv.shape != (npoly,):
             raise ValueError("is_convex must have one entry per polygon")
-    if decomposition is None:
-        if n_pairs and not (conv[pair_i].all() and conv[pair_j].all()):
-            decomposition = decompose_polygons(px, py, offsets, conv)
-        else:
-            decomposition = _empty_decomposition(npoly)
-    dpoff, dvoff, dvidx, dvbnd = (np.ascontiguousarray(a) for a in decomposition)
-    if dpoff.shape[0] != npoly + 1:
+    use_trace = method == "auto"
+    if decomposition is None and not use_trace and n_pairs and not (conv[pair_i].all() and conv[pair_j].all()):
+        decomposition = decompose_polygons(px, py, offsets, conv)
+    have_dec = decomposition is not None
+    dec = tuple(np.ascontiguousarray(a) for a in decomposition) if have_dec else _empty_decomposition(npoly)
+    if dec[0].shape[0] != npoly + 1:
         raise ValueError("decomposition does not match offsets")
     pbb = _poly_bboxes(px, py, offsets)
-    qbb = _piece_bboxes(px, py, dvoff, dvidx)
-    cap = max(16, n_pairs + n_pairs // 8)
-    outf = np.empty((cap, _NFIELDS_F))
-    outi = np.empty((cap, 2), dtype=np.int64)
-    start = 0
-    n = 0
-    while True:
-        start, n = _overlap_kernel(
-            px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
-            dpoff, dvoff, dvidx, dvbnd, qbb, float(min_area), start, outf, outi, n,
+    min_area = float(min_area)
+    outf, outi, n, pending = _run_kernel(
+        px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, min_area, use_trace, have_dec
+    )
+    if pending.any():
+        # degenerate pairs: convex pieces of just the polygons involved
+        idx = np.nonzero(pending)[0]
+        need = np.zeros(npoly, dtype=np.bool_)
+        need[pair_i[idx]] = True
+        need[pair_j[idx]] = True
+        dec2 = _decompose_kernel(px, py, offsets, conv, need)
+        of2, oi2, n2, _ = _run_kernel(
+            px, py, offsets, pair_i[idx], pair_j[idx], shift_x[idx], shift_y[idx], conv, pbb, dec2, min_area,
+            False, True,
         )
-        if start >= n_pairs:
-            break
-        cap *= 2
-        of = np.empty((cap, _NFIELDS_F))
-        oi = np.empty((cap, 2), dtype=np.int64)
-        of[:n] = outf[:n]
-        oi[:n] = outi[:n]
-        outf, outi = of, oi
+        oi2 = oi2[:n2].copy()
+        oi2[:, 0] = idx[oi2[:, 0]]
+        outf = np.concatenate([outf[:n], of2[:n2]])
+        outi = np.concatenate([outi[:n], oi2])
+        order = np.argsort(outi[:, 0], kind="stable")
+        outf = outf[order]
+        outi = outi[order]
+        n = n + n2
     cols = [np.ascontiguousarray(outf[:n, f]) for f in range(_NFIELDS_F)]
     return OverlapRegions(
         pair=outi[:n, 0].copy(),
@@ -1337,9 +1906,9 @@ def _shapely_polygons(px, py, offsets):
 
 
 def _shapely_translate(geoms, sx, sy):
+    """New geometries: geoms[k] translated by (sx[k], sy[k])."""
     import shapely
 
-    coords, index = shapely.get_coordinates(geoms, return_index=True), None
     counts = shapely.get_num_coordinates(geoms)
-    coords = coords + np.repeat(np.stack([sx, sy], axis=1), counts, axis=0)
-    return shapely.set_coordinates(geoms.copy(), coords)
+    d = np.repeat(np.stack([sx, sy], axis=1), counts, axis=0)
+    return shapely.transform(geoms, lambda c: c + d)

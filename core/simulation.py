@@ -260,10 +260,13 @@ class Simulation:
         return sim
 
     def close(self) -> None:
-        if self.writer is not None:
-            self.writer.set_attrs(final_iteration=self.clock.iteration, final_time=self.clock.time)
-            self.writer.close()
-        self.pm.hook.floesim_finalize(simulation=self)
+        """Finalize the plugins (they may add store attributes), then flush and close the store."""
+        try:
+            self.pm.hook.floesim_finalize(simulation=self)
+        finally:
+            if self.writer is not None:
+                self.writer.set_attrs(final_iteration=self.clock.iteration, final_time=self.clock.time)
+                self.writer.close()
 
 
 def _format_time(seconds: float) -> str:

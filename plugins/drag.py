@@ -57,6 +57,10 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
     Per floe: its points in the world frame, the fields there
     (``forcing_fields.field_fill``, into scratch buffers), then the stresses.
     """
+    if ocean_kind == UNIFORM and not air:
+        _uniform_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_params[0], ocean_params[1],
+                      ocean_coefficient, cos_turn, sin_turn, force_x, force_y, torque)
+        return
     most = 0
     for i in range(u.shape[0]):
         most = max(most, qoffsets[i + 1] - qoffsets[i])
@@ -78,9 +82,9 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
             ry[k] = s * qx[first + k] + c * qy[first + k]
             px[k] = x[i] + rx[k]
             py[k] = y[i] + ry[k]
-        field_fill(ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, px, py, n, first, uo, vo)
+        field_fill(ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, px, py, n, first, uo, vo, x[i], y[i])
         if air:
-            field_fill(air_kind, air_params, air_grid_u, air_grid_v, px, py, n, first, ua, va)
+            field_fill(air_kind, air_params, air_grid_u, air_grid_v, px, py, n, first, ua, va, x[i], y[i])
         fx = 0.0
         fy = 0.0
         t = 0.0
@@ -98,6 +102,33 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
             fx += w * tx
             fy += w * ty
             t += w * (rx[k] * ty - ry[k] * tx)
+        force_x[i] += fx
+        force_y[i] += fy
+        torque[i] += t
+
+
+@numba.njit(cache=True)
+def _uniform_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient, cos_turn, sin_turn,
+                  force_x, force_y, torque):
+    """The uniform-current case of ``_surface_drag``: no field evaluation, one pass."""
+    for i in range(u.shape[0]):
+        c = math.cos(alpha[i])
+        s = math.sin(alpha[i])
+        fx = 0.0
+        fy = 0.0
+        t = 0.0
+        for k in range(qoffsets[i], qoffsets[i + 1]):
+            rx = c * qx[k] - s * qy[k]
+            ry = s * qx[k] + c * qy[k]
+            du = ocean_u - (u[i] - omega[i] * ry)
+            dv = ocean_v - (v[i] + omega[i] * rx)
+            speed = math.sqrt(du * du + dv * dv)
+            tx = coefficient * speed * (cos_turn * du - sin_turn * dv)
+            ty = coefficient * speed * (sin_turn * du + cos_turn * dv)
+            w = qw[k]
+            fx += w * tx
+            fy += w * ty
+            t += w * (rx * ty - ry * tx)
         force_x[i] += fx
         force_y[i] += fy
         torque[i] += t

@@ -52,13 +52,28 @@ class VelocityField:
         return None
 
 
+@numba.njit(cache=True, inline="always")
+def _sincos_near(phase, centre_sin, centre_cos):
+    """sin and cos of ``centre + phase`` from the centre's sin/cos and a short
+    series in the (small) phase offset: |error| < 1e-13 for |phase| <= 0.3."""
+    if abs(phase) > 0.3:
+        return (centre_sin * math.cos(phase) + centre_cos * math.sin(phase),
+                centre_cos * math.cos(phase) - centre_sin * math.sin(phase))
+    p2 = phase * phase
+    s = phase * (1.0 - p2 / 6.0 * (1.0 - p2 / 20.0 * (1.0 - p2 / 42.0 * (1.0 - p2 / 72.0))))
+    c = 1.0 - p2 / 2.0 * (1.0 - p2 / 12.0 * (1.0 - p2 / 30.0 * (1.0 - p2 / 56.0 * (1.0 - p2 / 90.0))))
+    return centre_sin * c + centre_cos * s, centre_cos * c - centre_sin * s
+
+
 @numba.njit(cache=True)
-def field_fill(kind, params, grid_u, grid_v, x, y, n, first, out_u, out_v):
+def field_fill(kind, params, grid_u, grid_v, x, y, n, first, out_u, out_v, x_ref, y_ref):
     """Velocities (m/s) of a field at points ``x[:n], y[:n]`` into ``out_u, out_v``.
 
     The kind is dispatched once per call, outside the point loop (a per-point
     dispatch costs 8x in numba).  ``first`` is the global index of point 0
-    (POINTS kind: velocities precomputed in ``grid_u[0], grid_v[0]``).
+    (POINTS kind: velocities precomputed in ``grid_u[0], grid_v[0]``);
+    ``x_ref, y_ref`` is a point near all of them (the floe centroid), about
+    which the gyres' trigonometry is expanded (libm once per floe, not per point).
     """
     if kind == UNIFORM:
         for k in range(n):
@@ -76,11 +91,15 @@ def field_fill(kind, params, grid_u, grid_v, x, y, n, first, out_u, out_v):
         ax = 2.0 * math.pi / params[1]
         ay = 2.0 * math.pi / params[3]
         ratio = params[3] / params[1]
+        xi0 = ax * (x_ref - params[0])
+        eta0 = ay * (y_ref - params[2])
+        sx0, cx0 = math.sin(xi0), math.cos(xi0)
+        sy0, cy0 = math.sin(eta0), math.cos(eta0)
         for k in range(n):
-            xi = ax * (x[k] - params[0])
-            eta = ay * (y[k] - params[2])
-            out_u[k] = -params[4] * math.sin(xi) * math.cos(eta)
-            out_v[k] = params[4] * ratio * math.cos(xi) * math.sin(eta)
+            sx, cx = _sincos_near(ax * (x[k] - x_ref), sx0, cx0)
+            sy, cy = _sincos_near(ay * (y[k] - y_ref), sy0, cy0)
+            out_u[k] = -params[4] * sx * cy
+            out_v[k] = params[4] * ratio * cx * sy
     elif kind == GRID:
         nx = int(params[2])
         ny = int(params[5])

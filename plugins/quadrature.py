@@ -7,21 +7,42 @@ area exactly:
 * ``monte_carlo`` — the paper's method: ``points`` uniform random points
   inside the polygon (rejection sampling in its bounding box), each weighted
   ``area / points``.  Error ~ ``points**-0.5`` (about 5 % at 100 points).
-  The sample is then shifted so its mean is the centroid exactly: without
-  that, a uniform stress (uniform wind, a floe drifting in still water)
-  would exert a spurious torque and spin the floe.
+  The sample is then shifted so its mean is the centroid exactly (without
+  that, a uniform stress — uniform wind, a floe drifting in still water —
+  would exert a spurious torque and spin the floe) and scaled by
+  ``sqrt(P / (P - 1))`` so its second moment stays unbiased.
 * ``gauss`` — deterministic: the polygon is fanned into triangles from its
-  centroid, each split into ``k²`` similar sub-triangles evaluated at their
-  centroids with their signed areas as weights (exact for linear integrands,
-  error ~ ``k**-2`` for smooth ones; correct for concave floes because the
-  signed fan cancels outside the polygon).  ``k`` is chosen so a floe gets
-  about ``points`` points.
+  centroid, each split into ``k²`` similar sub-triangles, each integrated by
+  the 3-point interior rule (barycentric (2/3, 1/6, 1/6), exact for
+  quadratics) with signed weights (error ~ ``k**-3`` for smooth integrands;
+  correct for concave floes because the signed fan cancels outside the
+  polygon).  ``k`` is chosen so a floe gets about ``points`` points (at least
+  three per polygon edge).
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+
+
+@numba.njit(cache=True)
+def _put3(b1a, b2a, b1b, b2b, b1c, b2c, x1, y1, x2, y2, w, qx, qy, qw, q):
+    """Degree-2 interior rule on the sub-triangle with barycentric corners a, b, c."""
+    for t in range(3):
+        if t == 0:
+            b1 = (4.0 * b1a + b1b + b1c) / 6.0
+            b2 = (4.0 * b2a + b2b + b2c) / 6.0
+        elif t == 1:
+            b1 = (b1a + 4.0 * b1b + b1c) / 6.0
+            b2 = (b2a + 4.0 * b2b + b2c) / 6.0
+        else:
+            b1 = (b1a + b1b + 4.0 * b1c) / 6.0
+            b2 = (b2a + b2b + 4.0 * b2c) / 6.0
+        qx[q + t] = b1 * x1 + b2 * x2
+        qy[q + t] = b1 * y1 + b2 * y2
+        qw[q + t] = w
+    return q + 3
 
 
 @numba.njit(cache=True)
@@ -36,31 +57,22 @@ def _fan_points(vx, vy, offsets, ks, qoffsets, qx, qy, qw):
             # Triangle (origin = centroid, p1, p2); barycentric grid of k² sub-triangles.
             x1, y1 = vx[s + a], vy[s + a]
             x2, y2 = vx[s + (a + 1) % m], vy[s + (a + 1) % m]
-            sub_area = 0.5 * (x1 * y2 - x2 * y1) / (k * k)
+            w = 0.5 * (x1 * y2 - x2 * y1) / (k * k) / 3.0
             for r in range(k):
                 for c in range(k - r):
-                    # Upright sub-triangle with lattice corners (r, c), (r+1, c), (r, c+1).
-                    b1 = (r + 1.0 / 3.0) / k
-                    b2 = (c + 1.0 / 3.0) / k
-                    qx[q] = b1 * x1 + b2 * x2
-                    qy[q] = b1 * y1 + b2 * y2
-                    qw[q] = sub_area
-                    q += 1
+                    # Upright sub-triangle, lattice corners (r, c), (r+1, c), (r, c+1).
+                    q = _put3(r / k, c / k, (r + 1) / k, c / k, r / k, (c + 1) / k, x1, y1, x2, y2, w, qx, qy, qw, q)
                     if c < k - r - 1:
                         # Inverted sub-triangle (r+1, c), (r, c+1), (r+1, c+1).
-                        b1 = (r + 2.0 / 3.0) / k
-                        b2 = (c + 2.0 / 3.0) / k
-                        qx[q] = b1 * x1 + b2 * x2
-                        qy[q] = b1 * y1 + b2 * y2
-                        qw[q] = sub_area
-                        q += 1
+                        q = _put3((r + 1) / k, c / k, r / k, (c + 1) / k, (r + 1) / k, (c + 1) / k,
+                                  x1, y1, x2, y2, w, qx, qy, qw, q)
 
 
 def gauss_points(vx, vy, offsets, points: int):
     """Deterministic fan/sub-triangle rule with about ``points`` points per floe."""
     counts = np.diff(offsets)
-    ks = np.maximum(1, np.rint(np.sqrt(points / np.maximum(counts, 1)))).astype(np.int64)
-    per_floe = counts * ks * ks
+    ks = np.maximum(1, np.rint(np.sqrt(points / (3 * np.maximum(counts, 1))))).astype(np.int64)
+    per_floe = 3 * counts * ks * ks
     qoffsets = np.zeros(len(counts) + 1, dtype=np.int64)
     np.cumsum(per_floe, out=qoffsets[1:])
     total = int(qoffsets[-1])
@@ -122,8 +134,13 @@ def monte_carlo_points(vx, vy, offsets, points: int, rng: np.random.Generator, a
         cand_y = ymin[rows, None] + uy * (ymax - ymin)[rows, None]
         _accept(vx, vy, offsets, rows, cand_x, cand_y, per_row, points, filled, qx, qy, qoffsets)
         rows = rows[filled[rows] < points]
-    # Match the first moment: body frame has the centroid at the origin.
+    # Match the first moment: body frame has the centroid at the origin.  Removing
+    # the sample mean shrinks the sample's second moment by (P - 1)/P; rescale so
+    # torques stay unbiased.
+    inflate = np.sqrt(points / (points - 1)) if points > 1 else 1.0
     qx -= np.repeat(qx.reshape(n, points).mean(axis=1), points)
     qy -= np.repeat(qy.reshape(n, points).mean(axis=1), points)
+    qx *= inflate
+    qy *= inflate
     qw = np.repeat(np.asarray(area, dtype=np.float64) / points, points)
     return qx, qy, qw, qoffsets
