@@ -275,6 +275,8 @@ class Collision(Plugin):
             rows = np.flatnonzero(near)
             fi.append(rows)
             oj.append(np.full(rows.size, k, dtype=np.int64))
+            sx.append(np.zeros(rows.size))
+            sy.append(np.zeros(rows.size))
             ox.append(np.array([a, c, c, a]))
             oy.append(np.array([b, b, e, e]))
             counts.append(4)
@@ -292,9 +294,6 @@ class Collision(Plugin):
             ox.append(self.coast_x)
             oy.append(self.coast_y)
             counts.extend(np.diff(self.coast_offsets))
-        for k in range(len(slabs)):
-            sx.insert(k, np.zeros(fi[k].size))
-            sy.insert(k, np.zeros(fi[k].size))
         velocities = np.concatenate([np.asarray(vel, dtype=float).reshape(-1, 2), cvel])
         convex = np.concatenate([np.ones(n_slabs, dtype=bool), self.coast_convex])
         if not fi:
