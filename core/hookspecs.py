@@ -104,9 +104,14 @@ def floesim_process(state, clock):
 # ------------------------------------------------------------- diagnostics
 @hookspec
 def floesim_diagnostics(state, clock):
-    """At output steps, return a dict of extra output fields for the
-    ``floes`` group: ``{name: (array of length state.n, attrs)}`` where attrs
-    holds at least ``units`` and ``long_name``.
+    """At output steps, return a dict of extra output fields.
+
+    ``{name: (array of length state.n, attrs)}`` adds a per-floe field to the
+    ``/floes`` group (trailing dimensions allowed, e.g. 2×2 tensors);
+    ``{"group/name": (array, attrs)}`` appends one array per output time to
+    ``/group`` with dims ``(time, …)`` (coordinates set once with
+    ``simulation.writer.set_group_coords``).  ``attrs`` holds at least
+    ``units`` and ``long_name``.
     """
 
 

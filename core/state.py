@@ -60,7 +60,6 @@ class FieldSpec:
     shape: tuple[int, ...] = ()
     dtype: str = "float64"
     fill: float = 0.0
-    output: bool = False
 
 
 @dataclass

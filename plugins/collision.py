@@ -224,8 +224,7 @@ class Collision(Plugin):
 
     @floesim.hookimpl
     def floesim_state_fields(self):
-        return [FieldSpec(STRESS, "Pa", "floe stress tensor from contacts this step (eq. 9)", shape=(2, 2),
-                          output=True)]
+        return [FieldSpec(STRESS, "Pa", "floe stress tensor from contacts this step (eq. 9)", shape=(2, 2))]
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
