@@ -13,19 +13,16 @@ benchmarks/results/broad_phase.json.  Run:  python benchmarks/bench_broad_phase.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
-import time
+import sys
 
 import numpy as np
 from scipy.spatial import Voronoi
 
-import numba
-
 from floesim.broad_phase import candidate_pairs, choose_cell_size
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import RESULTS, call_times, machine_description, machine_line, write_json  # noqa: E402
 
 
 def _intensity_field(rng, L, n_modes=24, sigma=0.8):
@@ -78,30 +75,22 @@ def ice_field(n, spacing=1000.0, concentration=0.9, seed=0):
     return xs, ys, rs, (0.0, L, 0.0, L)
 
 
-def time_call(fn, repeat):
-    fn()  # compile / warm
-    ts = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t)
-    return np.array(ts), out
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[1000, 4000, 16000, 64000])
     ap.add_argument("--repeat", type=int, default=15)
-    ap.add_argument("--out", default=os.path.join(HERE, "results", "broad_phase.json"))
+    ap.add_argument("--out", default=os.path.join(RESULTS, "broad_phase.json"))
     args = ap.parse_args(argv)
 
+    machine = machine_description()
+    print(machine_line(machine), flush=True)
     rows = []
     sizes = sorted(set(args.sizes) | {20000})
     for n in sizes:
         x, y, r, dom = ice_field(n, seed=n)
         for per in (True, False):
             fn = lambda: candidate_pairs(x, y, r, dom, per, per)  # noqa: E731
-            ts, out = time_call(fn, args.repeat)
+            ts, out = call_times(fn, args.repeat)  # first call compiles / warms
             rows.append(dict(
                 n=int(n), periodic=per, time_ms_median=float(np.median(ts) * 1e3),
                 time_ms_min=float(ts.min() * 1e3), candidates=int(out[0].size),
@@ -129,18 +118,12 @@ def main(argv=None):
     for k, v in fits.items():
         print(f"fitted scaling exponent of min time ~ N^p ({k}): p = {v:.3f}")
 
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
     res = dict(
         benchmark="broad_phase.candidate_pairs",
         field="periodic Voronoi, log-normal intensity, concentration 0.9, spacing 1 km",
         repeat=args.repeat, rows=rows, scaling_exponent=fits,
-        machine=dict(python=platform.python_version(), numpy=np.__version__,
-                     numba=numba.__version__, processor=platform.processor(),
-                     cpu_count=os.cpu_count()),
     )
-    with open(args.out, "w") as fh:
-        json.dump(res, fh, indent=2)
-    print(f"wrote {args.out}")
+    write_json(args.out, res, machine)
 
 
 if __name__ == "__main__":

@@ -27,12 +27,8 @@ import os
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import sys  # noqa: E402
 
-import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import floesim  # noqa: E402
@@ -40,7 +36,8 @@ from floesim.broad_phase import candidate_pairs  # noqa: E402
 from floesim.floe_field import voronoi_floes  # noqa: E402
 from floesim.overlap import overlap_regions, polygon_is_convex  # noqa: E402
 
-RESULTS = Path(__file__).parent / "results"
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import RESULTS, call_times, machine_description, machine_line, write_json  # noqa: E402
 
 
 def packed_simulation(n, seed=0, ocean="uniform"):
@@ -65,26 +62,9 @@ def packed_simulation(n, seed=0, ocean="uniform"):
     return floesim.Simulation(cfg, state=state, output=False)
 
 
-def machine():
-    cpu = "unknown"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__, "numba": numba.__version__, "threads": numba.get_num_threads()}
-
-
 def timed(fn, repeats):
-    times = []
-    out = None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
+    """Median seconds of ``repeats`` calls (no warm-up: the scene is settled first) and the last result."""
+    times, out = call_times(fn, repeats, warmup=0)
     return float(np.median(times)), out
 
 
@@ -145,6 +125,8 @@ def main():
     ap.add_argument("--ocean", choices=["uniform", "gyres"], default="uniform",
                     help="uniform current (drag without field evaluation) or the four-gyre field")
     args = ap.parse_args()
+    machine = machine_description()
+    print(machine_line(machine), flush=True)
     rows = [measure(n, args.steps, args.ocean) for n in args.sizes]
     logn = np.log([r["floes"] for r in rows])
     exponent = float(np.polyfit(logn, np.log([r["step_ms"] for r in rows]), 1)[0]) if len(rows) > 1 else float("nan")
@@ -159,9 +141,9 @@ def main():
                "16000 floes < 80 ms": next((r["step_ms"] < 80 for r in rows if r["floes"] == 16000), None),
                "exponent <= 1.1": exponent <= 1.1}
     print("targets:", targets)
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / f"contacts_{args.ocean}.json").write_text(json.dumps({"machine": machine(), "rows": rows, "exponent": exponent,
-                                                       "targets": targets}, indent=2))
+    write_json(os.path.join(RESULTS, f"contacts_{args.ocean}.json"),
+               {"benchmark": "contacts", "ocean": args.ocean, "steps": args.steps, "rows": rows,
+                "exponent": exponent, "targets": targets}, machine)
 
 
 if __name__ == "__main__":

@@ -36,13 +36,10 @@ Run:  python benchmarks/bench_overlap.py  [--pairs 20000] [--repeat 7]
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
-import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -52,7 +49,8 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import RESULTS, call_times, machine_description, machine_line, write_json  # noqa: E402
 
 
 def convex_polygon(rng, nmin=10, nmax=20):
@@ -104,11 +102,7 @@ def make_pairs(kind, n_pairs, scale=1000.0, seed=0):
                 P = shapes[rng.integers(len(shapes))] @ rots[rng.integers(4)].T
                 P = (P + (rng.integers(-2, 2, 2) * 0.25 if k else 0.0)) * (scale / 3) + 2.0e4
                 polys.append(P)
-        px = np.concatenate([p[:, 0] for p in polys])
-        py = np.concatenate([p[:, 1] for p in polys])
-        off = np.concatenate([[0], np.cumsum([len(p) for p in polys])]).astype(np.int64)
-        pi = np.arange(0, 2 * n_pairs, 2, dtype=np.int64)
-        return px, py, off, pi, pi + 1
+        return _packed_pairs(polys)
     maker = convex_polygon if kind == "convex" else star_polygon
     polys = []
     origin = np.array([2.0e4, -3.0e4])  # world coordinates away from 0
@@ -120,10 +114,15 @@ def make_pairs(kind, n_pairs, scale=1000.0, seed=0):
             if k:
                 P = P + rng.uniform(-0.8, 0.8, 2) * scale
             polys.append(P)
+    return _packed_pairs(polys)
+
+
+def _packed_pairs(polys):
+    """Flat vertex arrays and offsets of ``polys``, and the pairs (0, 1), (2, 3), ..."""
     px = np.concatenate([p[:, 0] for p in polys])
     py = np.concatenate([p[:, 1] for p in polys])
     off = np.concatenate([[0], np.cumsum([len(p) for p in polys])]).astype(np.int64)
-    pi = np.arange(0, 2 * n_pairs, 2, dtype=np.int64)
+    pi = np.arange(0, len(polys), 2, dtype=np.int64)
     return px, py, off, pi, pi + 1
 
 
@@ -187,13 +186,9 @@ def plain_sh_area(px, py, off, pi, pj):
 
 
 def best_time(fn, repeat):
-    fn()
-    ts = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return float(min(ts)), float(np.median(ts))
+    """Best and median seconds of ``repeat`` calls after a warm-up call."""
+    ts, _ = call_times(fn, repeat)
+    return float(ts.min()), float(np.median(ts))
 
 
 _FIRST_CALL = r"""
@@ -237,9 +232,11 @@ def main(argv=None):
     ap.add_argument("--pairs", type=int, default=20000)
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-compile", action="store_true", help="skip the cold-compile subprocess")
-    ap.add_argument("--out", default=os.path.join(HERE, "results", "overlap.json"))
+    ap.add_argument("--out", default=os.path.join(RESULTS, "overlap.json"))
     args = ap.parse_args(argv)
 
+    machine = machine_description()
+    print(machine_line(machine), flush=True)
     compile_info = {}
     if not args.no_compile:
         with tempfile.TemporaryDirectory() as d:
@@ -337,7 +334,6 @@ def main(argv=None):
         if w["plain_sh_area_only_pairs_per_s"]:
             print(f"reference, textbook SH area only ({w['kind']}): "
                   f"{w['plain_sh_area_only_pairs_per_s']:,.0f} pairs/s")
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
     res = dict(
         benchmark="overlap.overlap_regions vs batched shapely",
         workload="random overlapping pairs, 10-20 vertices, ~1 km, world coords ~3e4 m; "
@@ -346,12 +342,8 @@ def main(argv=None):
         threads=1,
         compile=compile_info,
         rows=rows,
-        machine=dict(python=platform.python_version(), numpy=np.__version__, numba=numba.__version__,
-                     shapely=shapely.__version__, processor=platform.processor(), cpu_count=os.cpu_count()),
     )
-    with open(args.out, "w") as fh:
-        json.dump(res, fh, indent=2)
-    print(f"wrote {args.out}")
+    write_json(args.out, res, machine)
 
 
 if __name__ == "__main__":

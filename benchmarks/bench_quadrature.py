@@ -13,6 +13,10 @@ centroid lies outside it — translating (u, v) = (0.05, -0.03) m/s, rotating
 Ocean drag force and torque come from the drag plugin itself
 (``floesim_add_forces`` of a ``DragPlugin`` built with each quadrature and
 ``points``; wind and Coriolis off), at points in {10, 30, 100, 300, 1000}.
+``gauss`` is plugins/quadrature.py's rule: the polygon fanned from its
+centroid, each fan triangle split into k² sub-triangles, each integrated by
+the degree-2 three-point interior rule (3 m k² points for m vertices, k
+chosen to come near ``points``; the "actual" column gives the count).
 The reference is gauss at very high point counts (its convergence is
 printed), cross-checked by an independent rule written here: a constrained
 Delaunay triangulation of the polygon with a Duffy-transformed Gauss-Legendre
@@ -25,11 +29,6 @@ RMS / sqrt(samples)).  Times are per floe, from batches of ``--samples``
 identical floes: ``setup`` is the point-set construction (once per topology
 change), ``eval`` one ``floesim_add_forces`` (world points, ocean field and
 kernel; once per step).
-
-Also printed, as a prototype for plugins/quadrature.py (not a floesim
-option): the same fan of sub-triangles with a degree-2 three-point rule on
-each instead of its centroid (errors below ~1e-5 are at the reference's own
-accuracy).
 
 Single thread (NUMBA_NUM_THREADS=1).  Run::
 
@@ -47,10 +46,8 @@ for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MK
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import shapely  # noqa: E402
@@ -60,9 +57,8 @@ from floesim.domain import Domain  # noqa: E402
 from floesim.floe_field import voronoi_floes  # noqa: E402
 from floesim.plugins.drag import DragPlugin  # noqa: E402
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
-from bench_drift import machine_description, other_processes  # noqa: E402
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import RESULTS, call_times, machine_description, machine_line, other_processes, write_json  # noqa: E402
 
 POINTS = (10, 30, 100, 300, 1000)
 REFERENCE_POINTS = (10_000, 40_000, 160_000)
@@ -193,8 +189,9 @@ def reference(sim, body):
     for lv in levels:
         lv["rel_diff_force_vs_finest"] = float(np.linalg.norm(np.array(lv["force"]) - F) / np.linalg.norm(F))
         lv["rel_diff_torque_vs_finest"] = float(abs(lv["torque"] - T) / abs(T))
-    fine, coarse = levels[-1], levels[-2]
-    # Gauss error ~ k^-2 and k doubles between the last two levels: error(finest) ~ diff / 3.
+    coarse = levels[-2]
+    # k doubles between the last two levels.  Assuming only second order in k (the levels printed
+    # show ~k^-4 for these cases): error(finest) <= diff / 3, an overestimate.
     est_f = coarse["rel_diff_force_vs_finest"] / 3
     est_t = coarse["rel_diff_torque_vs_finest"] / 3
     checks = {}
@@ -208,71 +205,9 @@ def reference(sim, body):
             "independent_check": checks}
 
 
-def ocean_stress_integrals(sim, bx, by, w):
-    """Force and torque of ocean stress at body-frame points ``(bx, by)`` with weights ``w`` (numpy)."""
-    p = sim.plugins[0].params
-    ocean = sim.plugins[0].ocean
-    coef = p.ocean_density * p.ocean_drag_coefficient
-    a = KINEMATICS["alpha"]
-    c, s = math.cos(a), math.sin(a)
-    rx, ry = c * bx - s * by, s * bx + c * by
-    u, v, om = KINEMATICS["u"], KINEMATICS["v"], KINEMATICS["omega"]
-    ou, ov = ocean.velocity(CENTROID[0] + rx, CENTROID[1] + ry, 0.0)
-    du = ou - (u - om * ry)
-    dv = ov - (v + om * rx)
-    sp = np.hypot(du, dv)
-    tx, ty = coef * sp * du, coef * sp * dv
-    return np.array([w @ tx, w @ ty]), float(w @ (rx * ty - ry * tx))
-
-
-# Degree-2 three-point rule on a triangle (barycentric coordinates, weights of the area).
-STRANG_FIX_3 = (((2 / 3, 1 / 6, 1 / 6), 1 / 3), ((1 / 6, 2 / 3, 1 / 6), 1 / 3), ((1 / 6, 1 / 6, 2 / 3), 1 / 3))
-
-
-def fan_degree2_points(body, k):
-    """Prototype: the gauss fan and k² sub-triangles of plugins/quadrature.py, but a degree-2
-    3-point rule on each sub-triangle instead of its centroid (3 m k² points)."""
-    pts, wts = [], []
-    m = len(body)
-    for a in range(m):
-        p1, p2 = body[a], body[(a + 1) % m]
-        area = 0.5 * (p1[0] * p2[1] - p2[0] * p1[1]) / (k * k)
-        for r in range(k):
-            for c in range(k - r):
-                tris = [((r, c), (r + 1, c), (r, c + 1))]
-                if c < k - r - 1:
-                    tris.append(((r + 1, c), (r, c + 1), (r + 1, c + 1)))
-                for tri in tris:
-                    corners = [(i / k) * p1 + (j / k) * p2 for i, j in tri]
-                    for bary, wt in STRANG_FIX_3:
-                        pts.append(sum(b * v for b, v in zip(bary, corners)))
-                        wts.append(area * wt)
-    pts = np.asarray(pts)
-    return pts[:, 0], pts[:, 1], np.asarray(wts)
-
-
-def experimental_degree2(sim, body, ref, ks=(1, 2, 3, 4, 6)):
-    F = np.array(ref["force"])
-    T = ref["torque"]
-    rows = []
-    for k in ks:
-        bx, by, w = fan_degree2_points(body, k)
-        f, t = ocean_stress_integrals(sim, bx, by, w)
-        rows.append({"k": k, "points_actual": int(w.size),
-                     "rel_err_force": float(np.linalg.norm(f - F) / np.linalg.norm(F)),
-                     "rel_err_torque": float(abs(t - T) / abs(T))})
-    return rows
-
-
 # ------------------------------------------------------------------ timing
 def median_time(fn, repeats):
-    fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+    return float(np.median(call_times(fn, repeats)[0]))
 
 
 def measure(sim, body, quadrature, points, ref, samples, repeats):
@@ -309,14 +244,14 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, default=1000, help="floe copies: Monte Carlo samples and timing batch")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="200 samples, 3 repeats")
-    ap.add_argument("--out", default=os.path.join(HERE, "results", "quadrature.json"))
+    ap.add_argument("--out", default=os.path.join(RESULTS, "quadrature.json"))
     args = ap.parse_args(argv)
     if args.quick:
         args.samples, args.repeats = 200, 3
 
     machine = machine_description()
-    print(f"# floesim quadrature benchmark — {machine['cpu_model']}, python {machine['python']}, "
-          f"numpy {machine['numpy']}, numba {machine['numba']}, NUMBA_NUM_THREADS={machine['numba_num_threads']}")
+    print("# floesim quadrature benchmark")
+    print(machine_line(machine), flush=True)
     bodies = shapes()
     cases = []
     for ocean in OCEANS:
@@ -329,11 +264,9 @@ def main(argv=None):
             cases.append({"ocean": ocean, "shape": name, "vertices": len(body), "area_m2": poly.area,
                           "rmax_m": float(np.hypot(body[:, 0], body[:, 1]).max()),
                           "centroid_inside": bool(poly.contains(shapely.Point(0.0, 0.0))),
-                          "reference": ref, "rows": rows,
-                          "experimental_gauss_degree2": experimental_degree2(sim, body, ref)})
+                          "reference": ref, "rows": rows})
             print(f"  {ocean:<8} {name:<9} |F| = {np.linalg.norm(ref['force']):.4g} N, T = {ref['torque']:.4g} N m",
                   flush=True)
-    machine["loadavg_at_end"] = os.getloadavg()
 
     print("\n## Reference (gauss, very high points): convergence and independent check\n")
     print("| ocean | shape | rel. change F, T: 10k→160k pts | 40k→160k pts | est. error of reference F, T | "
@@ -361,14 +294,6 @@ def main(argv=None):
             print(f"| {c['ocean']} | {c['shape']} | {r['quadrature']} | {r['points']} | {r['points_actual']} | "
                   f"{r['rel_err_force_rms']:.1e} | {r['rel_err_torque_rms']:.1e} | {bias} | "
                   f"{r['setup_us_per_floe']:.2f} | {r['eval_us_per_floe']:.2f} |")
-    print("\n## Prototype (not in floesim): gauss fan with a degree-2 3-point rule per sub-triangle\n")
-    print("| ocean | shape | " + " | ".join(f"k={r['k']}: pts, err F, err T" for r in cases[0]["experimental_gauss_degree2"])
-          + " |")
-    print("|---|---|" + "---|" * len(cases[0]["experimental_gauss_degree2"]))
-    for c in cases:
-        print(f"| {c['ocean']} | {c['shape']} | " + " | ".join(
-            f"{r['points_actual']}, {r['rel_err_force']:.0e}, {r['rel_err_torque']:.0e}"
-            for r in c["experimental_gauss_degree2"]) + " |")
     result = {
         "benchmark": "quadrature",
         "description": ("relative error of ocean drag force and torque on one floe, gauss vs monte_carlo, "
@@ -376,17 +301,11 @@ def main(argv=None):
         "settings": {"points": args.points, "reference_points": list(REFERENCE_POINTS), "samples": args.samples,
                      "repeats": args.repeats, "centroid_m": list(CENTROID), "kinematics": KINEMATICS,
                      "oceans": {k: v for k, v in OCEANS.items()}, "error": "|F - F_ref| / |F_ref| (vector), "
-                     "|T - T_ref| / |T_ref|; monte_carlo rows give the RMS over samples",
-                     "command": " ".join([os.path.basename(sys.executable), *sys.argv])},
+                     "|T - T_ref| / |T_ref|; monte_carlo rows give the RMS over samples"},
         "cases": cases,
-        "machine": machine,
     }
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(result, fh, indent=2)
-    os.replace(tmp, args.out)
-    print(f"\nwrote {args.out}")
+    print()
+    write_json(args.out, result, machine)
     return result
 
 

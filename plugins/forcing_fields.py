@@ -55,13 +55,13 @@ class VelocityField:
 @numba.njit(cache=True, inline="always")
 def _sincos_near(phase, centre_sin, centre_cos):
     """sin and cos of ``centre + phase`` from the centre's sin/cos and a short
-    series in the (small) phase offset: |error| < 1e-13 for |phase| <= 0.3."""
-    if abs(phase) > 0.3:
-        return (centre_sin * math.cos(phase) + centre_cos * math.sin(phase),
-                centre_cos * math.cos(phase) - centre_sin * math.sin(phase))
+    series in the phase offset: |error| < 1e-13 for |phase| <= 0.3."""
+    # Multiplications by reciprocals: a division per term would cost 3x.
     p2 = phase * phase
-    s = phase * (1.0 - p2 / 6.0 * (1.0 - p2 / 20.0 * (1.0 - p2 / 42.0 * (1.0 - p2 / 72.0))))
-    c = 1.0 - p2 / 2.0 * (1.0 - p2 / 12.0 * (1.0 - p2 / 30.0 * (1.0 - p2 / 56.0 * (1.0 - p2 / 90.0))))
+    s = phase * (1.0 - p2 * (1.0 / 6.0) * (1.0 - p2 * (1.0 / 20.0) * (1.0 - p2 * (1.0 / 42.0)
+                                                                      * (1.0 - p2 * (1.0 / 72.0)))))
+    c = 1.0 - p2 * 0.5 * (1.0 - p2 * (1.0 / 12.0) * (1.0 - p2 * (1.0 / 30.0) * (1.0 - p2 * (1.0 / 56.0)
+                                                                                * (1.0 - p2 * (1.0 / 90.0)))))
     return centre_sin * c + centre_cos * s, centre_cos * c - centre_sin * s
 
 
@@ -95,11 +95,23 @@ def field_fill(kind, params, grid_u, grid_v, x, y, n, first, out_u, out_v, x_ref
         eta0 = ay * (y_ref - params[2])
         sx0, cx0 = math.sin(xi0), math.cos(xi0)
         sy0, cy0 = math.sin(eta0), math.cos(eta0)
+        # The series holds for phase offsets up to 0.3 rad: decide once per call,
+        # so the point loop has no branch (and vectorizes).
+        reach = 0.0
         for k in range(n):
-            sx, cx = _sincos_near(ax * (x[k] - x_ref), sx0, cx0)
-            sy, cy = _sincos_near(ay * (y[k] - y_ref), sy0, cy0)
-            out_u[k] = -params[4] * sx * cy
-            out_v[k] = params[4] * ratio * cx * sy
+            reach = max(reach, abs(ax * (x[k] - x_ref)), abs(ay * (y[k] - y_ref)))
+        if reach <= 0.3:
+            for k in range(n):
+                sx, cx = _sincos_near(ax * (x[k] - x_ref), sx0, cx0)
+                sy, cy = _sincos_near(ay * (y[k] - y_ref), sy0, cy0)
+                out_u[k] = -params[4] * sx * cy
+                out_v[k] = params[4] * ratio * cx * sy
+        else:
+            for k in range(n):
+                xi = ax * (x[k] - params[0])
+                eta = ay * (y[k] - params[2])
+                out_u[k] = -params[4] * math.sin(xi) * math.cos(eta)
+                out_v[k] = params[4] * ratio * math.cos(xi) * math.sin(eta)
     elif kind == GRID:
         nx = int(params[2])
         ny = int(params[5])
