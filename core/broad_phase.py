@@ -50,6 +50,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .geometry import wrap_index
+
 __all__ = [
     "candidate_pairs",
     "candidate_obstacle_pairs",
@@ -66,14 +68,6 @@ _PRE = 1.0 + 1e-6
 # ---------------------------------------------------------------------------
 # kernels
 # ---------------------------------------------------------------------------
-
-
-@numba.njit(cache=True)
-def _imod(a, n):
-    c = a % n
-    if c < 0:
-        c += n
-    return c
 
 
 @numba.njit(cache=True)
@@ -115,9 +109,9 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     nb = 4 * ncx * ncy
     start = np.zeros(nb + 1, np.int64)
     for i in range(n):
-        cy = _imod(loy[i], ncy)
+        cy = wrap_index(loy[i], ncy)
         for uy in range(loy[i], hiy[i] + 1):
-            cx = _imod(lox[i], ncx)
+            cx = wrap_index(lox[i], ncx)
             fy = 2 if uy == loy[i] else 0
             for ux in range(lox[i], hix[i] + 1):
                 f = fy + (1 if ux == lox[i] else 0)
@@ -139,13 +133,13 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     ewy = np.empty(total, np.int32)
     fill = start[:nb].copy()
     for i in range(n):
-        cy = _imod(loy[i], ncy)
+        cy = wrap_index(loy[i], ncy)
         wy = (loy[i] - cy) // ncy
         xi = x[i]
         yi = y[i]
         ri = r[i]
         for uy in range(loy[i], hiy[i] + 1):
-            cx = _imod(lox[i], ncx)
+            cx = wrap_index(lox[i], ncx)
             wx = (lox[i] - cx) // ncx
             fy = 2 if uy == loy[i] else 0
             for ux in range(lox[i], hix[i] + 1):
@@ -250,11 +244,11 @@ def _cross_pairs(x, y, r, lox, hix, loy, hiy, ox, oy, start, ent, ex, ey, er,
     sy = np.empty(cap, np.float64)
     m = 0
     for i in range(n):
-        cy = _imod(loy[i], ncy)
+        cy = wrap_index(loy[i], ncy)
         wy = (loy[i] - cy) // ncy
         for uy in range(loy[i], hiy[i] + 1):
             fy = 2 if uy == loy[i] else 0
-            cx = _imod(lox[i], ncx)
+            cx = wrap_index(lox[i], ncx)
             wx = (lox[i] - cx) // ncx
             for ux in range(lox[i], hix[i] + 1):
                 f = fy | (1 if ux == lox[i] else 0)

@@ -104,3 +104,12 @@ def to_world(px, py, offsets, x, y, alpha, out_x, out_y):
         for k in range(offsets[i], offsets[i + 1]):
             out_x[k] = x[i] + c * px[k] - s * py[k]
             out_y[k] = y[i] + s * px[k] + c * py[k]
+
+
+@numba.njit(cache=True)
+def wrap_index(a, n):
+    """``a`` modulo ``n`` in ``[0, n)`` for negative ``a`` too (periodic cell indices)."""
+    c = a % n
+    if c < 0:
+        c += n
+    return c

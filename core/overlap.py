@@ -227,31 +227,9 @@ def polygon_is_convex(px, py, offsets):
     return out
 
 
-@numba.njit(cache=True)
 def _poly_bboxes(px, py, offsets):
-    npoly = offsets.shape[0] - 1
-    bb = np.empty((npoly, 4))
-    for k in range(npoly):
-        x0 = np.inf
-        y0 = np.inf
-        x1 = -np.inf
-        y1 = -np.inf
-        for v in range(offsets[k], offsets[k + 1]):
-            x = px[v]
-            y = py[v]
-            if x < x0:
-                x0 = x
-            if x > x1:
-                x1 = x
-            if y < y0:
-                y0 = y
-            if y > y1:
-                y1 = y
-        bb[k, 0] = x0
-        bb[k, 1] = y0
-        bb[k, 2] = x1
-        bb[k, 3] = y1
-    return bb
+    """Bounding boxes of whole polygons: each is its own single piece."""
+    return _piece_bboxes(px, py, offsets, np.arange(px.shape[0], dtype=np.int64))
 
 
 @numba.njit(cache=True)

@@ -28,20 +28,14 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .geometry import wrap_index
+
 __all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area"]
 
 
 # ---------------------------------------------------------------------------
 # kernels
 # ---------------------------------------------------------------------------
-
-
-@numba.njit(cache=True)
-def _imod(a, n):
-    c = a % n
-    if c < 0:
-        c += n
-    return c
 
 
 @numba.njit(cache=True)
@@ -250,7 +244,7 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
                 ymax = max(ymax, sty[q])
             v0 = max(vlo[k], np.int64(np.floor(ymin / dy)))
             v1 = min(vhi[k], np.int64(np.floor(ymax / dy)))
-            ix = _imod(u, nx) if per_x else u
+            ix = wrap_index(u, nx) if per_x else u
             shx = (u - ix) // nx * lx if per_x else 0.0
             lxi = ix if wrapx else u - ulo[k]
             for v in range(v0, v1 + 1):
@@ -267,7 +261,7 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
                 a *= sgn
                 if a <= 0.0:
                     continue
-                iy = _imod(v, ny) if per_y else v
+                iy = wrap_index(v, ny) if per_y else v
                 shy = (v - iy) // ny * ly if per_y else 0.0
                 lyi = iy if wrapy else v - vlo[k]
                 q = lyi * wx + lxi
@@ -275,12 +269,12 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
                 acc_x[q] += a * (cx - shx)
                 acc_y[q] += a * (cy - shy)
         for lyi in range(wy):
-            iy = lyi if wrapy else (_imod(vlo[k] + lyi, ny) if per_y else vlo[k] + lyi)
+            iy = lyi if wrapy else (wrap_index(vlo[k] + lyi, ny) if per_y else vlo[k] + lyi)
             for lxi in range(wx):
                 q = lyi * wx + lxi
                 a = acc_a[q]
                 if a > min_area:
-                    ix = lxi if wrapx else (_imod(ulo[k] + lxi, nx) if per_x
+                    ix = lxi if wrapx else (wrap_index(ulo[k] + lxi, nx) if per_x
                                             else ulo[k] + lxi)
                     o_f[m] = k
                     o_c[m] = iy * nx + ix
