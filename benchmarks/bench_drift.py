@@ -19,7 +19,7 @@ and the rest (zeroing accumulators, boundaries, instability guard, hook
 dispatch).  Drag is further split into its point-set kernel
 (``_surface_drag``, which includes ``_uniform_drag`` and the in-kernel field
 evaluation; ``_ocean_drag`` in older versions), world points
-(``_world_points``) and numpy field evaluation (the field's ``velocity``),
+(``to_world``) and numpy field evaluation (the field's ``velocity``),
 whichever the plugin calls: the last two are used only for fields without a
 kernel form, so they are zero for both oceans here.  Plugin methods are
 timed by wrapping the pluggy hook implementations, the helpers by wrapping
@@ -112,7 +112,7 @@ def wrap_hook(sim, hook_name, plugin_key, timers, label):
 # Helpers of plugins/drag.py timed inside the drag hook, when the module has them:
 # the point-set kernel (with the field evaluation, for fields it evaluates itself)
 # and the world-point transform (for fields evaluated in numpy at the points).
-SUB_TIMED = {"_surface_drag": "drag_kernel", "_ocean_drag": "drag_kernel", "_world_points": "world_points"}
+SUB_TIMED = {"_surface_drag": "drag_kernel", "to_world": "world_points"}
 
 
 def scene_overrides(n, quadrature, points, ocean, spacing, dt):

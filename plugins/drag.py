@@ -28,22 +28,13 @@ import numpy as np
 
 import floesim
 from floesim.errors import ConfigError
+from floesim.geometry import to_world
 from floesim.plugin import Plugin
 
 from .forcing_fields import _NO_GRID, POINTS, UNIFORM, build_field, field_fill
 from .quadrature import gauss_points, monte_carlo_points
 
 QUADRATURES = ("gauss", "monte_carlo")
-
-
-@numba.njit(cache=True)
-def _world_points(qx, qy, qoffsets, x, y, alpha, out_x, out_y):
-    for i in range(x.shape[0]):
-        c = math.cos(alpha[i])
-        s = math.sin(alpha[i])
-        for k in range(qoffsets[i], qoffsets[i + 1]):
-            out_x[k] = x[i] + c * qx[k] - s * qy[k]
-            out_y[k] = y[i] + s * qx[k] + c * qy[k]
 
 
 @numba.njit(cache=True)
@@ -191,7 +182,7 @@ class DragPlugin(Plugin):
         # A field with no kernel form: evaluate it at the world points.
         qx, qy, _, qoff = points
         wx, wy = np.empty_like(qx), np.empty_like(qy)
-        _world_points(qx, qy, qoff, state.x, state.y, state.alpha, wx, wy)
+        to_world(qx, qy, qoff, state.x, state.y, state.alpha, wx, wy)
         fu, fv = field.velocity(wx, wy, clock.time)
         return POINTS, np.zeros(1), np.asarray(fu, dtype=float)[None], np.asarray(fv, dtype=float)[None]
 
