@@ -64,7 +64,6 @@ class Simulation:
         self.clock = Clock(dt=run.dt)
         self.domain = Domain.from_config(self.core.domain)
         self.seed = run.seed
-        self.rng = np.random.default_rng(run.seed)
         self.pm = pluggy.PluginManager(hookspecs.PROJECT)
         self.pm.add_hookspecs(hookspecs)
         self.plugins = []
@@ -79,12 +78,14 @@ class Simulation:
         self._check_hooks()
         self._callers = {}
         self.state = state if state is not None else FloeState(self.core.ice.density)
+        if self.state.ice_density != self.core.ice.density:
+            raise ConfigError(f"ice.density: {self.core.ice.density} differs from the given state's "
+                              f"{self.state.ice_density} (its masses were computed with that)")
         for specs in self.pm.hook.floesim_state_fields():
             for spec in specs or ():
                 self.state.declare(spec)
         if state is None:
             initial_floes(self.state, self.core.floes, self.domain, self.rng_for("floes"))
-        self.state.ice_density = self.core.ice.density
         self.coast = load_coast(self.core.coast.source)
         self.writer = None
         self.output_path = None
@@ -232,14 +233,14 @@ class Simulation:
         """Write everything needed to continue this run bit-for-bit to ``path``.
 
         The floe state (AB2 history and plugin fields included), clock,
-        domain (moving walls), schedules, random generators and every
-        plugin's own data (quadrature points, spring displacements, ring
+        domain (moving walls), schedules and every plugin's own data (its
+        random generator, quadrature points, spring displacements, ring
         buffers …) go into one pickle, so shared references survive.
         """
         payload = {
             "floesim_version": __version__,
             "config": OmegaConf.to_yaml(self.config, resolve=True),
-            "state": self.state, "clock": self.clock, "domain": self.domain, "rng": self.rng,
+            "state": self.state, "clock": self.clock, "domain": self.domain,
             "schedules": self.schedules,
             "plugins": {p.key: p.__dict__ for p in self.plugins},
         }
@@ -253,7 +254,7 @@ class Simulation:
             payload = pickle.load(fh)
         cfg = OmegaConf.create(payload["config"])
         sim = cls(cfg, state=payload["state"], **kwargs)
-        sim.clock, sim.domain, sim.rng = payload["clock"], payload["domain"], payload["rng"]
+        sim.clock, sim.domain = payload["clock"], payload["domain"]
         sim.schedules = payload["schedules"]
         for plugin in sim.plugins:
             plugin.__dict__.update(payload["plugins"][plugin.key])

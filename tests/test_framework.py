@@ -229,3 +229,10 @@ def test_checkpoint_restart_is_bit_for_bit(tmp_path):
     assert straight.domain.y1 == resumed.domain.y1
     assert straight.plugins[-1].seen == resumed.plugins[-1].seen
     assert straight.plugins[1].contacts["regions"].n_regions > 0  # the spring history mattered
+
+
+def test_given_state_density_must_match_config():
+    state = floesim.FloeState(900.0)
+    state.add([[(0, 0), (1000, 0), (1000, 1000), (0, 1000)]], 1.0)
+    with pytest.raises(ConfigError, match="ice.density"):
+        floesim.Simulation(floesim.compose(["floes.count=0"]), state=state, output=False)
