@@ -4,6 +4,12 @@
 angular velocity.  A floe without a previous tendency (the first step, or a
 floe just created by a process) takes a forward-Euler step instead of AB2
 with a zero previous tendency, so the scheme stays second order.
+
+``symplectic_euler``: kick then drift (``U += dt F/m``, then
+``X += dt U``), first order but symplectic: an undamped contact spring keeps
+its energy bounded for ``ω dt < 2``, where AB2 (whose stability region
+misses the imaginary axis) gains ``~(ω dt)⁴/4`` per step.  No history, so
+floes created mid-run need no special first step.
 """
 
 from __future__ import annotations
@@ -81,4 +87,37 @@ class AdamsBashforth2(Plugin):
         _ab2_step(clock.dt, state.x, state.y, state.alpha, state.u, state.v, state.omega,
                   state.force_x, state.force_y, state.torque, state.mass, state.inertia,
                   state.fields[HISTORY], state.fields[HAS_HISTORY])
+        return True
+
+
+@numba.njit(cache=True)
+def _kick_drift(dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia):
+    for i in range(x.shape[0]):
+        u[i] += dt * force_x[i] / mass[i]
+        v[i] += dt * force_y[i] / mass[i]
+        omega[i] += dt * torque[i] / inertia[i]
+        x[i] += dt * u[i]
+        y[i] += dt * v[i]
+        alpha[i] += dt * omega[i]
+
+
+class SymplecticEuler(Plugin):
+    """Semi-implicit (symplectic) Euler: velocities first, then positions with the new velocities."""
+
+    owns = ("x", "y", "alpha", "u", "v", "omega")
+
+    @dataclass
+    class Params:
+        pass
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        sched = simulation.schedules[self.key]
+        if getattr(sched, "n", None) != 1:
+            raise ConfigError(f"{self.key}.every: an integrator runs every step (every: 1), got {sched!r}")
+
+    @floesim.hookimpl
+    def floesim_integrate(self, state, clock):
+        _kick_drift(clock.dt, state.x, state.y, state.alpha, state.u, state.v, state.omega,
+                    state.force_x, state.force_y, state.torque, state.mass, state.inertia)
         return True

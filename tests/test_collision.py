@@ -219,3 +219,21 @@ def test_spring_friction_sticks_then_slips():
     # Floe 1 slides in +y along floe 0: the spring drags floe 0 along +y, growing while it sticks.
     assert 0 < fy1 < fy2
     assert abs(sim.plugins[0].contacts["force"][0, 3]) < 0.5 * sim.plugins[0].contacts["force"][0, 2]
+
+
+def wall_bounces(integrator, dt, bounces=20):
+    """Kinetic energy after a frictionless floe bounces ``bounces`` times between two walls."""
+    sim = sim_of([square(0, 0, 1000)], ["drag=none", "ocean=none", "atmos=none", "domain.x0=-1000", "domain.x1=1000",
+                                        "domain.y0=-5000", "domain.y1=5000", *WALLS, "collision.friction=none",
+                                        f"run.dt={dt}", f"integrator={integrator}"], u=0.3)
+    ke0 = sim.state.kinetic_energy()
+    sim.run(int(round(bounces * (1000 / 0.3) / dt)), progress=False)
+    return sim.state.kinetic_energy() / ke0
+
+
+def test_symplectic_euler_keeps_contact_energy_where_ab2_gains():
+    dt = contact_time() / 10
+    ab2 = wall_bounces("ab2", dt)
+    symplectic = wall_bounces("symplectic_euler", dt)
+    assert abs(symplectic - 1) < 0.01  # bounded energy error
+    assert ab2 > 1.2  # AB2 pumps energy into undamped contacts at this step

@@ -1,0 +1,3 @@
+# Semi-implicit (symplectic) Euler: kick then drift; bounded energy for stiff contacts.
+plugin: symplectic_euler
+every: 1
