@@ -22,7 +22,7 @@ import pluggy
 from omegaconf import DictConfig, OmegaConf
 
 from . import __version__, hookspecs
-from .clock import Clock
+from .clock import Clock, IterationInterval
 from .config import CoreConfig, check_core, pipeline_entries
 from .domain import Domain
 from .errors import ConfigError, InstabilityError
@@ -120,6 +120,10 @@ class Simulation:
         integrators = [p.key for p in self.plugins if hasattr(p, "floesim_integrate")]
         if len(integrators) > 1:
             raise ConfigError(f"pipeline: more than one integrator ({', '.join(integrators)}); keep one")
+        for key in integrators:
+            schedule = self.schedules[key]
+            if not (isinstance(schedule, IterationInterval) and schedule.n == 1):
+                raise ConfigError(f"{key}.every: an integrator runs every step (every: 1), got {schedule!r}")
         owners = {}
         for p in self.plugins:
             for name in getattr(p, "owns", ()):

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import numba
 
 import floesim
-from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 from floesim.state import FieldSpec
 
@@ -77,12 +76,6 @@ class AdamsBashforth2(Plugin):
         ]
 
     @floesim.hookimpl
-    def floesim_initialize(self, simulation):
-        sched = simulation.schedules[self.key]
-        if getattr(sched, "n", None) != 1:
-            raise ConfigError(f"{self.key}.every: an integrator runs every step (every: 1), got {sched!r}")
-
-    @floesim.hookimpl
     def floesim_integrate(self, state, clock):
         _ab2_step(clock.dt, state.x, state.y, state.alpha, state.u, state.v, state.omega,
                   state.force_x, state.force_y, state.torque, state.mass, state.inertia,
@@ -109,12 +102,6 @@ class SymplecticEuler(Plugin):
     @dataclass
     class Params:
         pass
-
-    @floesim.hookimpl
-    def floesim_initialize(self, simulation):
-        sched = simulation.schedules[self.key]
-        if getattr(sched, "n", None) != 1:
-            raise ConfigError(f"{self.key}.every: an integrator runs every step (every: 1), got {sched!r}")
 
     @floesim.hookimpl
     def floesim_integrate(self, state, clock):

@@ -236,3 +236,10 @@ def test_given_state_density_must_match_config():
     state.add([[(0, 0), (1000, 0), (1000, 1000), (0, 1000)]], 1.0)
     with pytest.raises(ConfigError, match="ice.density"):
         floesim.Simulation(floesim.compose(["floes.count=0"]), state=state, output=False)
+
+
+@pytest.mark.parametrize("integrator", ["ab2", "symplectic_euler"])
+def test_integrator_must_run_every_step(integrator):
+    with pytest.raises(ConfigError, match="integrator.every"):
+        floesim.Simulation(floesim.compose([f"integrator={integrator}", "integrator.every=2", "floes.count=3"]),
+                           output=False)
