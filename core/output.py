@@ -113,6 +113,7 @@ class OutputWriter:
         self._pending: list[dict] = []
         self._records_written = 0
         self._extra_attrs: dict[str, dict] = {}
+        self._group_dims: dict[str, tuple] = {}
 
     # ------------------------------------------------------------- write
     def record(self, state, clock, *, extra=None) -> None:
@@ -191,7 +192,6 @@ class OutputWriter:
             arr = g.create_array(name, shape=values.shape, dtype=values.dtype, dimension_names=[name],
                                  attributes=dict(attrs))
             arr[...] = values
-        self._group_dims = getattr(self, "_group_dims", {})
         self._group_dims[group] = tuple(coords)[::-1]  # (y, x) for coords given as x, y
 
     def _append_group(self, group, pending):

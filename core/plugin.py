@@ -83,8 +83,7 @@ def resolve_plugin_class(key: str, node: DictConfig):
 def build_plugin(key: str, node: DictConfig):
     """Instantiate the plugin of one process config; return ``(plugin, schedule)``."""
     cls = resolve_plugin_class(key, node)
-    every = node.get("every", 1)
-    schedule = schedule_from(OmegaConf.to_object(node)["every"] if "every" in node else every, f"{key}.every")
+    schedule = schedule_from(node.get("every", 1), f"{key}.every")
     params_node = OmegaConf.create({k: v for k, v in node.items() if k not in RESERVED_KEYS})
     params_schema = getattr(cls, "Params", None)
     if params_schema is not None and dataclasses.is_dataclass(params_schema):
