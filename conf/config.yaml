@@ -8,12 +8,24 @@ defaults:
   - grid: default
   - integrator: ab2
   - boundaries: domain
+  - fracture: none
+  - corner_grinding: none
+  - welding: none
+  - ridging: none
+  - thermo: none
+  - packing: none
+  - simplification: none
+  - small_floes: none
   - ocean: uniform
   - atmos: uniform
   - scene: default
 
-# Processes, in the order their hooks run within each phase of a step.
-pipeline: [drag, collision, integrator, boundaries, stress_history, grid]
+# Processes, in the order their hooks run within each phase of a step.  A process
+# whose group is `none` (e.g. fracture=none, the default) is skipped and costs
+# nothing; `fracture=default` turns it on in this place of the order.
+pipeline: [drag, collision, integrator, boundaries, stress_history,
+           fracture, corner_grinding, welding, ridging, thermo, packing, simplification, small_floes,
+           grid]
 
 run:
   dt: 10.0          # s

@@ -16,6 +16,7 @@ One step, in order::
     (instability guard)
     floesim_process             interval processes that change floes, in pipeline order
     floesim_diagnostics         plugin output fields, at output steps only
+    floesim_summary             plugin scalars for /summary, at output steps only
 
 Write a plugin as a class with methods named after these hooks, decorated
 with :data:`floesim.hookimpl` (see ``README.md`` for a worked example).
@@ -112,6 +113,19 @@ def floesim_diagnostics(state, clock):
     ``/group`` with dims ``(time, …)`` (coordinates set once with
     ``simulation.writer.set_group_coords``).  ``attrs`` holds at least
     ``units`` and ``long_name``.
+    """
+
+
+@hookspec
+def floesim_summary(state, clock):
+    """At output steps, return a dict of extra scalars for the ``/summary`` group.
+
+    ``{name: (value, attrs)}``: one float per output time, appended to
+    ``/summary`` beside the core's totals (dimension ``time``).  ``attrs``
+    holds at least ``units`` and ``long_name``.  Use it for run-wide
+    budgets and counters (dissolved mass, mass moved by a process, how many
+    steps exceeded a bound); a counter is cumulative since the start of
+    the run unless its ``long_name`` says otherwise.
     """
 
 

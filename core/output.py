@@ -112,12 +112,17 @@ class OutputWriter:
                                     attributes={"units": "m", "axis": axis, "long_name": f"polygon vertex {axis.lower()}"})
         self._pending: list[dict] = []
         self._records_written = 0
+        self._times_written = 0
         self._extra_attrs: dict[str, dict] = {}
         self._group_dims: dict[str, tuple] = {}
 
     # ------------------------------------------------------------- write
-    def record(self, state, clock, *, extra=None) -> None:
-        """Snapshot the state at the clock's time into the buffer (flushes when full)."""
+    def record(self, state, clock, *, extra=None, summary=None) -> None:
+        """Snapshot the state at the clock's time into the buffer (flushes when full).
+
+        ``extra``: plugin fields (see ``floesim_diagnostics``); ``summary``:
+        plugin scalars ``{name: (value, attrs)}`` for ``/summary``.
+        """
         n = state.n
         px, py = state.world_vertices()
         counts = np.diff(state.offsets)
@@ -140,6 +145,12 @@ class OutputWriter:
             },
         }
         snap["groups"] = {}
+        snap["summary_extra"] = {}
+        for name, (value, attrs) in (summary or {}).items():
+            if name in SUMMARY_VARIABLES:
+                raise ValueError(f"summary field {name!r} clashes with a core summary variable")
+            snap["summary_extra"][name] = float(value)
+            self._extra_attrs.setdefault(f"summary/{name}", dict(attrs))
         for name, (values, attrs) in (extra or {}).items():
             values = np.asarray(values)
             if "/" in name:
@@ -175,6 +186,21 @@ class OutputWriter:
         for p in pending:
             starts.append(self._records_written)
             self._records_written += p["summary"]["floe_count"]
+        # Plugin scalars before the core summary: a reader trusts what the core summary covers.
+        extra_names = {name for p in pending for name in p["summary_extra"]}
+        for name in sorted(extra_names):
+            values = np.asarray([p["summary_extra"].get(name, np.nan) for p in pending])
+            if name not in self.summary:
+                self.summary.create_array(name, shape=(0,), chunks=(TIME_CHUNK,), dtype="f8",
+                                          dimension_names=["time"],
+                                          attributes=self._extra_attrs.get(f"summary/{name}", {}))
+                if self._times_written:
+                    self.summary[name].append(np.full(self._times_written, np.nan))
+            self.summary[name].append(values)
+        for name in self.summary.array_keys():
+            if name not in SUMMARY_VARIABLES and name not in extra_names:
+                self.summary[name].append(np.full(len(pending), np.nan))
+        self._times_written += len(pending)
         for name in SUMMARY_VARIABLES:
             if name == "record_start":
                 values = np.asarray(starts, dtype=np.int64)

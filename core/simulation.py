@@ -204,7 +204,10 @@ class Simulation:
         extra = {}
         for fields in self.pm.hook.floesim_diagnostics(state=self.state, clock=self.clock):
             extra.update(fields or {})
-        self.writer.record(self.state, self.clock, extra=extra)
+        summary = {}
+        for scalars in self.pm.hook.floesim_summary(state=self.state, clock=self.clock):
+            summary.update(scalars or {})
+        self.writer.record(self.state, self.clock, extra=extra, summary=summary)
 
     def run(self, steps: int | None = None, *, progress: bool | None = None) -> RunSummary:
         """Run ``steps`` steps (default ``run.steps``); the output is flushed even on error."""

@@ -11,7 +11,9 @@ import floesim
 CONF = files("floesim.conf")
 SCENES = sorted(p.name[:-5] for p in CONF.joinpath("scene").iterdir() if p.name.endswith(".yaml"))
 GROUPS = {g: sorted(p.name[:-5] for p in CONF.joinpath(g).iterdir() if p.name.endswith(".yaml"))
-          for g in ("drag", "collision", "integrator", "boundaries", "ocean", "atmos", "stress_history", "grid")}
+          for g in ("drag", "collision", "integrator", "boundaries", "ocean", "atmos", "stress_history", "grid",
+                    "fracture", "corner_grinding", "welding", "ridging", "thermo", "packing", "simplification",
+                    "small_floes")}
 OPTIONS = [(g, o) for g, opts in GROUPS.items() for o in opts if o != "gridded"]
 
 

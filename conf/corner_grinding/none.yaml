@@ -1,0 +1,2 @@
+# corner_grinding off: the process is not built and costs nothing.
+plugin: none

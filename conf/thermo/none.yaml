@@ -1,0 +1,2 @@
+# thermo off: the process is not built and costs nothing.
+plugin: none

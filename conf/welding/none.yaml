@@ -1,0 +1,2 @@
+# welding off: the process is not built and costs nothing.
+plugin: none
