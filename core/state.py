@@ -25,6 +25,9 @@ rmax            m       largest centroid–vertex distance
 force_x/y       N       force accumulated during the current step
 torque          N m     torque about the centroid, current step
 birth_time      s       model time the floe appeared
+shape_key       —       int64, unique per polygon: a new floe or an in-place
+                        change of a floe's shape gets a fresh key, so a
+                        cache keyed on it rebuilds only the floes that changed
 ==============  ======  ===============================================
 
 Plugins that need more per-floe data (stress tensors, tendencies of a
@@ -89,6 +92,8 @@ class FloeState:
             raise FloeError(f"ice density must be positive, got {ice_density!r}")
         self.ice_density = float(ice_density)
         self.id = np.zeros(0, dtype=np.int64)
+        self.shape_key = np.zeros(0, dtype=np.int64)
+        self.next_shape_key = 0
         for name in FLOAT_FIELDS:
             setattr(self, name, np.zeros(0))
         self.vx = np.zeros(0)
@@ -163,6 +168,12 @@ class FloeState:
             raise KeyError(f"floe ids not alive: {floe_ids[(self.n == 0) | (self.id[order][pos] != floe_ids)]}")
         return order[pos]
 
+    def new_shape_keys(self, m: int) -> np.ndarray:
+        """``m`` fresh shape keys (for new floes or floes whose polygon changed in place)."""
+        keys = np.arange(self.next_shape_key, self.next_shape_key + m, dtype=np.int64)
+        self.next_shape_key += m
+        return keys
+
     # ------------------------------------------------------ adding floes
     def add(self, polygons, h, *, u=0.0, v=0.0, omega=0.0, time=0.0, parents=None, alpha=0.0):
         """Add floes from world-frame polygons; return their new ids.
@@ -209,6 +220,7 @@ class FloeState:
         for name in FLOAT_FIELDS:
             setattr(self, name, np.concatenate((getattr(self, name), new[name])))
         self.id = np.concatenate((self.id, ids))
+        self.shape_key = np.concatenate((self.shape_key, self.new_shape_keys(m)))
         self.offsets = np.concatenate((self.offsets, self.offsets[-1] + offsets[1:]))
         self.vx = np.concatenate((self.vx, bx))
         self.vy = np.concatenate((self.vy, by))
@@ -234,6 +246,7 @@ class FloeState:
         self.vy = self.vy[vkeep]
         self.offsets = np.concatenate(([0], np.cumsum(counts[keep]))).astype(np.int64)
         self.id = self.id[keep]
+        self.shape_key = self.shape_key[keep]
         for name in FLOAT_FIELDS:
             setattr(self, name, getattr(self, name)[keep])
         for name in self.fields:

@@ -161,3 +161,15 @@ def test_lloyd_relaxation_removes_slivers():
     roundness = lambda s: np.max(s.rmax / np.sqrt(s.area / np.pi))
     assert roundness(relaxed.state) < 0.6 * roundness(plain.state)
     assert relaxed.state.area.min() > 3 * plain.state.area.min()
+
+
+def test_shape_keys_are_unique_and_survive_removal():
+    state = floesim.FloeState(920.0)
+    square = np.array([[0, 0], [1000, 0], [1000, 1000], [0, 1000]], float)
+    state.add([square, square + 5000, square + 9000], 1.0)
+    keys = state.shape_key.copy()
+    assert len(set(keys.tolist())) == 3
+    state.remove([1])
+    assert np.array_equal(state.shape_key, keys[[0, 2]])
+    state.add([square - 5000], 1.0)
+    assert state.shape_key[-1] not in keys
