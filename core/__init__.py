@@ -15,13 +15,13 @@ from .clock import Clock, IterationInterval, TimeInterval, schedule_from  # noqa
 from .config import compose  # noqa: E402
 from .errors import ConfigError, FloeError, FloesimError, InstabilityError  # noqa: E402
 from .hookspecs import hookimpl  # noqa: E402
-from .output import floe_polygons, floes_at, open_output  # noqa: E402
+from .output import ancestors, floe_polygons, floes_at, open_output  # noqa: E402
 from .plugin import Plugin, available_plugins  # noqa: E402
 from .simulation import Simulation  # noqa: E402
 from .state import FieldSpec, FloeState  # noqa: E402
 
 __all__ = [
     "Clock", "IterationInterval", "TimeInterval", "schedule_from", "compose", "ConfigError", "FloeError",
-    "FloesimError", "InstabilityError", "hookimpl", "open_output", "floes_at", "floe_polygons", "Plugin",
+    "FloesimError", "InstabilityError", "hookimpl", "open_output", "ancestors", "floes_at", "floe_polygons", "Plugin",
     "available_plugins", "Simulation", "FieldSpec", "FloeState",
 ]

@@ -126,6 +126,12 @@ def floesim_summary(state, clock):
     budgets and counters (dissolved mass, mass moved by a process, how many
     steps exceeded a bound); a counter is cumulative since the start of
     the run unless its ``long_name`` says otherwise.
+
+    Mass budget convention: the plugin that holds ice outside the floe
+    arrays reports it as ``dissolved_mass`` (kg), so that
+    ``total_mass + dissolved_mass + exported_mass`` is constant for a
+    mechanical scene; a process reports the mass it moved as
+    ``<key>_mass`` (kg, cumulative, e.g. ``fracture_mass``).
     """
 
 

@@ -8,6 +8,9 @@ Layout (read it with ``xarray.open_datatree(path, engine="zarr")`` or
                              momentum_x, momentum_y, angular_momentum, kinetic_energy,
                              exported_mass
     /grid        dims time, y, x: Eulerian fields of the grid plugin (if any)
+    /lineage     dim link:   child, parent, time, process — one row per parent link of a
+                             floe made by a process (see :func:`ancestors`); appended at
+                             each flush with the links made since the previous record
     /floes       dim record: one row per living floe per output time:
                              time, floe_id, x, y, alpha, u, v, omega, h, area, mass,
                              inertia, rmax, node_count (+ plugin fields)
@@ -60,6 +63,12 @@ SUMMARY_VARIABLES = {
     "angular_momentum": ("kg m2 s-1", "spin + orbital angular momentum about the origin"),
     "kinetic_energy": ("J", "translational + rotational kinetic energy"),
     "exported_mass": ("kg", "cumulative mass that left through open sides"),
+}
+LINEAGE_VARIABLES = {
+    "child": ("1", "id of the floe made by a process"),
+    "parent": ("1", "id of one of its parent floes"),
+    "time": ("s", "model time the child was made"),
+    "process": ("1", "name of the process that made it"),
 }
 RECORD_CHUNK = 65_536
 NODE_CHUNK = 262_144
@@ -163,6 +172,7 @@ class OutputWriter:
                 raise ValueError(f"output field {name!r}: expected {n} values, got {values.shape[0]}")
             snap["floes"][name] = values
             self._extra_attrs.setdefault(name, dict(attrs))
+        snap["lineage"] = self._new_links(state.lineage)
         self._pending.append(snap)
         if len(self._pending) >= self.buffer_size:
             self.flush()
@@ -182,6 +192,7 @@ class OutputWriter:
             self.floes[name].append(data)
         for group in pending[0]["groups"]:
             self._append_group(group, pending)
+        self._append_lineage(pending)
         starts = []
         for p in pending:
             starts.append(self._records_written)
@@ -233,6 +244,29 @@ class OutputWriter:
                                dimension_names=["time", *dims], attributes=self._extra_attrs.get(f"{group}/{field}", {}))
             g[field].append(data)
         g["time"].append(np.asarray([p["summary"]["time"] for p in pending]))
+
+    def _new_links(self, lineage):
+        """Lineage links recorded since the previous snapshot, as arrays."""
+        seen = getattr(self, "_lineage_seen", 0)
+        self._lineage_seen = len(lineage)
+        return {"child": np.asarray(lineage.child[seen:], dtype=np.int64),
+                "parent": np.asarray(lineage.parent[seen:], dtype=np.int64),
+                "time": np.asarray(lineage.time[seen:], dtype=np.float64),
+                "process": np.asarray(lineage.process[seen:], dtype=str)}
+
+    def _append_lineage(self, pending):
+        links = [p["lineage"] for p in pending if "lineage" in p and p["lineage"]["child"].size]
+        if not links:
+            return
+        if "lineage" not in self.root:
+            g = self.root.create_group("lineage")
+            for name, (units, long_name) in LINEAGE_VARIABLES.items():
+                dtype = {"child": "i8", "parent": "i8", "time": "f8", "process": str}[name]
+                g.create_array(name, shape=(0,), chunks=(RECORD_CHUNK,), dtype=dtype, dimension_names=["link"],
+                               attributes={"units": units, "long_name": long_name})
+        g = self.root["lineage"]
+        for name in LINEAGE_VARIABLES:
+            g[name].append(np.concatenate([p[name] for p in links]))
 
     def _create_extra(self, name, data):
         attrs = self._extra_attrs.get(name, {})
@@ -303,6 +337,31 @@ def _open_partial(path):
         groups[f"/{name}"] = xr.Dataset(variables, attrs=dict(root[name].attrs))
     groups["/"] = xr.Dataset(attrs=dict(root.attrs))
     return xr.DataTree.from_dict(groups)
+
+
+def ancestors(tree, floe_id: int) -> list[int]:
+    """All ancestors of floe ``floe_id`` in an output tree (``/lineage``), nearest first.
+
+    Parents come before grandparents; a floe of the initial field (or one
+    whose store has no ``/lineage`` group) has none.  Each ancestor appears
+    once, even if it is reached through several merges.
+    """
+    if "lineage" not in tree.children:
+        return []
+    lin = tree["lineage"].to_dataset()
+    child = np.asarray(lin.child)
+    parent = np.asarray(lin.parent)
+    found, frontier = [], [int(floe_id)]
+    seen = {int(floe_id)}
+    while frontier:
+        nxt = []
+        for p in parent[np.isin(child, frontier)].tolist():
+            if p not in seen:
+                seen.add(p)
+                found.append(p)
+                nxt.append(p)
+        frontier = nxt
+    return found
 
 
 def floes_at(tree, index: int):

@@ -33,6 +33,19 @@ shape_key       —       int64, unique per polygon: a new floe or an in-place
 Plugins that need more per-floe data (stress tensors, tendencies of a
 multistep integrator) declare it with :class:`FieldSpec` through the
 ``floesim_state_fields`` hook; the core allocates only what is declared.
+
+Topology changes (the machinery every process that splits, merges or
+reshapes floes uses; the core knows no particular process):
+
+* :meth:`FloeState.add` with ``parents=`` makes floes from others: each
+  plugin field follows its :class:`FieldSpec` rule (``on_split`` for one
+  parent, ``on_merge`` for several), the link is recorded in
+  :attr:`FloeState.lineage` with the process name.  Add the children first,
+  then :meth:`FloeState.remove` the parents (parents must be alive while
+  their children are added, so their values can be inherited).
+* :meth:`FloeState.reshape` changes the polygon and/or thickness of a batch
+  of floes in place, recomputing area, centroid, mass, inertia and rmax, with
+  a stated rule for velocity and spin (``motion=``).
 """
 
 from __future__ import annotations
@@ -43,10 +56,15 @@ import numpy as np
 
 from .errors import FloeError
 from .geometry import bounding_radius, polygon_properties, to_world
+from .ragged import offsets_from_counts, replace_slices
 
 KINEMATIC = ("x", "y", "alpha", "u", "v", "omega")
 ACCUMULATORS = ("force_x", "force_y", "torque")
 FLOAT_FIELDS = KINEMATIC + ("h", "area", "mass", "inertia", "rmax") + ACCUMULATORS + ("birth_time",)
+
+
+SPLIT_RULES = ("copy", "fill", "share")
+MERGE_RULES = ("mass_mean", "sum", "max", "min", "fill")
 
 
 @dataclass(frozen=True)
@@ -54,7 +72,21 @@ class FieldSpec:
     """A per-floe field a plugin asks the core to carry.
 
     ``shape`` is the trailing shape of one row (``()`` for a scalar,
-    ``(2, 2)`` for a tensor); new floes get ``fill``.
+    ``(2, 2)`` for a tensor).  A floe added without parents gets ``fill``.
+    A floe made from others (``FloeState.add(..., parents=...)``) gets:
+
+    ``on_split`` (exactly one parent: fracture, a ground-off corner)
+        ``copy``  the parent's value (intensive: stress, stress history, age);
+        ``fill``  ``fill`` (solver state that must restart, e.g. AB2 tendencies);
+        ``share`` the parent's value times child mass / parent mass
+                  (extensive quantities, so the children sum to the parent).
+    ``on_merge`` (several parents: welding)
+        ``mass_mean`` the mass-weighted mean (= volume-weighted at one ice
+                      density; rounded for integer and bool fields);
+        ``sum`` (extensive), ``max``, ``min``, ``fill``.
+
+    The defaults, ``copy`` and ``mass_mean``, suit intensive physical fields;
+    declare ``fill`` for anything a new floe must start afresh.
     """
 
     name: str
@@ -63,22 +95,40 @@ class FieldSpec:
     shape: tuple[int, ...] = ()
     dtype: str = "float64"
     fill: float = 0.0
+    on_split: str = "copy"
+    on_merge: str = "mass_mean"
+
+    def __post_init__(self):
+        if self.on_split not in SPLIT_RULES:
+            raise FloeError(f"state field {self.name!r}: on_split must be one of {SPLIT_RULES}, got {self.on_split!r}")
+        if self.on_merge not in MERGE_RULES:
+            raise FloeError(f"state field {self.name!r}: on_merge must be one of {MERGE_RULES}, got {self.on_merge!r}")
 
 
 @dataclass
 class Lineage:
-    """Parent links of floes created by processes: ``child[k]`` came from ``parent[k]``."""
+    """Parent links of floes created by processes: ``child[k]`` came from
+    ``parent[k]`` at model time ``time[k]`` (s) by process ``process[k]``.
+
+    Append-only; the output writer copies the links added since its last
+    record into the ``/lineage`` group.
+    """
 
     child: list[int] = field(default_factory=list)
     parent: list[int] = field(default_factory=list)
     time: list[float] = field(default_factory=list)
+    process: list[str] = field(default_factory=list)
 
-    def record(self, child_ids, parent_ids, time):
+    def record(self, child_ids, parent_ids, time, process=""):
         for c in child_ids:
             for p in parent_ids:
                 self.child.append(int(c))
                 self.parent.append(int(p))
                 self.time.append(float(time))
+                self.process.append(str(process))
+
+    def __len__(self) -> int:
+        return len(self.child)
 
     def parents_of(self, floe_id):
         return [p for c, p in zip(self.child, self.parent) if c == floe_id]
@@ -175,63 +225,109 @@ class FloeState:
         return keys
 
     # ------------------------------------------------------ adding floes
-    def add(self, polygons, h, *, u=0.0, v=0.0, omega=0.0, time=0.0, parents=None, alpha=0.0):
+    def add(self, polygons, h, *, u=0.0, v=0.0, omega=0.0, time=0.0, parents=None, alpha=0.0, process=""):
         """Add floes from world-frame polygons; return their new ids.
 
         ``polygons`` is a sequence of ``(n_k, 2)`` vertex arrays (or shapely
         polygons).  Rings are made counter-clockwise; invalid polygons,
         non-positive thickness or non-finite values raise :class:`FloeError`
-        naming the offending input index.  ``parents`` (a list of parent-id
-        lists, one per new floe) is recorded in :attr:`lineage`.
+        naming the offending input index.
+
+        ``parents``: one list of parent **ids** per new floe (ids, not rows:
+        rows shift when floes are removed, ids never do).  Parents must be
+        alive (add the children before removing the parents).  Each plugin
+        field of a child follows its spec's ``on_split`` rule (one parent)
+        or ``on_merge`` rule (several; weights are the parents' masses); an
+        empty list means no parent (``fill``).  The links are recorded in
+        :attr:`lineage` with ``time`` (s) and ``process`` (the process
+        name, e.g. ``"fracture"``).
         """
         rings = [_as_ring(p, k) for k, p in enumerate(polygons)]
         m = len(rings)
         if m == 0:
             return np.zeros(0, dtype=np.int64)
         h = _broadcast(h, m, "h")
-        if np.any(~np.isfinite(h)) or np.any(h <= 0):
-            bad = int(np.flatnonzero(~(h > 0) | ~np.isfinite(h))[0])
-            raise FloeError(f"floe {bad}: thickness must be positive and finite, got h={h[bad]!r}")
-        counts = np.array([len(r) for r in rings], dtype=np.int64)
-        offsets = np.zeros(m + 1, dtype=np.int64)
-        np.cumsum(counts, out=offsets[1:])
-        wx = np.concatenate([r[:, 0] for r in rings])
-        wy = np.concatenate([r[:, 1] for r in rings])
-        area, cx, cy, polar = polygon_properties(wx, wy, offsets)
-        bx = wx - np.repeat(cx, counts)
-        by = wy - np.repeat(cy, counts)
+        _check_thickness(h)
         alpha = _broadcast(alpha, m, "alpha")
-        if np.any(alpha != 0):
-            # Given polygons are world-frame at angle alpha: un-rotate into the body frame.
-            ca, sa = np.repeat(np.cos(alpha), counts), np.repeat(np.sin(alpha), counts)
-            bx, by = ca * bx + sa * by, -sa * bx + ca * by
+        body = _body_frame(rings, alpha)
         ids = np.arange(self.next_id, self.next_id + m, dtype=np.int64)
-        self.next_id += m
+        mass = self.ice_density * h * body.area
         new = {
-            "x": cx, "y": cy, "alpha": alpha,
+            "x": body.cx, "y": body.cy, "alpha": alpha,
             "u": _broadcast(u, m, "u"), "v": _broadcast(v, m, "v"), "omega": _broadcast(omega, m, "omega"),
-            "h": h, "area": area, "mass": self.ice_density * h * area,
-            "inertia": self.ice_density * h * polar,
-            "rmax": bounding_radius(bx, by, offsets),
+            "h": h, "area": body.area, "mass": mass,
+            "inertia": self.ice_density * h * body.polar,
+            "rmax": body.rmax,
             "birth_time": np.full(m, float(time)),
         }
+        inherited = self._inherited_fields(parents, m, mass) if parents is not None else None
+        self.next_id += m
         for name in ACCUMULATORS:
             new[name] = np.zeros(m)
         for name in FLOAT_FIELDS:
             setattr(self, name, np.concatenate((getattr(self, name), new[name])))
         self.id = np.concatenate((self.id, ids))
         self.shape_key = np.concatenate((self.shape_key, self.new_shape_keys(m)))
-        self.offsets = np.concatenate((self.offsets, self.offsets[-1] + offsets[1:]))
-        self.vx = np.concatenate((self.vx, bx))
-        self.vy = np.concatenate((self.vy, by))
+        self.offsets = np.concatenate((self.offsets, self.offsets[-1] + body.offsets[1:]))
+        self.vx = np.concatenate((self.vx, body.bx))
+        self.vy = np.concatenate((self.vy, body.by))
         for name, spec in self.specs.items():
-            fill = np.full((m, *spec.shape), spec.fill, dtype=spec.dtype)
-            self.fields[name] = np.concatenate((self.fields[name], fill))
+            values = inherited[name] if inherited is not None else np.full((m, *spec.shape), spec.fill,
+                                                                            dtype=spec.dtype)
+            self.fields[name] = np.concatenate((self.fields[name], values))
         if parents is not None:
             for cid, par in zip(ids, parents):
-                self.lineage.record([cid], par, time)
+                self.lineage.record([cid], par, time, process)
         self.topology_version += 1
         return ids
+
+    def _inherited_fields(self, parents, m, child_mass):
+        """Plugin field values of ``m`` new floes made from ``parents`` (lists of ids)."""
+        if len(parents) != m:
+            raise FloeError(f"parents: expected one list of parent ids per new floe ({m}), got {len(parents)}")
+        n_par = np.array([len(p) for p in parents], dtype=np.int64)
+        flat = np.concatenate([np.asarray(p, dtype=np.int64).ravel() for p in parents]) if n_par.sum() else \
+            np.zeros(0, dtype=np.int64)
+        prow = self.row_of(flat) if flat.size else flat
+        child = np.repeat(np.arange(m), n_par)
+        weight = self.mass[prow]
+        total = np.zeros(m)
+        np.add.at(total, child, weight)
+        single = n_par == 1
+        many = n_par > 1
+        # Row of the single parent of each one-parent child (index into prow).
+        first = np.concatenate(([0], np.cumsum(n_par)[:-1]))
+        single_rows = prow[first[single]] if single.any() else np.zeros(0, dtype=np.int64)
+        out = {}
+        for name, spec in self.specs.items():
+            data = self.fields[name]
+            values = np.full((m, *spec.shape), spec.fill, dtype=spec.dtype)
+            if single.any() and spec.on_split != "fill":
+                src = data[single_rows]
+                if spec.on_split == "share":
+                    ratio = child_mass[single] / self.mass[single_rows]
+                    src = src * ratio.reshape((-1,) + (1,) * len(spec.shape))
+                values[single] = src
+            if many.any() and spec.on_merge != "fill":
+                pick = many[child]
+                c, rows = child[pick], prow[pick]
+                trail = (1,) * len(spec.shape)
+                if spec.on_merge in ("mass_mean", "sum"):
+                    acc = np.zeros((m, *spec.shape))
+                    w = weight[pick].reshape((-1,) + trail) if spec.on_merge == "mass_mean" else 1.0
+                    np.add.at(acc, c, w * data[rows])
+                    if spec.on_merge == "mass_mean":
+                        acc /= total.reshape((-1,) + trail)
+                    merged = acc[many]
+                    if np.dtype(spec.dtype).kind in "biu":
+                        merged = np.rint(merged)
+                else:
+                    acc = np.full((m, *spec.shape), -np.inf if spec.on_merge == "max" else np.inf)
+                    (np.maximum if spec.on_merge == "max" else np.minimum).at(acc, c, data[rows].astype(float))
+                    merged = acc[many]
+                values[many] = merged.astype(spec.dtype)
+            out[name] = values
+        return out
 
     # ---------------------------------------------------- removing floes
     def remove(self, rows) -> None:
@@ -252,6 +348,88 @@ class FloeState:
         for name in self.fields:
             self.fields[name] = self.fields[name][keep]
         self.topology_version += 1
+
+    # ------------------------------------------------- in-place changes
+    def reshape(self, rows, polygons=None, *, h=None, motion="conserve"):
+        """Change the polygon and/or thickness of floes ``rows`` in place, in one batch.
+
+        ``polygons``: one world-frame polygon per row (vertex array or
+        shapely), at the floe's current angle ``alpha`` (kept); ``None``
+        keeps the polygons.  ``h``: new thicknesses (m), ``None`` keeps them.
+        Area, centroid, mass ``rho h A``, inertia, rmax are recomputed; a
+        changed polygon gets a fresh ``shape_key``.  Plugin fields keep
+        their values.
+
+        ``motion`` sets velocity ``U`` and spin ``ω`` from the old values
+        (``m, I, c`` before, ``m', I', c'`` after):
+
+        ``"conserve"``  the floe's own linear and angular momentum are kept
+            (a simplification with a thickness fix, a reshape that moves no
+            mass elsewhere)::
+
+                U' = m U / m'
+                ω' = (I ω + m (c − c') × U) / I'
+
+            (angular momentum about any fixed point is conserved: the
+            orbital part changes by ``m (c' − c) × U``, which the spin takes up).
+        ``"rigid"``  the floe keeps moving as the same rigid body
+            (a piece was cut off and moves on as its own rigid part, as in
+            corner grinding)::
+
+                U' = U + ω ẑ × (c' − c),   ω' = ω
+
+            The remainder and the cut pieces, each moving rigidly, then carry
+            exactly the parent's momentum and angular momentum.
+        ``"hold"``  ``U' = U``, ``ω' = ω`` (thermodynamic growth or melt: the
+            momentum of the mass gained or lost is exchanged with the ocean).
+
+        Returns the new shape keys of the rows (unchanged keys if
+        ``polygons`` is ``None``).
+        """
+        rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
+        m = rows.size
+        if motion not in ("conserve", "rigid", "hold"):
+            raise FloeError(f"reshape: motion must be 'conserve', 'rigid' or 'hold', got {motion!r}")
+        if m == 0:
+            return np.zeros(0, dtype=np.int64)
+        if np.unique(rows).size != m:
+            raise FloeError("reshape: rows must not repeat")
+        old_mass, old_inertia = self.mass[rows], self.inertia[rows]
+        old_x, old_y = self.x[rows], self.y[rows]
+        old_u, old_v, old_omega = self.u[rows], self.v[rows], self.omega[rows]
+        new_h = self.h[rows] if h is None else _broadcast(h, m, "h")
+        _check_thickness(new_h, ids=self.id[rows])
+        if polygons is not None:
+            if len(polygons) != m:
+                raise FloeError(f"reshape: expected {m} polygons, got {len(polygons)}")
+            rings = [_as_ring(p, int(self.id[r])) for p, r in zip(polygons, rows)]
+            body = _body_frame(rings, self.alpha[rows])
+            index, offsets = replace_slices(self.offsets, rows, body.offsets)
+            self.vx = np.concatenate((self.vx, body.bx))[index]
+            self.vy = np.concatenate((self.vy, body.by))[index]
+            self.offsets = offsets
+            self.x[rows], self.y[rows] = body.cx, body.cy
+            self.area[rows] = body.area
+            self.rmax[rows] = body.rmax
+            polar = body.polar
+            self.shape_key[rows] = self.new_shape_keys(m)
+        else:
+            polar = old_inertia / (self.ice_density * self.h[rows])
+        self.h[rows] = new_h
+        self.mass[rows] = self.ice_density * new_h * self.area[rows]
+        self.inertia[rows] = self.ice_density * new_h * polar
+        dx, dy = self.x[rows] - old_x, self.y[rows] - old_y
+        if motion == "rigid":
+            self.u[rows] = old_u - old_omega * dy
+            self.v[rows] = old_v + old_omega * dx
+        elif motion == "conserve":
+            ratio = old_mass / self.mass[rows]
+            self.u[rows] = ratio * old_u
+            self.v[rows] = ratio * old_v
+            # (c - c') x U = -(dx v - dy u)
+            self.omega[rows] = (old_inertia * old_omega - old_mass * (dx * old_v - dy * old_u)) / self.inertia[rows]
+        self.topology_version += 1
+        return self.shape_key[rows].copy()
 
     # ------------------------------------------------------ diagnostics
     def total_mass(self) -> float:
@@ -276,6 +454,42 @@ def _broadcast(value, m, name):
         return np.array(np.broadcast_to(arr, (m,)))
     except ValueError:
         raise FloeError(f"{name}: expected a scalar or {m} values, got shape {arr.shape}") from None
+
+
+def _check_thickness(h, ids=None):
+    bad = ~np.isfinite(h) | ~(h > 0)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        who = f"floe {k}" if ids is None else f"floe id {int(ids[k])}"
+        raise FloeError(f"{who}: thickness must be positive and finite, got h={h[k]!r}")
+
+
+@dataclass
+class _Body:
+    offsets: np.ndarray
+    area: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    polar: np.ndarray
+    bx: np.ndarray
+    by: np.ndarray
+    rmax: np.ndarray
+
+
+def _body_frame(rings, alpha) -> _Body:
+    """Geometry of world-frame rings at angles ``alpha``: body-frame vertices and properties."""
+    counts = np.array([len(r) for r in rings], dtype=np.int64)
+    offsets = offsets_from_counts(counts)
+    wx = np.concatenate([r[:, 0] for r in rings])
+    wy = np.concatenate([r[:, 1] for r in rings])
+    area, cx, cy, polar = polygon_properties(wx, wy, offsets)
+    bx = wx - np.repeat(cx, counts)
+    by = wy - np.repeat(cy, counts)
+    if np.any(alpha != 0):
+        # Given polygons are world-frame at angle alpha: un-rotate into the body frame.
+        ca, sa = np.repeat(np.cos(alpha), counts), np.repeat(np.sin(alpha), counts)
+        bx, by = ca * bx + sa * by, -sa * bx + ca * by
+    return _Body(offsets, area, cx, cy, polar, bx, by, bounding_radius(bx, by, offsets))
 
 
 def _as_ring(poly, index) -> np.ndarray:

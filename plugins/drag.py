@@ -30,6 +30,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.geometry import to_world
 from floesim.plugin import Plugin
+from floesim.ragged import gather_index, offsets_from_counts, take_slices
 
 from .forcing_fields import _NO_GRID, POINTS, UNIFORM, build_field, field_fill
 from .quadrature import gauss_points, monte_carlo_points
@@ -151,6 +152,7 @@ class DragPlugin(Plugin):
             if getattr(p, name) < 0:
                 raise ConfigError(f"{name}: must be >= 0, got {getattr(p, name)}")
         self._cache_version = None
+        self._q_keys = None
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -164,14 +166,47 @@ class DragPlugin(Plugin):
         self.cos_turn, self.sin_turn = math.cos(turn), math.sin(turn)
 
     def _points(self, state):
-        """Body-frame quadrature points, rebuilt only when floes are added, removed or reshaped."""
-        if self._cache_version != state.topology_version:
-            if self.params.quadrature == "gauss":
-                self._q = gauss_points(state.vx, state.vy, state.offsets, self.params.points)
-            else:
-                self._q = monte_carlo_points(state.vx, state.vy, state.offsets, self.params.points,
-                                             self.rng, state.area)
+        """Body-frame quadrature points, cached per polygon (``state.shape_key``):
+        only floes that are new or were reshaped get new points."""
+        keys = state.shape_key
+        if self._cache_version == state.topology_version:
+            return self._q
+        cached = self._q_keys
+        if cached is not None and cached.shape == keys.shape and np.array_equal(cached, keys):
             self._cache_version = state.topology_version
+            return self._q
+        n = keys.size
+        order = np.argsort(cached) if cached is not None and cached.size else np.zeros(0, dtype=np.int64)
+        pos = np.searchsorted(cached[order], keys) if order.size else np.zeros(n, dtype=np.int64)
+        pos = np.minimum(pos, max(order.size - 1, 0))
+        hit = cached[order][pos] == keys if order.size else np.zeros(n, dtype=bool)
+        missing = np.flatnonzero(~hit)
+        index, sub_offsets = take_slices(state.offsets, missing)
+        sub_vx, sub_vy = state.vx[index], state.vy[index]
+        if self.params.quadrature == "gauss":
+            fresh = gauss_points(sub_vx, sub_vy, sub_offsets, self.params.points)
+        else:
+            fresh = monte_carlo_points(sub_vx, sub_vy, sub_offsets, self.params.points, self.rng,
+                                       state.area[missing])
+        if missing.size == n:
+            q = fresh
+        else:
+            # Splice: cached slices for known polygons, fresh slices for the others.
+            old_q = self._q
+            old_off = old_q[3]
+            starts = np.empty(n, dtype=np.int64)
+            counts = np.empty(n, dtype=np.int64)
+            rows_old = order[pos[hit]]
+            starts[hit] = old_off[rows_old]
+            counts[hit] = old_off[rows_old + 1] - old_off[rows_old]
+            starts[missing] = old_off[-1] + fresh[3][:-1]
+            counts[missing] = np.diff(fresh[3])
+            take = gather_index(starts, counts)
+            q = tuple(np.concatenate((a, b))[take] for a, b in zip(old_q[:3], fresh[:3])) + \
+                (offsets_from_counts(counts),)
+        self._q, self._q_keys = q, keys.copy()
+        self._cache_version = state.topology_version
+        self.points_built = getattr(self, "points_built", 0) + missing.size
         return self._q
 
     def _kernel_field(self, field, state, points, clock):

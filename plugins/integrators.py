@@ -71,8 +71,11 @@ class AdamsBashforth2(Plugin):
     @floesim.hookimpl
     def floesim_state_fields(self):
         return [
-            FieldSpec(HISTORY, "mixed", "AB2 previous tendencies (u, v, omega, du/dt, dv/dt, domega/dt)", shape=(6,)),
-            FieldSpec(HAS_HISTORY, "1", "floe has an AB2 previous tendency", dtype="bool", fill=False),
+            # A floe made by a process restarts with a forward-Euler step.
+            FieldSpec(HISTORY, "mixed", "AB2 previous tendencies (u, v, omega, du/dt, dv/dt, domega/dt)", shape=(6,),
+                      on_split="fill", on_merge="fill"),
+            FieldSpec(HAS_HISTORY, "1", "floe has an AB2 previous tendency", dtype="bool", fill=False,
+                      on_split="fill", on_merge="fill"),
         ]
 
     @floesim.hookimpl

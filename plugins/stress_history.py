@@ -56,7 +56,9 @@ class ExponentialStress(_StressHistory):
 
     @floesim.hookimpl
     def floesim_state_fields(self):
-        return [FieldSpec(ACCUMULATED, "Pa", "accumulated stress tensor", shape=(2, 2))]
+        # Children keep the parent's stress history; a merged floe gets the volume-weighted mean.
+        return [FieldSpec(ACCUMULATED, "Pa", "accumulated stress tensor", shape=(2, 2),
+                          on_split="copy", on_merge="mass_mean")]
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
@@ -83,10 +85,14 @@ class MovingAverageStress(_StressHistory):
     @floesim.hookimpl
     def floesim_state_fields(self):
         w = self.params.window
-        return [FieldSpec(ACCUMULATED, "Pa", "accumulated stress tensor", shape=(2, 2)),
-                FieldSpec("stress_ring", "Pa", f"last {w} contact stresses", shape=(w, 2, 2)),
-                FieldSpec("stress_ring_sum", "Pa", "sum of the ring buffer", shape=(2, 2)),
-                FieldSpec("stress_samples", "1", "steps in the ring buffer", dtype="int64")]
+        return [FieldSpec(ACCUMULATED, "Pa", "accumulated stress tensor", shape=(2, 2),
+                          on_split="copy", on_merge="mass_mean"),
+                FieldSpec("stress_ring", "Pa", f"last {w} contact stresses", shape=(w, 2, 2),
+                          on_split="copy", on_merge="mass_mean"),
+                FieldSpec("stress_ring_sum", "Pa", "sum of the ring buffer", shape=(2, 2),
+                          on_split="copy", on_merge="mass_mean"),
+                FieldSpec("stress_samples", "1", "steps in the ring buffer", dtype="int64",
+                          on_split="copy", on_merge="max")]
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
