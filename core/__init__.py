@@ -19,9 +19,20 @@ from .output import floe_polygons, floes_at, open_output  # noqa: E402
 from .plugin import Plugin, available_plugins  # noqa: E402
 from .simulation import Simulation  # noqa: E402
 from .state import FieldSpec, FloeState  # noqa: E402
+from . import analysis  # noqa: E402
+
+
+def __getattr__(name):
+    # floesim.plot imports matplotlib: only when first used.
+    if name == "plot":
+        import importlib
+
+        return importlib.import_module(".plot", __name__)
+    raise AttributeError(f"module 'floesim' has no attribute {name!r}")
+
 
 __all__ = [
     "Clock", "IterationInterval", "TimeInterval", "schedule_from", "compose", "ConfigError", "FloeError",
     "FloesimError", "InstabilityError", "hookimpl", "open_output", "floes_at", "floe_polygons", "Plugin",
-    "available_plugins", "Simulation", "FieldSpec", "FloeState",
+    "available_plugins", "Simulation", "FieldSpec", "FloeState", "analysis",
 ]

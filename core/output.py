@@ -209,6 +209,34 @@ class OutputWriter:
             # Summary last: readers trust floes rows up to what the summary covers.
             self.summary[name].append(values.astype(self.summary[name].dtype))
 
+    def write_coast(self, x, y, offsets) -> None:
+        """Write the static coast/island polygons once, as group ``/coast``.
+
+        ``x, y`` (m) are the open counter-clockwise rings of the polygons,
+        ``offsets`` their start indices (``len = polygons + 1``).  The layout is
+        that of ``/floes`` (CF-1.8 polygon geometry: ``node_count``, ``node_x``,
+        ``node_y``, closed rings) on dims ``polygon`` and ``node``, so
+        :func:`floe_polygons` decodes it.  No polygons: nothing is written.
+        """
+        offsets = np.asarray(offsets, dtype=np.int64)
+        if offsets.size < 2:
+            return
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        closed = np.insert(np.arange(x.size), offsets[1:], offsets[:-1])
+        coast = self.root.create_group("coast", attributes={"long_name": "static coast and island polygons"})
+        coast.create_array("geometry_container", shape=(), dtype="i4", fill_value=0, attributes={
+            "geometry_type": "polygon", "node_count": "node_count", "node_coordinates": "node_x node_y",
+        })
+        arrays = {
+            "node_count": (np.diff(offsets).astype(np.int32) + 1, "polygon", {"long_name": "nodes per polygon ring"}),
+            "node_x": (x[closed], "node", {"units": "m", "axis": "X", "long_name": "polygon vertex x"}),
+            "node_y": (y[closed], "node", {"units": "m", "axis": "Y", "long_name": "polygon vertex y"}),
+        }
+        for name, (values, dim, attrs) in arrays.items():
+            arr = coast.create_array(name, shape=values.shape, dtype=values.dtype, dimension_names=[dim],
+                                     attributes=attrs)
+            arr[...] = values
+
     def set_group_coords(self, group: str, coords: dict) -> None:
         """Create group ``group`` with static coordinates ``{name: (values, attrs)}``,
         each on a dimension of its own name (e.g. cell centres ``x``, ``y``)."""

@@ -94,6 +94,7 @@ class Simulation:
             self.writer = OutputWriter(self.output_path, config_yaml=OmegaConf.to_yaml(cfg, resolve=True),
                                        buffer=self.core.output.buffer, overwrite=self.core.output.overwrite,
                                        attrs={"pipeline": ", ".join(p.key for p in self.plugins)})
+            self.writer.write_coast(*self.coast)
         self.pm.hook.floesim_initialize(simulation=self)
         self._check_stable_dt()
 
