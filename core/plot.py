@@ -1,0 +1,449 @@
+"""Pictures of a floesim run, from its output store alone (matplotlib, Agg backend).
+
+==================  =========================================================
+:func:`frame`       floes coloured by a field at one output time, periodic
+                    copies across periodic sides, coasts, walls, ice velocity
+                    arrows from ``/grid``
+:func:`animate`     every output time as an MP4 (imageio-ffmpeg) or a GIF
+:func:`fsd`         floe size distribution (log–log) with the power-law fit,
+                    and the exponent through the run
+:func:`itd`         ice thickness distribution at a few times, mean ± std
+:func:`summary`     floe count, mass budget, kinetic energy through the run
+==================  =========================================================
+
+Each takes a store path or an open tree and an output file (PNG, or MP4/GIF
+for :func:`animate`) and returns the path written.  The same functions are
+the ``floesim-plot`` sub-commands.  Figure sizes are exact
+(``figsize × dpi`` pixels): no tight bounding box.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+
+from . import analysis  # noqa: E402
+
+OCEAN = "#16324f"
+LAND = "#cdbf9f"
+LAND_EDGE = "#5b4e36"
+WALL = "#e8e8e8"
+
+#: ``--color`` choices: (label, units, colormap, symmetric about 0)
+COLOR_FIELDS = {
+    "h": ("thickness", "m", "ice", False),
+    "speed": ("speed", "m s$^{-1}$", "viridis", False),
+    "stress": ("mean normal stress $(\\sigma_1+\\sigma_2)/2$", "kPa", "RdBu_r", True),
+    "stress_accumulated": ("accumulated mean normal stress", "kPa", "RdBu_r", True),
+    "omega": ("angular velocity", "rad s$^{-1}$", "RdBu_r", True),
+    "area": ("floe area", "km$^2$", "cividis", False),
+}
+
+
+def _colormap(name):
+    """``ice``: bone without its near-black end (thin ice stays visible on the dark ocean)."""
+    if name == "ice":
+        from matplotlib.colors import ListedColormap
+
+        return ListedColormap(plt.get_cmap("bone")(np.linspace(0.3, 1.0, 256)), name="ice")
+    return plt.get_cmap(name)
+
+
+def _tree(store):
+    return analysis._tree(store)
+
+
+def _format_time(seconds: float) -> str:
+    if abs(seconds) < 2 * 3600:
+        return f"{seconds / 60:.0f} min"
+    if abs(seconds) < 2 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.2f} d"
+
+
+def _time_axis(times):
+    """Times (s) in the unit a reader expects for the run's length, and the unit's label."""
+    span = float(times[-1] - times[0]) if len(times) else 0.0
+    if span > 2 * 86400:
+        return np.asarray(times) / 86400.0, "time (days)"
+    if span > 2 * 3600:
+        return np.asarray(times) / 3600.0, "time (hours)"
+    return np.asarray(times) / 60.0, "time (minutes)"
+
+
+def _config(tree):
+    from omegaconf import OmegaConf
+
+    text = tree.attrs.get("config", "")
+    return OmegaConf.create(text) if text else None
+
+
+def _time_index(tree, time):
+    n = tree["summary"].sizes["time"]
+    index = int(time)
+    if not -n <= index < n:
+        raise IndexError(f"--time: output index {index} outside 0..{n - 1} (or -{n}..-1)")
+    return index % n
+
+
+def _floe_values(floes, color):
+    """The per-floe colour values (in display units) of ``color``."""
+    if color == "speed":
+        return np.hypot(floes["u"].values, floes["v"].values)
+    if color in ("stress", "stress_accumulated"):
+        if color not in floes:
+            raise KeyError(f"--color {color}: the store has no {color!r} (run with collision on)")
+        st = floes[color].values
+        return 0.5 * (st[:, 0, 0] + st[:, 1, 1]) / 1e3
+    if color == "area":
+        return floes["area"].values / 1e6
+    if color not in floes:
+        raise KeyError(f"--color {color}: not a /floes variable (choose from {', '.join(COLOR_FIELDS)} "
+                       f"or a variable of the store)")
+    return np.asarray(floes[color].values, dtype=float)
+
+
+def _rings(floes):
+    counts = np.asarray(floes["node_count"].values)
+    xy = np.column_stack((floes["node_x"].values, floes["node_y"].values))
+    return np.split(xy, np.cumsum(counts)[:-1]) if counts.size else []
+
+
+class _FrameArtist:
+    """Draws frames of one store on one figure (reused by :func:`animate`)."""
+
+    def __init__(self, tree, *, color="h", arrows=True, figsize=(8.0, 8.0), dpi=100, clim=None, title=None):
+        self.tree = tree
+        self.color = color
+        self.arrows = arrows
+        self.cfg = _config(tree)
+        dom = self.cfg.domain if self.cfg is not None else None
+        if dom is None:
+            x, y = tree["floes"]["node_x"].values, tree["floes"]["node_y"].values
+            self.box = (float(x.min()), float(x.max()), float(y.min()), float(y.max()))
+            self.sides = {}
+        else:
+            self.box = (float(dom.x0), float(dom.x1), float(dom.y0), float(dom.y1))
+            self.sides = {s: (dom[s].type, float(dom[s].get("velocity", 0.0))) for s in ("north", "south", "east", "west")}
+        self.periodic_x = self.sides.get("east", ("",))[0] == "periodic"
+        self.periodic_y = self.sides.get("north", ("",))[0] == "periodic"
+        self.coast = analysis_coast(tree)
+        label, units, cmap, symmetric = COLOR_FIELDS.get(color, (color, tree["floes"][color].attrs.get("units", "")
+                                                                 if color in tree["floes"] else "", "viridis", False))
+        self.label, self.units, self.cmap, self.symmetric = label, units, cmap, symmetric
+        self.clim = clim
+        self.title = title
+        self.fig = plt.figure(figsize=figsize, dpi=dpi, layout="constrained")
+        self.ax = self.fig.add_subplot()
+        self.cbar = None
+
+    def color_limits(self):
+        """Colour limits over the whole run (so an animation's colours mean the same throughout)."""
+        if self.clim is not None:
+            return self.clim
+        values = _floe_values(self.tree["floes"].to_dataset(), self.color)
+        values = values[np.isfinite(values)]
+        if values.size == 0:
+            return (0.0, 1.0)
+        if self.symmetric:
+            top = float(np.percentile(np.abs(values), 99)) or 1.0
+            return (-top, top)
+        lo, hi = float(values.min()), float(values.max())
+        if self.color == "h" and hi - lo < 1e-9:
+            lo, hi = 0.0, max(hi * 1.5, 1.0)
+        return (lo, hi if hi > lo else lo + 1.0)
+
+    def _wall_positions(self, time):
+        x0, x1, y0, y1 = self.box
+        v = {s: vel for s, (kind, vel) in self.sides.items() if kind == "moving"}
+        return (x0 + v.get("west", 0.0) * time, x1 - v.get("east", 0.0) * time,
+                y0 + v.get("south", 0.0) * time, y1 - v.get("north", 0.0) * time)
+
+    def draw(self, index):
+        from .output import floes_at
+
+        ax = self.ax
+        ax.cla()
+        tree = self.tree
+        time = float(tree["summary"]["time"].values[index])
+        floes = floes_at(tree, index)
+        rings = _rings(floes)
+        values = _floe_values(floes, self.color)
+        x0, x1, y0, y1 = self.box
+        W, H = x1 - x0, y1 - y0
+        # Periodic copies: a floe reaching past a periodic side is drawn again on the other side.
+        shifts = [(0.0, 0.0)]
+        if self.periodic_x:
+            shifts += [(W, 0.0), (-W, 0.0)]
+        if self.periodic_y:
+            shifts += [(dx, dy) for dx, _ in list(shifts) for dy in (H, -H)]
+        polys, colours = [], []
+        if rings:
+            lo = np.array([r.min(axis=0) for r in rings])
+            hi = np.array([r.max(axis=0) for r in rings])
+            for dx, dy in shifts:
+                seen = ((lo[:, 0] + dx < x1) & (hi[:, 0] + dx > x0) & (lo[:, 1] + dy < y1) & (hi[:, 1] + dy > y0))
+                for k in np.flatnonzero(seen):
+                    polys.append(rings[k] + (dx, dy))
+                    colours.append(values[k])
+        km = 1e-3
+        ax.set_facecolor(OCEAN)
+        vmin, vmax = self.color_limits()
+        coll = PolyCollection([p * km for p in polys], array=np.asarray(colours, dtype=float), cmap=_colormap(self.cmap),
+                              edgecolors="black", linewidths=0.3, zorder=2)
+        coll.set_clim(vmin, vmax)
+        ax.add_collection(coll)
+        if self.coast:
+            ax.add_collection(PolyCollection([np.asarray(p.exterior.coords) * km for p in self.coast], facecolors=LAND,
+                                             edgecolors=LAND_EDGE, linewidths=0.8, zorder=3))
+        wx0, wx1, wy0, wy1 = self._wall_positions(time)
+        pad = 0.02 * max(W, H)
+        for side, (kind, _) in self.sides.items():
+            seg = {"north": ((wx0, wy1), (wx1, wy1)), "south": ((wx0, wy0), (wx1, wy0)),
+                   "east": ((wx1, wy0), (wx1, wy1)), "west": ((wx0, wy0), (wx0, wy1))}[side]
+            (ax_, ay_), (bx_, by_) = seg
+            style = {"wall": dict(color=WALL, lw=3.0, ls="-"), "moving": dict(color="#ffb000", lw=3.0, ls="-"),
+                     "periodic": dict(color="#ff5a5a", lw=1.2, ls="--"), "open": dict(color="#8fb3d9", lw=0.8, ls=":")}[kind]
+            ax.plot([ax_ * km, bx_ * km], [ay_ * km, by_ * km], zorder=4, solid_capstyle="butt", **style)
+        if self.arrows and "grid" in tree.children and "u" in tree["grid"]:
+            g = tree["grid"]
+            u, v = g["u"].values[index], g["v"].values[index]
+            gx, gy = np.meshgrid(g["x"].values, g["y"].values)
+            ok = np.isfinite(u) & np.isfinite(v)
+            if ok.any():
+                q = ax.quiver(gx[ok] * km, gy[ok] * km, u[ok], v[ok], color="#ffd84d", zorder=5, width=0.004,
+                              scale_units="width", scale=max(float(np.nanmax(np.hypot(u, v))), 1e-3) * 12,
+                              pivot="middle")
+                ref = float(np.nanmax(np.hypot(u[ok], v[ok])))
+                ax.quiverkey(q, 0.87, 1.015, ref, f"{ref:.2g} m/s", labelpos="W", coordinates="axes",
+                             color="#b8860b", fontproperties={"size": 8})
+        # Periodic directions show exactly one period (the copies fill it); others a margin beyond the sides.
+        px, py = (0.0 if self.periodic_x else pad), (0.0 if self.periodic_y else pad)
+        ax.set_xlim((x0 - px) * km, (x1 + px) * km)
+        ax.set_ylim((y0 - py) * km, (y1 + py) * km)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (km)")
+        ax.set_ylabel("y (km)")
+        title = self.title + "   " if self.title else ""
+        ax.set_title(f"{title}t = {_format_time(time)}   ({len(rings)} floes)", loc="left", fontsize=10)
+        if self.cbar is None:
+            self.cbar = self.fig.colorbar(coll, ax=ax, shrink=0.8, pad=0.02)
+            self.cbar.set_label(f"{self.label} ({self.units})" if self.units else self.label)
+        else:
+            self.cbar.update_normal(coll)
+        return self.fig
+
+    def rgb(self):
+        self.fig.canvas.draw()
+        return np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+def analysis_coast(tree):
+    """The store's ``/coast`` polygons (shapely), empty when it has none."""
+    from .output import floe_polygons
+
+    if "coast" not in tree.children:
+        return []
+    return floe_polygons(tree["coast"].to_dataset())
+
+
+def frame(store, output, *, time: int = -1, color: str = "h", arrows: bool = True, figsize=(8.0, 8.0),
+          dpi: int = 100, clim=None, title=None) -> Path:
+    """One output time as a PNG: floes coloured by ``color`` (:data:`COLOR_FIELDS` or any ``/floes`` variable).
+
+    ``time`` is an output index (``-1``: the last).  Walls are solid (moving
+    walls amber, at their position at that time), periodic sides dashed, open
+    sides dotted; arrows are the ``/grid`` mass-weighted ice velocity.
+    """
+    tree = _tree(store)
+    artist = _FrameArtist(tree, color=color, arrows=arrows, figsize=figsize, dpi=dpi, clim=clim, title=title)
+    artist.draw(_time_index(tree, time))
+    artist.fig.savefig(output)
+    plt.close(artist.fig)
+    return Path(output)
+
+
+def animate(store, output, *, color: str = "h", every: int = 1, fps: int = 10, arrows: bool = True,
+            figsize=(8.0, 8.0), dpi: int = 100, progress: bool = True, title=None) -> Path:
+    """Every ``every``-th output time as a video: MP4 (H.264, via imageio-ffmpeg) or GIF (Pillow).
+
+    A ``.gif`` output, or an MP4 when imageio-ffmpeg is missing (then written
+    next to it as ``.gif``, with a warning), gives a GIF.  Colour limits are
+    those of the whole run.  Returns the path written.
+    """
+    import warnings
+
+    tree = _tree(store)
+    n = tree["summary"].sizes["time"]
+    indices = list(range(0, n, max(int(every), 1)))
+    artist = _FrameArtist(tree, color=color, arrows=arrows, figsize=figsize, dpi=dpi, title=title)
+    artist.clim = artist.color_limits()
+    output = Path(output)
+    writer = None
+    if output.suffix.lower() != ".gif":
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            warnings.warn("imageio-ffmpeg is not installed: writing a GIF instead of an MP4", stacklevel=2)
+            output = output.with_suffix(".gif")
+        else:
+            writer = imageio_ffmpeg
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(indices), unit="frame", desc=f"floesim-plot animate {output.name}")
+    images = []
+    gen = None
+    try:
+        for k in indices:
+            artist.draw(k)
+            image = artist.rgb()
+            if writer is not None:
+                if gen is None:
+                    h, w = image.shape[:2]
+                    gen = writer.write_frames(str(output), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+                                              macro_block_size=2, quality=7, ffmpeg_log_level="error")
+                    gen.send(None)
+                gen.send(np.ascontiguousarray(image))
+            else:
+                images.append(image)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if gen is not None:
+            gen.close()
+        if bar is not None:
+            bar.close()
+        plt.close(artist.fig)
+    if writer is None:
+        from PIL import Image
+
+        frames = [Image.fromarray(im) for im in images]
+        frames[0].save(output, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+    return output
+
+
+def fsd(store, output, *, time: int = -1, within=None, figsize=(11.0, 4.5), dpi: int = 100, title=None) -> Path:
+    """Floe size distribution: the pdf of floe area (log-binned, log–log) at output ``time``
+    with the maximum-likelihood power-law tail (:func:`floesim.analysis.fit_powerlaw`),
+    and the exponent ± its error with the floe count through the run."""
+    tree = _tree(store)
+    index = _time_index(tree, time)
+    areas = analysis.floe_sizes(tree, index, within=within) / 1e6  # km²
+    through = analysis.floe_size_distribution(tree, within=within)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=figsize, dpi=dpi, layout="constrained",
+                                 gridspec_kw={"width_ratios": [1.1, 1]})
+    t = float(tree["summary"]["time"].values[index])
+    areas = areas[areas > 0]
+    if areas.size:
+        edges = np.logspace(np.log10(areas.min() * 0.999), np.log10(areas.max() * 1.001),
+                            max(6, min(30, int(2 * np.sqrt(areas.size)))))
+        counts, _ = np.histogram(areas, bins=edges)
+        density = counts / (areas.size * np.diff(edges))
+        centres = np.sqrt(edges[1:] * edges[:-1])
+        ok = counts > 0
+        ax.loglog(centres[ok], density[ok], "o", color="#1f77b4", ms=5, label=f"{areas.size} floes")
+        fit = analysis.fit_powerlaw(areas)
+        if np.isfinite(fit.alpha):
+            xs = np.logspace(np.log10(fit.x_min), np.log10(areas.max()), 50)
+            ax.loglog(xs, fit.pdf(xs) * fit.n_tail / areas.size, "-", color="#d62728", lw=2,
+                      label=f"$A^{{-\\alpha}}$, $\\alpha$ = {fit.alpha:.2f} ± {fit.sigma:.2f}\n"
+                            f"$A \\geq$ {fit.x_min:.3g} km$^2$ ({fit.n_tail} floes)")
+            ax.axvline(fit.x_min, color="#d62728", lw=0.8, ls=":")
+    ax.set_xlabel("floe area $A$ (km$^2$)")
+    ax.set_ylabel("probability density (km$^{-2}$)")
+    ax.set_title(f"{(title + '   ') if title else ''}FSD at t = {_format_time(t)}", loc="left", fontsize=10)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize=9)
+    days, label = _time_axis(through.time.values)
+    bx.errorbar(days, through.alpha, yerr=through.sigma, color="#d62728", marker=".", lw=1.2, capsize=2)
+    bx.set_xlabel(label)
+    bx.set_ylabel("FSD exponent $\\alpha$ (pdf $\\propto A^{-\\alpha}$)", color="#d62728")
+    cx = bx.twinx()
+    cx.plot(days, through.floe_count, color="#1f77b4", lw=1.5)
+    cx.set_ylabel("floes", color="#1f77b4")
+    bx.set_title("exponent and floe count", loc="left", fontsize=10)
+    bx.grid(True, alpha=0.3)
+    fig.savefig(output)
+    plt.close(fig)
+    return Path(output)
+
+
+def itd(store, output, *, bins=None, times: int = 5, within=None, figsize=(11.0, 4.5), dpi: int = 100,
+        title=None) -> Path:
+    """Ice thickness distribution ``g(h)`` (area-weighted) at ``times`` evenly spaced output
+    times, and the area-weighted mean ± standard deviation through the run."""
+    tree = _tree(store)
+    ds = analysis.thickness_distribution(tree, bins=bins, within=within)
+    n = ds.sizes["time"]
+    picks = np.unique(np.linspace(0, n - 1, min(times, n)).round().astype(int))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=figsize, dpi=dpi, layout="constrained")
+    cmap = plt.get_cmap("viridis")
+    edges = ds.h_edges.values
+    for j, k in enumerate(picks):
+        colour = cmap(j / max(len(picks) - 1, 1))
+        ax.stairs(ds.g.values[k], edges, color=colour, lw=1.8, label=f"t = {_format_time(float(ds.time[k]))}")
+    ax.set_xlabel("thickness $h$ (m)")
+    ax.set_ylabel("$g(h)$ (m$^{-1}$, area-weighted)")
+    ax.set_title(f"{(title + '   ') if title else ''}ice thickness distribution", loc="left", fontsize=10)
+    ax.legend(fontsize=9)
+    ax.grid(True, alpha=0.3)
+    days, label = _time_axis(ds.time.values)
+    mean, std = ds["mean"].values, ds["std"].values
+    bx.fill_between(days, mean - std, mean + std, color="#1f77b4", alpha=0.25, lw=0, label="± std")
+    bx.plot(days, mean, color="#1f77b4", lw=2, label="mean")
+    bx.set_xlabel(label)
+    bx.set_ylabel("thickness (m)")
+    bx.set_title("area-weighted mean and standard deviation", loc="left", fontsize=10)
+    bx.legend(fontsize=9)
+    bx.grid(True, alpha=0.3)
+    fig.savefig(output)
+    plt.close(fig)
+    return Path(output)
+
+
+def summary(store, output, *, figsize=(11.0, 7.0), dpi: int = 100, title=None) -> Path:
+    """The ``/summary`` time series: floe count, ice mass, kinetic energy and the mass budget residual."""
+    tree = _tree(store)
+    ds = analysis.summary_series(tree)
+    t, label = _time_axis(ds.time.values)
+    fig, axes = plt.subplots(2, 2, figsize=figsize, dpi=dpi, layout="constrained", sharex=True)
+    a, b, c, d = axes.ravel()
+    a.plot(t, ds.floe_count, color="#1f77b4", lw=2)
+    a.set_ylabel("floes")
+    a.set_title("floe count", loc="left", fontsize=10)
+    b.plot(t, ds.total_mass / 1e12, color="#1f77b4", lw=2, label="living floes")
+    if "exported_mass" in ds and float(np.nanmax(np.abs(ds.exported_mass))) > 0:
+        b.plot(t, ds.exported_mass / 1e12, color="#ff7f0e", lw=1.5, label="exported (open sides)")
+        b.plot(t, (ds.total_mass + ds.exported_mass) / 1e12, color="black", lw=1, ls="--", label="sum")
+    b.set_ylabel("mass (Gt)")
+    b.set_title("ice mass", loc="left", fontsize=10)
+    b.legend(fontsize=8)
+    c.plot(t, ds.kinetic_energy / 1e9, color="#9467bd", lw=2)
+    c.set_ylabel("kinetic energy (GJ)")
+    c.set_title("kinetic energy (translation + rotation)", loc="left", fontsize=10)
+    if "mass_budget_residual" in ds:
+        initial = float(ds.total_mass[0] + ds.exported_mass[0]) or 1.0
+        d.plot(t, ds.mass_budget_residual / initial, color="#2ca02c", lw=1.5)
+    d.set_ylabel("relative residual")
+    d.set_title("mass budget: (living + exported) / initial − 1", loc="left", fontsize=10)
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+    for ax in (c, d):
+        ax.set_xlabel(label)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(output)
+    plt.close(fig)
+    return Path(output)
+
+
+__all__ = ["frame", "animate", "fsd", "itd", "summary", "COLOR_FIELDS"]

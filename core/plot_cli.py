@@ -1,0 +1,103 @@
+"""The ``floesim-plot`` command: pictures of a run's store (see :mod:`floesim.plot`).
+
+    floesim-plot frame STORE -o frame.png --time -1 --color h
+    floesim-plot animate STORE -o run.mp4 --color speed --every 2 --fps 12
+    floesim-plot fsd STORE -o fsd.png [--within x0,y0,x1,y1,...]
+    floesim-plot itd STORE -o itd.png
+    floesim-plot summary STORE -o summary.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _polygon(text):
+    values = [float(v) for v in text.split(",")]
+    if len(values) < 6 or len(values) % 2:
+        raise argparse.ArgumentTypeError("a polygon is x0,y0,x1,y1,x2,y2,... (m, at least 3 vertices)")
+    return list(zip(values[::2], values[1::2]))
+
+
+def _size(text):
+    try:
+        w, h = (float(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError("size is WIDTHxHEIGHT in inches, e.g. 8x8") from None
+    return (w, h)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="floesim-plot", description="Pictures of a floesim output store.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def add(name, help_, default_out, size):
+        s = sub.add_parser(name, help=help_)
+        s.add_argument("store", help="the run's Zarr store (…/floesim.zarr)")
+        s.add_argument("-o", "--output", default=default_out, help=f"file to write (default {default_out})")
+        s.add_argument("--dpi", type=int, default=100)
+        s.add_argument("--size", type=_size, default=size, help="figure size in inches, WxH")
+        s.add_argument("--title", default=None, help="text before the time stamp")
+        return s
+
+    from .plot import COLOR_FIELDS
+
+    colors = f"floe colour: {', '.join(COLOR_FIELDS)} or any /floes variable"
+    s = add("frame", "floes at one output time (PNG)", "frame.png", (8.0, 8.0))
+    s.add_argument("--time", type=int, default=-1, help="output index (-1: last)")
+    s.add_argument("--color", default="h", help=colors)
+    s.add_argument("--no-arrows", action="store_true", help="no /grid velocity arrows")
+    s = add("animate", "every output time as MP4 (or GIF)", "run.mp4", (8.0, 8.0))
+    s.add_argument("--color", default="h", help=colors)
+    s.add_argument("--every", type=int, default=1, help="use every N-th output time")
+    s.add_argument("--fps", type=int, default=10)
+    s.add_argument("--no-arrows", action="store_true")
+    s.add_argument("--no-progress", action="store_true")
+    s = add("fsd", "floe size distribution with its power-law fit (PNG)", "fsd.png", (11.0, 4.5))
+    s.add_argument("--time", type=int, default=-1, help="output index (-1: last)")
+    s.add_argument("--within", type=_polygon, default=None, help="count floes whose centroid is inside x0,y0,x1,y1,…")
+    s = add("itd", "ice thickness distribution (PNG)", "itd.png", (11.0, 4.5))
+    s.add_argument("--times", type=int, default=5, help="number of output times drawn")
+    s.add_argument("--within", type=_polygon, default=None)
+    add("summary", "floe count, mass budget and energy through the run (PNG)", "summary.png", (11.0, 7.0))
+    return p
+
+
+def main(argv=None) -> int:
+    """Console-script entry point; returns the exit code (2 for a bad store or argument)."""
+    args = parser().parse_args(argv)
+    from . import plot
+    from .output import open_output
+
+    try:
+        tree = open_output(args.store)
+    except (FileNotFoundError, KeyError, ValueError) as err:
+        print(f"floesim-plot: error: {args.store}: not a floesim store ({err})", file=sys.stderr)
+        return 2
+    common = dict(dpi=args.dpi, figsize=args.size, title=args.title)
+    try:
+        if args.command == "frame":
+            out = plot.frame(tree, args.output, time=args.time, color=args.color, arrows=not args.no_arrows, **common)
+        elif args.command == "animate":
+            out = plot.animate(tree, args.output, color=args.color, every=args.every, fps=args.fps,
+                               arrows=not args.no_arrows, progress=not args.no_progress, **common)
+        elif args.command == "fsd":
+            out = plot.fsd(tree, args.output, time=args.time, within=args.within, **common)
+        elif args.command == "itd":
+            out = plot.itd(tree, args.output, times=args.times, within=args.within, **common)
+        else:
+            out = plot.summary(tree, args.output, **common)
+    except (KeyError, IndexError) as err:
+        print(f"floesim-plot: error: {err.args[0] if err.args else err}", file=sys.stderr)
+        return 2
+    print(f"floesim-plot: wrote {out}")
+    return 0
+
+
+def entry() -> None:
+    raise SystemExit(main())
+
+
+if __name__ == "__main__":
+    entry()
