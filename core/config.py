@@ -84,8 +84,9 @@ class FloesConfig:
     With ``source`` set, floes are read from a GeoJSON FeatureCollection of
     polygons in model metres (properties ``h``, optional ``u``, ``v``,
     ``omega``); otherwise a Voronoi tessellation of ``count`` cells (after
-    ``relax`` Lloyd iterations) is shrunk about each cell's centroid to the
-    target ``concentration``.
+    ``relax`` Lloyd iterations) of the domain, or of the box ``region``, is
+    shrunk about each cell's centroid to the target ``concentration``.
+    Generated floes that touch a coast polygon are dropped.
     """
 
     source: Optional[str] = None
@@ -96,6 +97,7 @@ class FloesConfig:
     u: float = 0.0  # m/s
     v: float = 0.0
     relax: int = 0  # Lloyd iterations on the Voronoi seeds (0: the paper's plain Voronoi field)
+    region: Optional[list[float]] = None  # [x0, x1, y0, y1] (m): the Voronoi field fills this box, not the domain
 
 
 @dataclass
@@ -118,6 +120,22 @@ class CoreConfig:
 # Environment sections read by several processes (forcing fields); checked by their users.
 ENVIRONMENT_KEYS = {"ocean", "atmos"}
 CORE_KEYS = {f.name for f in dataclasses.fields(CoreConfig)} | ENVIRONMENT_KEYS | {"pipeline", "scene", "hydra"}
+
+
+def data_path(name: str) -> str:
+    """Path of a data file shipped in the package (``floesim/data/<name>``), e.g. a coastline.
+
+    Configs use it as ``${floesim_data:nares_coast.geojson}``.
+    """
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent / "data" / name
+    if not path.is_file():
+        raise ConfigError(f"floesim_data: no data file {name!r} in {path.parent}")
+    return str(path)
+
+
+OmegaConf.register_new_resolver("floesim_data", data_path, replace=True)
 
 
 def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:
@@ -197,6 +215,9 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     _require(fl.h > 0, "floes.h", f"thickness must be positive, got {fl.h}")
     _require(fl.h_std >= 0, "floes.h_std", "must be >= 0")
     _require(fl.relax >= 0, "floes.relax", "must be >= 0")
+    if fl.region is not None:
+        _require(len(fl.region) == 4 and fl.region[1] > fl.region[0] and fl.region[3] > fl.region[2],
+                 "floes.region", f"must be [x0, x1, y0, y1] with x1 > x0 and y1 > y0, got {list(fl.region)}")
     return core
 
 

@@ -11,15 +11,28 @@ import shapely
 from .errors import ConfigError, FloeError
 
 
-def initial_floes(state, cfg, domain, rng) -> None:
-    """Fill an empty state from the ``floes`` config (see :class:`floesim.config.FloesConfig`)."""
+def initial_floes(state, cfg, domain, rng, coast=None) -> None:
+    """Fill an empty state from the ``floes`` config (see :class:`floesim.config.FloesConfig`).
+
+    ``coast``: the ``(x, y, offsets)`` of :func:`load_coast`; generated floes touching it are dropped.
+    """
     if cfg.source:
         polygons, props = read_geojson(cfg.source, default_h=cfg.h)
         state.add(polygons, props["h"], u=props["u"], v=props["v"], omega=props["omega"])
         return
     if cfg.count == 0:
         return
+    if cfg.region is not None:
+        from .domain import Domain
+
+        domain = Domain(*map(float, cfg.region))  # walls all round: cells clipped to the box
     polygons = voronoi_floes(cfg.count, cfg.concentration, domain, rng, relax=cfg.relax)
+    if coast is not None and len(coast[2]) > 1:
+        x, y, offsets = coast
+        land = shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
+                                  for a, b in zip(offsets[:-1], offsets[1:])])
+        hits = shapely.intersects([shapely.Polygon(p) for p in polygons], land)
+        polygons = [p for p, hit in zip(polygons, hits) if not hit]
     h = np.full(len(polygons), cfg.h)
     if cfg.h_std > 0:
         h = np.maximum(rng.normal(cfg.h, cfg.h_std, len(polygons)), 0.1 * cfg.h)

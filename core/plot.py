@@ -135,6 +135,13 @@ class _FrameArtist:
         self.periodic_x = self.sides.get("east", ("",))[0] == "periodic"
         self.periodic_y = self.sides.get("north", ("",))[0] == "periodic"
         self.coast = analysis_coast(tree)
+        # Drawn as their union: a coast cut into tiles shows no seams.
+        self.coast_rings = []
+        if self.coast:
+            import shapely
+
+            land = shapely.get_parts(shapely.union_all(self.coast))
+            self.coast_rings = [np.asarray(p.exterior.coords) * 1e-3 for p in land]
         label, units, cmap, symmetric = COLOR_FIELDS.get(color, (color, tree["floes"][color].attrs.get("units", "")
                                                                  if color in tree["floes"] else "", "viridis", False))
         self.label, self.units, self.cmap, self.symmetric = label, units, cmap, symmetric
@@ -201,8 +208,8 @@ class _FrameArtist:
         coll.set_clim(vmin, vmax)
         ax.add_collection(coll)
         if self.coast:
-            ax.add_collection(PolyCollection([np.asarray(p.exterior.coords) * km for p in self.coast], facecolors=LAND,
-                                             edgecolors=LAND_EDGE, linewidths=0.8, zorder=3))
+            ax.add_collection(PolyCollection(self.coast_rings, facecolors=LAND, edgecolors=LAND_EDGE, linewidths=0.8,
+                                             zorder=3))
         wx0, wx1, wy0, wy1 = self._wall_positions(time)
         pad = 0.02 * max(W, H)
         for side, (kind, _) in self.sides.items():
@@ -217,7 +224,7 @@ class _FrameArtist:
             u, v = g["u"].values[index], g["v"].values[index]
             gx, gy = np.meshgrid(g["x"].values, g["y"].values)
             ok = np.isfinite(u) & np.isfinite(v)
-            if ok.any():
+            if ok.any() and np.hypot(u[ok], v[ok]).max() > 0:
                 q = ax.quiver(gx[ok] * km, gy[ok] * km, u[ok], v[ok], color="#ffd84d", zorder=5, width=0.004,
                               scale_units="width", scale=max(float(np.nanmax(np.hypot(u, v))), 1e-3) * 12,
                               pivot="middle")

@@ -84,9 +84,9 @@ class Simulation:
         for specs in self.pm.hook.floesim_state_fields():
             for spec in specs or ():
                 self.state.declare(spec)
-        if state is None:
-            initial_floes(self.state, self.core.floes, self.domain, self.rng_for("floes"))
         self.coast = load_coast(self.core.coast.source)
+        if state is None:
+            initial_floes(self.state, self.core.floes, self.domain, self.rng_for("floes"), self.coast)
         self.writer = None
         self.output_path = None
         if output:

@@ -9,6 +9,8 @@ node; each kind checks its own parameters:
 ``shear``       ``u = rate * (y - y_ref)``, ``v = 0`` (a linear shear flow)
 ``rotation``    solid-body rotation ``rate`` (rad/s) about ``(x_center, y_center)``
 ``gyres``       four counter-rotating gyres filling the domain, peak ``speed``
+``jet``         ``u`` rising linearly from 0 at ``y0`` to ``speed`` mid-way and back
+                to 0 at ``y1`` (periodic in y), ``v = 0``: Subzero.jl's shear flow
 ``gridded``     a file on a regular grid, bilinear in space, linear in time
 ==============  ==============================================================
 """
@@ -29,6 +31,7 @@ from floesim.errors import ConfigError
 # Field kinds evaluated inside the drag kernel (see field_velocity); POINTS means
 # velocities precomputed at every quadrature point (a field without a kernel form).
 UNIFORM, SHEAR, ROTATION, GYRES, GRID, POINTS = range(6)
+JET = 6
 _NO_GRID = np.zeros((1, 1))
 
 
@@ -112,6 +115,12 @@ def field_fill(kind, params, grid_u, grid_v, x, y, n, first, out_u, out_v, x_ref
                 eta = ay * (y[k] - params[2])
                 out_u[k] = -params[4] * math.sin(xi) * math.cos(eta)
                 out_v[k] = params[4] * ratio * math.cos(xi) * math.sin(eta)
+    elif kind == JET:
+        for k in range(n):
+            phase = (y[k] - params[1]) / params[2]
+            phase -= math.floor(phase)
+            out_u[k] = params[0] * (1.0 - abs(2.0 * phase - 1.0))
+            out_v[k] = 0.0
     elif kind == GRID:
         nx = int(params[2])
         ny = int(params[5])
@@ -184,6 +193,24 @@ class GyresField(VelocityField):
 
     def kernel_args(self, t):
         return GYRES, np.array([self.x0, self.x1 - self.x0, self.y0, self.y1 - self.y0, self.speed]), _NO_GRID, _NO_GRID
+
+
+@dataclass
+class JetField(VelocityField):
+    """A triangular jet along x: ``u = speed (1 - |2 ξ - 1|)``, ``ξ = (y - y0) / (y1 - y0)`` taken
+    modulo 1 (periodic in y: 0 at both ends, ``speed`` in the middle), ``v = 0``.  Subzero.jl's
+    shear-flow benchmark ocean (0 → 0.5 → 0 m/s across the box)."""
+
+    speed: float = 0.5  # m/s
+    y0: Optional[float] = None  # default: the domain
+    y1: Optional[float] = None
+
+    def velocity(self, x, y, t):
+        phase = np.mod((y - self.y0) / (self.y1 - self.y0), 1.0)
+        return self.speed * (1.0 - np.abs(2.0 * phase - 1.0)), np.zeros_like(x)
+
+    def kernel_args(self, t):
+        return JET, np.array([self.speed, self.y0, self.y1 - self.y0]), _NO_GRID, _NO_GRID
 
 
 @numba.njit(cache=True)
@@ -287,6 +314,7 @@ FIELD_KINDS = {
     "rotation": RotationField,
     "gyres": GyresField,
     "gridded": GriddedField,
+    "jet": JetField,
 }
 
 
@@ -305,6 +333,11 @@ def build_field(node, key: str, domain) -> VelocityField | None:
         for name in ("x0", "x1", "y0", "y1"):
             if getattr(field, name) is None:
                 setattr(field, name, getattr(domain, name))
+    if isinstance(field, JetField):
+        field.y0 = domain.y0 if field.y0 is None else field.y0
+        field.y1 = domain.y1 if field.y1 is None else field.y1
+        if not field.y1 > field.y0:
+            raise ConfigError(f"{key}.y1: must exceed {key}.y0 ({field.y1} <= {field.y0})")
     if isinstance(field, GriddedField):
         field.load(domain, key)
     if isinstance(field, UniformField) and not (np.isfinite(field.u) and np.isfinite(field.v)):

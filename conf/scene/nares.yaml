@@ -1,0 +1,58 @@
+# @package _global_
+# Summer ice through Nares Strait (paper section 7.2, Table 2): the real coast of
+# Ellesmere Island (west) and Greenland (east), ~76 N (south side) to 82.5 N (north
+# side), built by scripts/make_nares_coast.py from the GLOBE land mask and shipped
+# with the package.  Model frame: polar stereographic (true scale 70 N, central
+# meridian 100 W) with y along the strait; origin in Kane Basin.  Large floes
+# fill the Lincoln Sea north of Robeson Channel; a uniform 10 m/s wind blows down
+# the strait (-y: the channel steers the wind along its axis) over a still ocean;
+# 10 days at dt = 10 s; floes leave through the open south side.
+#
+#   floesim scene=nares                       # 10 days
+#   floesim scene=nares run.steps=8640        # 1 day
+#
+# Floe size: the paper gives none ("relatively large floes", dozens of them).
+# Without fracture, 60 cells (~330 km2) jam at the mouth of Robeson Channel
+# and none enters in 3 days; 150 cells (~120 km2, ~11 km) enter and jam further
+# in.  With fracture on, try floes.count=60.
+#
+# TODO(fracture): add `- override /fracture: default` (Table 2: every 150 steps,
+#   3 pieces, P* = 1e5 N/m) once the fracture process is on main.
+# TODO(small_floes): floes under A_min = 2 km2 go to the grid's dissolved mass
+#   (`small_floes.min_area: 2.0e6`) once that process is on main.
+defaults:
+  - override /atmos: uniform
+run:
+  dt: 10.0
+  steps: 86400              # 10 days
+output:
+  every: 360                # hourly
+domain:
+  x0: -175000.0
+  x1: 175000.0
+  y0: -385000.0
+  y1: 385000.0
+  north: {type: wall}
+  south: {type: open}
+  east: {type: wall}
+  west: {type: wall}
+coast:
+  source: ${floesim_data:nares_coast.geojson}
+floes:
+  region: [-175000.0, -20000.0, 245000.0, 385000.0]   # Lincoln Sea, north of Robeson Channel
+  count: 150                # Voronoi cells (~120 km2); those touching land are dropped
+  concentration: 0.9
+  relax: 2
+  h: 1.0                    # m, uniform (the paper gives no value)
+atmos:
+  u: 0.0
+  v: -10.0                  # m/s, down the strait
+collision:
+  E: 5.0e7                  # Table 2
+  nu: 0.3
+  mu: 0.25
+drag:
+  coriolis_parameter: 0.0   # Table 2 lists none
+grid:
+  nx: 14
+  ny: 30
