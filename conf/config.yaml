@@ -63,6 +63,7 @@ floes:
   u: 0.0
   v: 0.0
   relax: 0         # Lloyd iterations of the Voronoi seeds (rounder floes, no slivers)
+  region: null      # [x0, x1, y0, y1] (m): generate the field in this box, not the whole domain
 
 coast:
   source: null      # GeoJSON FeatureCollection of static coast/island polygons (model metres)

@@ -172,6 +172,10 @@ def test_wheel_contains_package_configs_and_entry_points(installed):
     top = {n.split("/")[0] for n in names}
     assert top == {"floesim", dist_info}, f"unexpected top-level entries in the wheel: {top}"
     assert re.search(r"^floesim\s*=\s*floesim\.cli:main$", entry_points, re.M), entry_points
+    assert re.search(r"^floesim-plot\s*=\s*floesim\.plot_cli:entry$", entry_points, re.M), entry_points
+    data = sorted(p.relative_to(REPO / "core").as_posix() for p in (REPO / "core" / "data").glob("*.geojson"))
+    assert "data/nares_coast.geojson" in data
+    assert not [d for d in data if f"floesim/{d}" not in names], f"data files missing from {wheel.name}"
     for plugin in ("drag", "ab2", "boundaries"):
         assert re.search(rf"^{plugin}\s*=\s*floesim\.plugins\.", entry_points, re.M), entry_points
 
@@ -214,3 +218,19 @@ def test_console_script_runs_from_the_wheel(installed):
     assert floes.sizes["record"] == 40  # 20 floes at steps 0 and 5
     assert sorted(set(floes.floe_id.values.tolist())) == list(range(20))
     assert tree["summary"].to_dataset().sizes["time"] == 2
+
+
+def test_installed_nares_scene_and_plot_command(installed):
+    """The shipped coastline resolves from the installed package; floesim-plot runs from the wheel."""
+    _, python, site, work = installed
+    store = work / "nares.zarr"
+    out = _run([python.parent / "floesim", "scene=nares", "run.steps=2", "output.every=1", f"output.path={store}"],
+               cwd=work, check=False)
+    assert out.returncode == 0, f"exit {out.returncode}\nstdout:\n{out.stdout}\nstderr:\n{out.stderr}"
+    config = _run([python, "-I", "-c", "import floesim.config as c; print(c.data_path('nares_coast.geojson'))"],
+                  cwd=work).stdout.strip()
+    assert _inside(Path(config), site), config
+    png = work / "nares.png"
+    out = _run([python.parent / "floesim-plot", "frame", store, "-o", png], cwd=work, check=False)
+    assert out.returncode == 0, f"exit {out.returncode}\nstdout:\n{out.stdout}\nstderr:\n{out.stderr}"
+    assert png.stat().st_size > 10_000
