@@ -40,8 +40,8 @@ WALL = "#e8e8e8"
 COLOR_FIELDS = {
     "h": ("thickness", "m", "ice", False),
     "speed": ("speed", "m s$^{-1}$", "viridis", False),
-    "stress": ("mean normal stress $(\\sigma_1+\\sigma_2)/2$", "kPa", "RdBu_r", True),
-    "stress_accumulated": ("accumulated mean normal stress", "kPa", "RdBu_r", True),
+    "stress": ("compressive stress $-(\\sigma_1+\\sigma_2)/2$", "kPa", "inferno", False),
+    "stress_accumulated": ("accumulated compressive stress", "kPa", "inferno", False),
     "omega": ("angular velocity", "rad s$^{-1}$", "RdBu_r", True),
     "area": ("floe area", "km$^2$", "cividis", False),
 }
@@ -101,7 +101,8 @@ def _floe_values(floes, color):
         if color not in floes:
             raise KeyError(f"--color {color}: the store has no {color!r} (run with collision on)")
         st = floes[color].values
-        return 0.5 * (st[:, 0, 0] + st[:, 1, 1]) / 1e3
+        # Contacts push: the trace is negative; show the pressure, positive in compression.
+        return -0.5 * (st[:, 0, 0] + st[:, 1, 1]) / 1e3
     if color == "area":
         return floes["area"].values / 1e6
     if color not in floes:
@@ -119,7 +120,7 @@ def _rings(floes):
 class _FrameArtist:
     """Draws frames of one store on one figure (reused by :func:`animate`)."""
 
-    def __init__(self, tree, *, color="h", arrows=True, figsize=(8.0, 8.0), dpi=100, clim=None, title=None):
+    def __init__(self, tree, *, color="h", arrows=True, figsize=None, dpi=100, clim=None, title=None):
         self.tree = tree
         self.color = color
         self.arrows = arrows
@@ -147,7 +148,7 @@ class _FrameArtist:
         self.label, self.units, self.cmap, self.symmetric = label, units, cmap, symmetric
         self.clim = clim
         self.title = title
-        self.fig = plt.figure(figsize=figsize, dpi=dpi, layout="constrained")
+        self.fig = plt.figure(figsize=figsize or frame_size(self.box), dpi=dpi, layout="constrained")
         self.ax = self.fig.add_subplot()
         self.cbar = None
 
@@ -163,6 +164,8 @@ class _FrameArtist:
             top = float(np.percentile(np.abs(values), 99)) or 1.0
             return (-top, top)
         lo, hi = float(values.min()), float(values.max())
+        if self.color.startswith("stress"):
+            lo, hi = min(lo, 0.0), float(np.percentile(values, 99))
         if self.color == "h" and hi - lo < 1e-9:
             lo, hi = 0.0, max(hi * 1.5, 1.0)
         return (lo, hi if hi > lo else lo + 1.0)
@@ -225,12 +228,13 @@ class _FrameArtist:
             gx, gy = np.meshgrid(g["x"].values, g["y"].values)
             ok = np.isfinite(u) & np.isfinite(v)
             if ok.any() and np.hypot(u[ok], v[ok]).max() > 0:
-                q = ax.quiver(gx[ok] * km, gy[ok] * km, u[ok], v[ok], color="#ffd84d", zorder=5, width=0.004,
+                q = ax.quiver(gx[ok] * km, gy[ok] * km, u[ok], v[ok], color="white", edgecolor="black", linewidth=0.6,
+                              zorder=5, width=0.004,
                               scale_units="width", scale=max(float(np.nanmax(np.hypot(u, v))), 1e-3) * 12,
                               pivot="middle")
                 ref = float(np.nanmax(np.hypot(u[ok], v[ok])))
-                ax.quiverkey(q, 0.87, 1.015, ref, f"{ref:.2g} m/s", labelpos="W", coordinates="axes",
-                             color="#b8860b", fontproperties={"size": 8})
+                ax.quiverkey(q, 0.9, -0.075, ref, f"ice velocity {ref:.2g} m/s", labelpos="W", coordinates="axes",
+                             color="black", fontproperties={"size": 8})
         # Periodic directions show exactly one period (the copies fill it); others a margin beyond the sides.
         px, py = (0.0 if self.periodic_x else pad), (0.0 if self.periodic_y else pad)
         ax.set_xlim((x0 - px) * km, (x1 + px) * km)
@@ -252,6 +256,17 @@ class _FrameArtist:
         return np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
 
 
+def frame_size(box, long_side: float = 8.0):
+    """Figure size (inches) for a domain ``(x0, x1, y0, y1)``: 8 × 8 for a square-ish one, else the
+    long side ``long_side`` and room for the colour bar and labels."""
+    aspect = (box[3] - box[2]) / (box[1] - box[0])
+    if 0.8 <= aspect <= 1.25:
+        return (long_side, long_side)
+    if aspect > 1.25:
+        return (round(long_side / aspect + 2.2, 1), long_side)
+    return (long_side, round(long_side * aspect + 1.2, 1))
+
+
 def analysis_coast(tree):
     """The store's ``/coast`` polygons (shapely), empty when it has none."""
     from .output import floe_polygons
@@ -261,11 +276,12 @@ def analysis_coast(tree):
     return floe_polygons(tree["coast"].to_dataset())
 
 
-def frame(store, output, *, time: int = -1, color: str = "h", arrows: bool = True, figsize=(8.0, 8.0),
+def frame(store, output, *, time: int = -1, color: str = "h", arrows: bool = True, figsize=None,
           dpi: int = 100, clim=None, title=None) -> Path:
     """One output time as a PNG: floes coloured by ``color`` (:data:`COLOR_FIELDS` or any ``/floes`` variable).
 
-    ``time`` is an output index (``-1``: the last).  Walls are solid (moving
+    ``time`` is an output index (``-1``: the last); ``figsize`` (inches) defaults to
+    :func:`frame_size` of the domain.  Walls are solid (moving
     walls amber, at their position at that time), periodic sides dashed, open
     sides dotted; arrows are the ``/grid`` mass-weighted ice velocity.
     """
@@ -278,7 +294,7 @@ def frame(store, output, *, time: int = -1, color: str = "h", arrows: bool = Tru
 
 
 def animate(store, output, *, color: str = "h", every: int = 1, fps: int = 10, arrows: bool = True,
-            figsize=(8.0, 8.0), dpi: int = 100, progress: bool = True, title=None) -> Path:
+            figsize=None, dpi: int = 100, progress: bool = True, title=None) -> Path:
     """Every ``every``-th output time as a video: MP4 (H.264, via imageio-ffmpeg) or GIF (Pillow).
 
     A ``.gif`` output, or an MP4 when imageio-ffmpeg is missing (then written

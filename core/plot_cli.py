@@ -37,18 +37,19 @@ def parser() -> argparse.ArgumentParser:
         s.add_argument("store", help="the run's Zarr store (…/floesim.zarr)")
         s.add_argument("-o", "--output", default=default_out, help=f"file to write (default {default_out})")
         s.add_argument("--dpi", type=int, default=100)
-        s.add_argument("--size", type=_size, default=size, help="figure size in inches, WxH")
+        s.add_argument("--size", type=_size, default=size,
+                       help="figure size in inches, WxH" + ("" if size else " (default: from the domain's shape)"))
         s.add_argument("--title", default=None, help="text before the time stamp")
         return s
 
     from .plot import COLOR_FIELDS
 
     colors = f"floe colour: {', '.join(COLOR_FIELDS)} or any /floes variable"
-    s = add("frame", "floes at one output time (PNG)", "frame.png", (8.0, 8.0))
+    s = add("frame", "floes at one output time (PNG)", "frame.png", None)
     s.add_argument("--time", type=int, default=-1, help="output index (-1: last)")
     s.add_argument("--color", default="h", help=colors)
     s.add_argument("--no-arrows", action="store_true", help="no /grid velocity arrows")
-    s = add("animate", "every output time as MP4 (or GIF)", "run.mp4", (8.0, 8.0))
+    s = add("animate", "every output time as MP4 (or GIF)", "run.mp4", None)
     s.add_argument("--color", default="h", help=colors)
     s.add_argument("--every", type=int, default=1, help="use every N-th output time")
     s.add_argument("--fps", type=int, default=10)
