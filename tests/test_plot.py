@@ -49,9 +49,9 @@ def test_frame_png(store, tmp_path, color):
 def test_frame_draws_periodic_copies_and_coast(store):
     tree = floesim.open_output(store)
     artist = floesim.plot._FrameArtist(tree)
-    artist.draw(0)
+    artist.draw(2)
     floes, coast = artist.ax.collections[0], artist.ax.collections[1]
-    n = int(tree["summary"]["floe_count"][0])
+    n = int(tree["summary"]["floe_count"][2])
     # The floe on the east side is drawn again across the west side.
     assert len(floes.get_paths()) == n + 1
     assert len(coast.get_paths()) == 1
