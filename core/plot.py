@@ -27,6 +27,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from . import analysis  # noqa: E402
@@ -442,6 +443,7 @@ def summary(store, output, *, figsize=(11.0, 7.0), dpi: int = 100, title=None) -
     a, b, c, d = axes.ravel()
     a.plot(t, ds.floe_count, color="#1f77b4", lw=2)
     a.set_ylabel("floes")
+    a.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     a.set_title("floe count", loc="left", fontsize=10)
     b.plot(t, ds.total_mass / 1e12, color="#1f77b4", lw=2, label="living floes")
     if "exported_mass" in ds and float(np.nanmax(np.abs(ds.exported_mass))) > 0:

@@ -34,3 +34,16 @@ def test_submitit_local_two_job_sweep(tmp_path):
     assert "seed: 1" in trees[0].attrs["config"] and "seed: 2" in trees[1].attrs["config"]
     # submitit kept each job's log (where a cluster job's output goes).
     assert list((sweep / ".submitit").glob("*/*_log.out"))
+
+
+def test_submitit_slurm_config_of_the_readme_composes(tmp_path):
+    """The README's cluster launcher config composes into a Slurm launcher with its settings."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    conf = tmp_path / "myconf" / "hydra" / "launcher"
+    conf.mkdir(parents=True)
+    (conf / "cluster.yaml").write_text("defaults:\n  - submitit_slurm\npartition: normal\ntimeout_min: 240\n"
+                                       "cpus_per_task: 1\nmem_gb: 4\narray_parallelism: 50\n")
+    out = subprocess.run([FLOESIM, "--config-dir", str(tmp_path / "myconf"), "hydra/launcher=cluster", "--cfg", "hydra"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "SlurmLauncher" in out.stdout and "partition: normal" in out.stdout and "timeout_min: 240" in out.stdout

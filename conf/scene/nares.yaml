@@ -23,7 +23,8 @@
 defaults:
   - override /atmos: uniform
 run:
-  dt: 10.0
+  dt: 10.0                  # Table 2; process intervals count these steps
+  substeps: 2               # forces at 5 s: a 1 m floe on the (rigid) coast needs dt <= ~8 s
   steps: 86400              # 10 days
 output:
   every: 360                # hourly
