@@ -229,9 +229,12 @@ class _FrameArtist:
             gx, gy = np.meshgrid(g["x"].values, g["y"].values)
             ok = np.isfinite(u) & np.isfinite(v)
             if ok.any() and np.hypot(u[ok], v[ok]).max() > 0:
+                # The fastest cell's arrow spans 0.9 of a cell: arrows never run into each other.
+                cell = min(np.diff(g["x"].values[:2]).item() if g["x"].size > 1 else W,
+                           np.diff(g["y"].values[:2]).item() if g["y"].size > 1 else H) * km
+                fastest = float(np.hypot(u[ok], v[ok]).max())
                 q = ax.quiver(gx[ok] * km, gy[ok] * km, u[ok], v[ok], color="white", edgecolor="black", linewidth=0.6,
-                              zorder=5, width=0.004,
-                              scale_units="width", scale=max(float(np.nanmax(np.hypot(u, v))), 1e-3) * 12,
+                              zorder=5, width=0.004, angles="xy", scale_units="xy", scale=fastest / (0.9 * cell),
                               pivot="middle")
                 ref = float(np.nanmax(np.hypot(u[ok], v[ok])))
                 ax.quiverkey(q, 0.9, -0.075, ref, f"ice velocity {ref:.2g} m/s", labelpos="W", coordinates="axes",
@@ -388,12 +391,15 @@ def fsd(store, output, *, time: int = -1, within=None, figsize=(11.0, 4.5), dpi:
     ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize=9)
     days, label = _time_axis(through.time.values)
-    bx.errorbar(days, through.alpha, yerr=through.sigma, color="#d62728", marker=".", lw=1.2, capsize=2)
+    alpha, sigma = through.alpha.values, through.sigma.values
+    bx.fill_between(days, alpha - sigma, alpha + sigma, color="#d62728", alpha=0.2, lw=0, label="± σ")
+    bx.plot(days, alpha, color="#d62728", lw=1.5, marker="." if len(days) < 40 else None)
     bx.set_xlabel(label)
     bx.set_ylabel("FSD exponent $\\alpha$ (pdf $\\propto A^{-\\alpha}$)", color="#d62728")
     cx = bx.twinx()
     cx.plot(days, through.floe_count, color="#1f77b4", lw=1.5)
     cx.set_ylabel("floes", color="#1f77b4")
+    cx.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     bx.set_title("exponent and floe count", loc="left", fontsize=10)
     bx.grid(True, alpha=0.3)
     fig.savefig(output)
