@@ -94,3 +94,19 @@ def test_shear_flow_floes_follow_the_jet():
     assert mid.any() and side.any()
     assert s.u[mid].mean() > 0.15 and s.u[mid].mean() > 2 * s.u[side].mean()
     assert np.all(s.u[mid] < 0.5)
+
+
+def test_coast_script_rebuilds_the_shipped_file(tmp_path):
+    """scripts/make_nares_coast.py (extra `data`) reproduces core/data/nares_coast.geojson."""
+    pytest.importorskip("global_land_mask")
+    pytest.importorskip("pyproj")
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "make_nares_coast.py"
+    spec = importlib.util.spec_from_file_location("make_nares_coast", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "coast.geojson"
+    module.main(["-o", str(out)])
+    assert json.loads(out.read_text()) == json.loads(open(data_path("nares_coast.geojson")).read())
