@@ -57,7 +57,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true")
     s = add("fsd", "floe size distribution with its power-law fit (PNG)", "fsd.png", (11.0, 4.5))
     s.add_argument("--time", type=int, default=-1, help="output index (-1: last)")
-    s.add_argument("--within", type=_polygon, default=None, help="count floes whose centroid is inside x0,y0,x1,y1,…")
+    s.add_argument("--within", type=_polygon, default=None, help="count floes whose centroid is inside x0,y0,x1,y1,… (m; write --within=-1e4,… for a leading minus)")
     s = add("itd", "ice thickness distribution (PNG)", "itd.png", (11.0, 4.5))
     s.add_argument("--times", type=int, default=5, help="number of output times drawn")
     s.add_argument("--within", type=_polygon, default=None)

@@ -64,6 +64,10 @@ def test_cli_pictures(store, tmp_path, capsys):
         assert plot_cli.main([command, str(store), "-o", str(out)]) == 0
         assert _size(out) == size, command
     assert "wrote" in capsys.readouterr().out
+    # Floes inside a polygon (the western half of the box).
+    out = tmp_path / "fsd_within.png"
+    assert plot_cli.main(["fsd", str(store), "-o", str(out), "--within=-50000,-50000,0,-50000,0,50000,-50000,50000"]) == 0
+    assert _size(out) == (1100, 450)
 
 
 def test_cli_errors(tmp_path, store, capsys):
