@@ -84,9 +84,9 @@ class Simulation:
         for specs in self.pm.hook.floesim_state_fields():
             for spec in specs or ():
                 self.state.declare(spec)
-        if state is None:
-            initial_floes(self.state, self.core.floes, self.domain, self.rng_for("floes"))
         self.coast = load_coast(self.core.coast.source)
+        if state is None:
+            initial_floes(self.state, self.core.floes, self.domain, self.rng_for("floes"), self.coast)
         self.writer = None
         self.output_path = None
         if output:
@@ -94,6 +94,7 @@ class Simulation:
             self.writer = OutputWriter(self.output_path, config_yaml=OmegaConf.to_yaml(cfg, resolve=True),
                                        buffer=self.core.output.buffer, overwrite=self.core.output.overwrite,
                                        attrs={"pipeline": ", ".join(p.key for p in self.plugins)})
+            self.writer.write_coast(*self.coast)
         self.pm.hook.floesim_initialize(simulation=self)
         self._check_stable_dt()
 
