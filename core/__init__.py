@@ -14,6 +14,7 @@ __version__ = "0.1.0"
 from .clock import Clock, IterationInterval, TimeInterval, schedule_from  # noqa: E402
 from .config import compose  # noqa: E402
 from .errors import ConfigError, FloeError, FloesimError, InstabilityError  # noqa: E402
+from .fracture_criterion import FractureCriterion  # noqa: E402
 from .hookspecs import hookimpl  # noqa: E402
 from .output import ancestors, floe_polygons, floes_at, open_output  # noqa: E402
 from .plugin import Plugin, available_plugins  # noqa: E402
@@ -24,4 +25,5 @@ __all__ = [
     "Clock", "IterationInterval", "TimeInterval", "schedule_from", "compose", "ConfigError", "FloeError",
     "FloesimError", "InstabilityError", "hookimpl", "open_output", "ancestors", "floes_at", "floe_polygons", "Plugin",
     "available_plugins", "Simulation", "FieldSpec", "FloeState",
+    "FractureCriterion",
 ]

@@ -1,0 +1,18 @@
+# Fracture (paper 4.1.2): floes whose principal stresses leave the failure envelope split
+# into Voronoi pieces that move as parts of the rigid parent.
+# criterion: hibler | mohr_coulomb | {_target_: module.Class, ...} (a floesim.FractureCriterion)
+plugin: fracture
+every: 150            # steps (paper: 150 Nares, 75 winter, 100 compression)
+criterion: hibler
+stress: accumulated   # accumulated (stress_history) | instantaneous (collision)
+pieces: 3
+min_area: null        # m2; null: small_floes.min_area (0 without small_floes)
+child_wait: 1         # calls a fracture child is not examined (see the plugin docstring)
+# Hibler ellipse: P = P_star h exp(-C (1 - c)); P_star in Pa per metre of thickness
+P_star: 1.0e5
+C: 20.0
+e: 2.0
+concentration: null   # null: domain ice fraction
+# Mohr-Coulomb: fails where q sigma1 - sigma2 > sigma_c (tension positive)
+q: 5.2
+sigma_c: 2.5e5        # Pa

@@ -1,0 +1,53 @@
+"""The interface of a fracture criterion (the fracture plugin's swappable part).
+
+A criterion decides which floes fail from the principal values of their
+stress tensors.  Sign convention: **tension positive** (the floe stress of
+PHYSICS.md eq. 9: a floe squeezed by its neighbours has negative principal
+stresses), ``sigma1 >= sigma2``, both in Pa, one value per floe.
+
+Write one by subclassing :class:`FractureCriterion` and implementing
+:meth:`~FractureCriterion.failed` with array operations (no loop over
+floes)::
+
+    import numpy as np
+    import floesim
+
+    class MaxShear(floesim.FractureCriterion):
+        '''Fails where the maximum shear stress exceeds ``tau`` (Pa).'''
+
+        def __init__(self, tau=1e5):
+            self.tau = float(tau)
+
+        def failed(self, state, sigma1, sigma2):
+            return 0.5 * (sigma1 - sigma2) > self.tau
+
+and select it with ``fracture.criterion={_target_: mypkg.MaxShear, tau: 2e5}``
+(the other keys are passed to the constructor).  A criterion may also
+override :meth:`~FractureCriterion.setup` to keep what it needs from the
+simulation (the domain, another plugin's field).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class FractureCriterion:
+    """Base class of fracture criteria: which floes fail under their stress."""
+
+    def setup(self, simulation) -> None:
+        """Called once when the fracture plugin is initialized (default: nothing)."""
+
+    def failed(self, state, sigma1: np.ndarray, sigma2: np.ndarray) -> np.ndarray:
+        """Boolean array, ``True`` for each floe whose stress lies outside the envelope.
+
+        :param state: the :class:`~floesim.state.FloeState` (read ``state.h``,
+            ``state.area``, plugin fields ...; do not modify it)
+        :param sigma1: larger principal stress (Pa, tension positive), one per floe
+        :param sigma2: smaller principal stress (Pa), ``sigma2 <= sigma1``
+        """
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        return f"{type(self).__name__}({params})"

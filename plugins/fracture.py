@@ -1,0 +1,210 @@
+"""Fracture of floes whose stress lies outside a failure envelope (paper 4.1.2).
+
+Every ``every`` steps the plugin takes each floe's stress (``stress:
+accumulated`` — the ``stress_accumulated`` field of the stress-history
+plugin — or ``instantaneous`` — the collision plugin's ``stress``), its
+principal values ``sigma1 >= sigma2`` (Pa, tension positive), and asks the
+criterion (a :class:`floesim.FractureCriterion`: ``hibler``,
+``mohr_coulomb`` or a user's class via ``_target_``) which floes fail.  A
+failed floe of area at least ``min_area`` splits into ``pieces`` Voronoi
+pieces of random seeds drawn from the plugin's own random stream, clipped to
+the floe (:mod:`.split`; concave floes may give more pieces).
+
+Pieces move as parts of the rigid parent: piece ``k`` with centroid
+``c_k`` gets ``U_k = U + ω ẑ × (c_k − X)`` and ``ω_k = ω``, its own exact
+area, centroid and inertia, the parent's thickness and angle.  Because the
+pieces tile the parent, their masses, momenta and angular momenta (spin +
+orbital, about any point) sum to the parent's, and so does the kinetic
+energy of rigid motion.  Plugin fields follow their ``FieldSpec`` split rule
+(accumulated stress is copied; AB2 restarts with forward Euler).
+
+**Re-fracture rule.**  Children inherit the parent's stress history (it is
+the loading history of that ice, and welding/ridging rely on it).  Left
+alone, a child would fail again at the next call from the inherited stress
+alone (for the moving-average history, whose window is longer than the
+fracture interval, the inherited part dominates), shattering the floe in a
+cascade from one loading event.  So a floe made by fracture is not
+examined for ``child_wait`` calls (default 1): at the call after that, its
+stress is mostly its own (exponential history, λ = 0.2: the inherited part
+is weighted 0.8^100 ≈ 2e-10 after 100 steps).  ``child_wait: 0`` lets
+children fracture at the very next call.
+
+Pieces below the minimum floe area are left to the ``small_floes`` process
+(later in the pipeline), which moves them to dissolved ice, so dissolution
+has one owner and nothing is counted twice.
+
+``/summary``: ``fracture_count`` (floes fractured), ``fracture_pieces``
+(floes created), ``fracture_mass`` (kg of ice in fractured floes), all
+cumulative, ``fracture_calls`` and ``fracture_last_call`` (floes fractured
+at the latest call).
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+import floesim
+from floesim.errors import ConfigError
+from floesim.fracture_criterion import FractureCriterion
+from floesim.plugin import Plugin
+
+from .fracture_criteria import CRITERIA, Hibler, MohrCoulomb
+from .voronoi_split import row_polygons, voronoi_pieces
+
+STRESS_FIELDS = {"accumulated": "stress_accumulated", "instantaneous": "stress"}
+log = logging.getLogger("floesim.fracture")
+
+__all__ = ["Fracture", "Hibler", "MohrCoulomb", "principal_stresses", "build_criterion"]
+
+
+def principal_stresses(stress):
+    """Principal values ``(sigma1, sigma2)``, ``sigma1 >= sigma2``, of ``(n, 2, 2)`` tensors (symmetrized)."""
+    a = stress[:, 0, 0]
+    d = stress[:, 1, 1]
+    b = 0.5 * (stress[:, 0, 1] + stress[:, 1, 0])
+    mean = 0.5 * (a + d)
+    radius = np.hypot(0.5 * (a - d), b)
+    return mean + radius, mean - radius
+
+
+def build_criterion(spec, params, key="fracture") -> FractureCriterion:
+    """The criterion a config names: ``hibler`` / ``mohr_coulomb`` (parameters from
+    the fracture config) or ``{_target_: module.Class, **kwargs}``."""
+    if isinstance(spec, str):
+        if spec not in CRITERIA:
+            raise ConfigError(f"{key}.criterion: unknown criterion {spec!r} (built in: {', '.join(CRITERIA)}; "
+                              f"or {{_target_: module.Class, ...}})")
+        if spec == "hibler":
+            return Hibler(params.P_star, params.C, params.e, params.concentration)
+        return MohrCoulomb(params.q, params.sigma_c)
+    if isinstance(spec, dict) and "_target_" in spec:
+        kwargs = {k: v for k, v in spec.items() if k != "_target_"}
+        mod, _, attr = str(spec["_target_"]).rpartition(".")
+        try:
+            cls = getattr(importlib.import_module(mod), attr)
+        except (ImportError, AttributeError, ValueError) as err:
+            raise ConfigError(f"{key}.criterion._target_: cannot import {spec['_target_']!r} ({err})") from None
+        if not (isinstance(cls, type) and issubclass(cls, FractureCriterion)):
+            raise ConfigError(f"{key}.criterion._target_: {spec['_target_']} is not a floesim.FractureCriterion")
+        try:
+            return cls(**kwargs)
+        except TypeError as err:
+            raise ConfigError(f"{key}.criterion: {err}") from None
+    raise ConfigError(f"{key}.criterion: give a name ({', '.join(CRITERIA)}) or {{_target_: module.Class, ...}}, "
+                      f"got {spec!r}")
+
+
+class Fracture(Plugin):
+    """Split floes whose principal stresses fail the criterion into Voronoi pieces."""
+
+    @dataclass
+    class Params:
+        criterion: Any = "hibler"  # hibler | mohr_coulomb | {_target_: module.Class, ...}
+        stress: str = "accumulated"  # accumulated | instantaneous
+        pieces: int = 3
+        min_area: Optional[float] = None  # m²; None: small_floes.min_area (0 without small_floes)
+        child_wait: int = 1  # calls a fracture child is not examined
+        # Hibler ellipse
+        P_star: float = 1e5  # Pa per m of thickness
+        C: float = 20.0
+        e: float = 2.0
+        concentration: Optional[float] = None  # None: domain ice fraction
+        # Mohr-Coulomb
+        q: float = 5.2
+        sigma_c: float = 2.5e5  # Pa
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        p = params
+        if p.stress not in STRESS_FIELDS:
+            raise ConfigError(f"stress: must be one of {tuple(STRESS_FIELDS)}, got {p.stress!r}")
+        if p.pieces < 2:
+            raise ConfigError(f"pieces: must be >= 2, got {p.pieces}")
+        if p.min_area is not None and p.min_area < 0:
+            raise ConfigError(f"min_area: must be >= 0 (m²), got {p.min_area}")
+        if p.child_wait < 0:
+            raise ConfigError(f"child_wait: must be >= 0, got {p.child_wait}")
+        self.criterion = build_criterion(p.criterion, p, key)
+        self.count = 0
+        self.pieces_made = 0
+        self.mass_fractured = 0.0
+        self.calls = 0
+        self.last_call = 0
+        self._recent = deque(maxlen=max(p.child_wait, 1))
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        field = STRESS_FIELDS[self.params.stress]
+        if field not in simulation.state.fields:
+            owner = "stress_history" if self.params.stress == "accumulated" else "collision"
+            raise ConfigError(f"{self.key}.stress: {self.params.stress} stress needs the {owner} process "
+                              f"(state field {field!r} missing)")
+        self.field = field
+        self.min_area = self.params.min_area
+        if self.min_area is None:
+            small = simulation.config.get("small_floes")
+            self.min_area = float(small.get("min_area", 0.0)) if small is not None and \
+                small.get("plugin", "none") != "none" else 0.0
+        self.rng = simulation.rng_for(self.key)
+        self.criterion.setup(simulation)
+
+    def eligible(self, state) -> np.ndarray:
+        """Floes the criterion is asked about: large enough, not a child still waiting."""
+        ok = state.area >= self.min_area
+        if self.params.child_wait and self._recent:
+            ok &= ~np.isin(state.id, np.concatenate(list(self._recent)))
+        return ok
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        self.calls += 1
+        self.last_call = 0
+        if state.n == 0:
+            self._recent.append(np.zeros(0, dtype=np.int64))
+            return
+        sigma1, sigma2 = principal_stresses(state.fields[self.field])
+        failed = np.asarray(self.criterion.failed(state, sigma1, sigma2), dtype=bool)
+        if failed.shape != (state.n,):
+            raise ConfigError(f"{self.key}.criterion: {self.criterion!r}.failed returned shape {failed.shape}, "
+                              f"expected ({state.n},)")
+        rows = np.flatnonzero(failed & self.eligible(state))
+        children = self.split(state, rows, clock.time) if rows.size else np.zeros(0, dtype=np.int64)
+        self._recent.append(children)
+
+    def split(self, state, rows, time) -> np.ndarray:
+        """Replace floes ``rows`` by their Voronoi pieces moving with the rigid parent; return the new ids."""
+        polys = row_polygons(state, rows)
+        pieces, parent = voronoi_pieces(polys, self.params.pieces, self.rng)
+        prow = rows[parent]
+        first = state.n
+        ids = state.add(pieces, state.h[prow], alpha=state.alpha[prow], time=time,
+                        parents=state.id[prow][:, None].tolist(), process=self.key)
+        new = np.arange(first, state.n)
+        X, Y, W = state.x[prow], state.y[prow], state.omega[prow]
+        state.u[new] = state.u[prow] - W * (state.y[new] - Y)
+        state.v[new] = state.v[prow] + W * (state.x[new] - X)
+        state.omega[new] = W
+        self.count += rows.size
+        self.last_call = int(rows.size)
+        self.pieces_made += ids.size
+        self.mass_fractured += float(state.mass[rows].sum())
+        state.remove(rows)
+        return ids
+
+    @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        k = self.key
+        return {
+            f"{k}_count": (self.count, {"units": "1", "long_name": "floes fractured (cumulative)"}),
+            f"{k}_pieces": (self.pieces_made, {"units": "1", "long_name": "floes created by fracture (cumulative)"}),
+            f"{k}_mass": (self.mass_fractured, {"units": "kg", "long_name": "mass of fractured floes (cumulative)"}),
+            f"{k}_calls": (self.calls, {"units": "1", "long_name": "fracture calls (cumulative)"}),
+            f"{k}_last_call": (self.last_call, {"units": "1",
+                                                "long_name": "floes fractured at the latest call (not cumulative)"}),
+        }

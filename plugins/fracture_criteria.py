@@ -1,0 +1,86 @@
+"""Built-in fracture criteria (paper 4.1.2, Figure 5).
+
+Stresses are tension positive, ``sigma1 >= sigma2`` (Pa); see
+:class:`floesim.FractureCriterion`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from floesim.errors import ConfigError
+from floesim.fracture_criterion import FractureCriterion
+
+
+class Hibler(FractureCriterion):
+    """Hibler's (1979) elliptical yield curve as a failure envelope.
+
+    Strength ``P = P_star h exp(-C (1 - c))`` (Pa) from the floe's own
+    thickness ``h`` and the ice concentration ``c``.  ``P_star`` is in Pa per
+    metre of thickness (N m⁻³): the floe stress of eq. 9 is already divided
+    by the thickness, and SubZero compares it with ``P* h`` directly, so a
+    thicker floe is stronger.  With ``s_I = (sigma1 + sigma2) / 2`` and
+    ``s_II = (sigma1 - sigma2) / 2`` the ellipse is::
+
+        ((s_I + P/2) / (P/2))² + (s_II / (P / (2 e)))² = 1
+
+    centred on isotropic compression ``-P/2``, through the origin (no
+    tensile strength) and through ``-P``; a floe fails strictly outside it.
+    ``concentration``: a fixed value, or ``None`` for the domain's ice
+    fraction (total floe area / domain area) at each call.
+    """
+
+    def __init__(self, P_star=1e5, C=20.0, e=2.0, concentration=None):
+        if not P_star > 0:
+            raise ConfigError(f"P_star: must be positive (Pa per m of thickness), got {P_star}")
+        if not e > 0:
+            raise ConfigError(f"e: ellipse axis ratio must be positive, got {e}")
+        if C < 0:
+            raise ConfigError(f"C: must be >= 0, got {C}")
+        if concentration is not None and not 0 < concentration <= 1:
+            raise ConfigError(f"concentration: must be in (0, 1] or null, got {concentration}")
+        self.P_star, self.C, self.e = float(P_star), float(C), float(e)
+        self.concentration = concentration
+        self._domain = None
+
+    def setup(self, simulation):
+        self._domain = simulation.domain
+
+    def strength(self, state) -> np.ndarray:
+        """``P`` (Pa) per floe."""
+        c = self.concentration
+        if c is None:
+            c = float(state.area.sum()) / self._domain.area if self._domain is not None else 1.0
+        return self.P_star * state.h * math.exp(-self.C * (1.0 - c))
+
+    def failed(self, state, sigma1, sigma2):
+        half = 0.5 * self.strength(state)
+        mean = 0.5 * (sigma1 + sigma2)
+        shear = 0.5 * (sigma1 - sigma2)
+        return ((mean + half) / half) ** 2 + (shear * self.e / half) ** 2 > 1.0
+
+
+class MohrCoulomb(FractureCriterion):
+    """Coulombic failure (Weiss & Schulson 2009; paper Figure 5).
+
+    In compressive principal stresses ``p1 = -sigma2 >= p2 = -sigma1`` the
+    envelope is ``p1 = q p2 + sigma_c``: a floe fails where
+    ``q sigma1 - sigma2 > sigma_c``.  Uniaxial compressive strength is
+    ``sigma_c``, uniaxial tensile strength ``sigma_c / q``, and the cone
+    closes at isotropic tension ``sigma_c / (q - 1)``.
+    """
+
+    def __init__(self, q=5.2, sigma_c=2.5e5):
+        if not q > 1:
+            raise ConfigError(f"q: must be > 1 (the cone must close in tension), got {q}")
+        if not sigma_c > 0:
+            raise ConfigError(f"sigma_c: must be positive (Pa), got {sigma_c}")
+        self.q, self.sigma_c = float(q), float(sigma_c)
+
+    def failed(self, state, sigma1, sigma2):
+        return self.q * sigma1 - sigma2 > self.sigma_c
+
+
+CRITERIA = {"hibler": Hibler, "mohr_coulomb": MohrCoulomb}

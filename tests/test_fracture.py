@@ -1,0 +1,177 @@
+"""Fracture: Voronoi tiling, rigid-piece conservation, criteria against their closed forms."""
+
+import numpy as np
+import pytest
+import shapely
+
+import floesim
+from conftest import square
+from floesim.errors import ConfigError
+from floesim.plugins.fracture import Fracture, build_criterion, principal_stresses
+from floesim.plugins.fracture_criteria import Hibler, MohrCoulomb
+from floesim.plugins.voronoi_split import voronoi_pieces
+
+RHO = 920.0
+FREE = ["drag=none", "grid=none", "floes.count=0", "domain.x0=-1e6", "domain.x1=1e6", "domain.y0=-1e6",
+        "domain.y1=1e6", "fracture=default", "fracture.every=1", "fracture.min_area=0",
+        "fracture.criterion={_target_: my_criteria.Always}"]
+
+
+def comb(x0=0.0, y0=0.0, teeth=4, width=8000.0, depth=6000.0):
+    """A concave comb-shaped floe (m)."""
+    pts = [(x0, y0), (x0 + width, y0)]
+    step = width / (2 * teeth)
+    for k in range(2 * teeth, 0, -1):
+        top = y0 + (depth if k % 2 else depth / 3)
+        pts += [(x0 + k * step, top), (x0 + (k - 1) * step, top)]
+    return shapely.Polygon(pts)
+
+
+def test_voronoi_pieces_tile_concave_floes():
+    floes = np.array([comb(), comb(20000, -5000, teeth=7), shapely.Polygon(square(5e4, 5e4, 3000))], dtype=object)
+    rng = np.random.default_rng(5)
+    pieces, parent = voronoi_pieces(floes, 5, rng)
+    assert np.all(shapely.is_valid(pieces)) and np.all(shapely.get_num_interior_rings(pieces) == 0)
+    for k, floe in enumerate(floes):
+        mine = pieces[parent == k]
+        assert len(mine) >= 5  # a clipped cell of a concave floe can fall apart into more
+        assert abs(shapely.area(mine).sum() - floe.area) <= 1e-12 * floe.area
+        union = shapely.union_all(mine)
+        assert union.symmetric_difference(floe).area <= 1e-9 * floe.area
+        overlap = sum(shapely.area(shapely.intersection(a, mine[j + 1:])).sum() for j, a in enumerate(mine))
+        assert overlap <= 1e-9 * floe.area
+
+
+def _free_flight(extra=()):
+    cfg = floesim.compose([*FREE, *extra])
+    state = floesim.FloeState(RHO)
+    state.add([comb(3000.0, -2000.0)], 1.7, u=0.21, v=-0.13, omega=3e-4, alpha=0.7)
+    return floesim.Simulation(cfg, state=state, output=False)
+
+
+def test_free_flight_fracture_conserves_mass_momentum_angular_momentum_energy():
+    sim = _free_flight()
+    s = sim.state
+    before = (s.total_mass(), *s.momentum(), s.angular_momentum(), s.angular_momentum(-4e4, 7e4), s.kinetic_energy())
+    area0 = s.area.sum()
+    sim.step()
+    assert s.n >= 3 and np.all(s.id > 0)
+    after = (s.total_mass(), *s.momentum(), s.angular_momentum(), s.angular_momentum(-4e4, 7e4), s.kinetic_energy())
+    for b, a, name in zip(before, after, ["mass", "px", "py", "L", "L about another point", "KE"]):
+        assert abs(a - b) <= 1e-12 * abs(b), name
+    assert abs(s.area.sum() - area0) <= 1e-12 * area0
+    # Every piece moves with the rigid parent: same spin, rigid-body velocity at its centroid.
+    assert np.all(s.omega == 3e-4)
+    assert np.array_equal(s.lineage.parents_of(int(s.id[0])), [0])
+    assert set(s.lineage.process) == {"fracture"}
+
+
+def test_parent_velocity_for_every_piece_would_fail():
+    """The peers' rule (every piece gets the parent's centroid velocity) loses the orbital
+    angular momentum of the pieces about the parent centroid: the check above catches it."""
+    sim = _free_flight()
+    s = sim.state
+    L0 = s.angular_momentum()
+    sim.step()
+    peers = np.sum(s.inertia * s.omega) + np.sum(s.mass * (s.x * -0.13 - s.y * 0.21))
+    assert abs(peers - L0) > 1e-3 * abs(L0)
+
+
+def test_children_wait_before_refracture():
+    sim = _free_flight()
+    sim.step()
+    n1 = sim.state.n
+    sim.step()  # children wait one call
+    assert sim.state.n == n1
+    sim.step()
+    assert sim.state.n > n1
+    eager = _free_flight(["fracture.child_wait=0"])
+    eager.step()
+    n1 = eager.state.n
+    eager.step()
+    assert eager.state.n > n1
+
+
+def test_small_floes_do_not_fracture():
+    sim = _free_flight(["fracture.min_area=5e7"])  # comb area 3.2e7 m²
+    sim.step()
+    assert sim.state.n == 1 and sim.state.id[0] == 0
+
+
+def _stress_state(h):
+    s = floesim.FloeState(RHO)
+    s.add([square(3000.0 * k, 0, 1000) for k in range(len(h))], h)
+    return s
+
+
+def test_hibler_envelope_closed_form():
+    t = np.linspace(0.05, np.pi - 0.05, 9)
+    h = np.linspace(0.5, 3.0, t.size)
+    state = _stress_state(h)
+    crit = Hibler(P_star=1e5, C=20.0, e=2.0, concentration=0.9)
+    P = 1e5 * h * np.exp(-20 * 0.1)
+    for scale, fails in ((1 - 1e-9, False), (1 + 1e-9, True)):
+        mean = -P / 2 + scale * (P / 2) * np.cos(t)
+        shear = scale * P / 4 * np.sin(t)
+        assert np.all(crit.failed(state, mean + shear, mean - shear) == fails)
+    # Unstressed floes sit on the ellipse (no tensile strength) and do not fail; isotropic tension fails.
+    assert not crit.failed(state, np.zeros(t.size), np.zeros(t.size)).any()
+    assert crit.failed(state, np.full(t.size, 1.0), np.full(t.size, 1.0)).all()
+
+
+def test_mohr_coulomb_envelope_closed_form():
+    q, sc = 5.2, 2.5e5
+    crit = MohrCoulomb(q, sc)
+    sigma1 = np.array([sc / (q - 1), 4e4, 0.0, -1e5, -1e6])
+    sigma2 = q * sigma1 - sc  # on the envelope, sigma2 <= sigma1
+    assert np.all(sigma2 <= sigma1 + 1e-6)
+    state = _stress_state(np.ones(sigma1.size))
+    assert not crit.failed(state, sigma1, sigma2 + 1e-3).any()
+    assert crit.failed(state, sigma1, sigma2 - 1e-3).all()
+    # Uniaxial compressive strength sigma_c, uniaxial tensile strength sigma_c / q.
+    assert crit.failed(_stress_state([1.0]), np.array([0.0]), np.array([-sc * 1.000001])).all()
+    assert not crit.failed(_stress_state([1.0]), np.array([sc / q * 0.999999]), np.array([0.0])).any()
+
+
+def test_principal_stresses():
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(20, 2, 2)) * 1e5
+    a = a + a.transpose(0, 2, 1)
+    s1, s2 = principal_stresses(a)
+    ev = np.linalg.eigvalsh(a)
+    assert np.allclose(s1, ev[:, 1], rtol=1e-12, atol=1e-6) and np.allclose(s2, ev[:, 0], rtol=1e-12, atol=1e-6)
+
+
+def test_criterion_selection_from_config():
+    base = ["fracture=default"]
+    cfg = floesim.compose([*base, "fracture.criterion=mohr_coulomb", "fracture.q=4.0"])
+    sim = floesim.Simulation(cfg, output=False)
+    crit = next(p for p in sim.plugins if p.key == "fracture").criterion
+    assert isinstance(crit, MohrCoulomb) and crit.q == 4.0 and crit.sigma_c == 2.5e5
+    cfg = floesim.compose([*base, "fracture.criterion={_target_: my_criteria.MaxShear, tau: 2e5}"])
+    crit = next(p for p in floesim.Simulation(cfg, output=False).plugins if p.key == "fracture").criterion
+    assert type(crit).__name__ == "MaxShear" and crit.tau == 2e5
+    assert isinstance(crit, floesim.FractureCriterion)
+    with pytest.raises(ConfigError, match="fracture.criterion: unknown criterion 'tresca'"):
+        floesim.Simulation(floesim.compose([*base, "fracture.criterion=tresca"]), output=False)
+    with pytest.raises(ConfigError, match="not a floesim.FractureCriterion"):
+        build_criterion({"_target_": "collections.OrderedDict"}, None)
+    with pytest.raises(ConfigError, match="fracture.stress: accumulated stress needs the stress_history"):
+        floesim.Simulation(floesim.compose([*base, "stress_history=none"]), output=False)
+
+
+def test_user_criterion_fractures_sheared_floes():
+    """The README's MaxShear criterion, from a module outside the package, through the plugin."""
+    cfg = floesim.compose([*FREE[:-1], "fracture.criterion={_target_: my_criteria.MaxShear, tau: 1e5}",
+                           "fracture.stress=instantaneous"])
+    state = floesim.FloeState(RHO)
+    state.add([square(0, 0, 4000), square(10000, 0, 4000)], 1.0)
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    frac = next(p for p in sim.plugins if p.key == "fracture")
+    state.fields["stress"][0] = [[1.5e5, 0], [0, -1.5e5]]  # shear 1.5e5 > tau
+    state.fields["stress"][1] = [[0.5e5, 0], [0, -0.5e5]]
+    frac.floesim_process(state=state, clock=sim.clock)
+    assert frac.count == 1 and 1 in state.id and 0 not in state.id
+    # Children copy the parent's stress (FieldSpec on_split="copy").
+    assert np.allclose(state.fields["stress"][state.id > 1], [[1.5e5, 0], [0, -1.5e5]])
+    assert frac.floesim_summary(state=state, clock=sim.clock)["fracture_count"][0] == 1
