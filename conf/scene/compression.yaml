@@ -2,10 +2,13 @@
 # Uniaxial compression (paper section 7.1): 200 fully packed floes (Lloyd-relaxed
 # Voronoi: no slivers), dt = 2.5 s (the paper's 5 s needed its force clamps), no wind or
 # current (still-ocean drag), walls moving in from north and south at 0.1 m/s,
-# east and west walls fixed, Mohr-Coulomb fracture every 100 steps (once the
-# fracture plugin lands), A_min = 4 km2.  Sweep: -m collision.E=5e7,1e8,1.5e8
+# east and west walls fixed, Mohr-Coulomb fracture every 100 steps, A_min = 4 km2
+# (smaller pieces become dissolved ice, held in place: there is no current).
+# Sweep: -m collision.E=5e7,1e8,1.5e8
 defaults:
   - override /atmos: none
+  - override /fracture: default
+  - override /small_floes: default
 run:
   dt: 2.5
   steps: 4000
@@ -24,5 +27,11 @@ floes:
   relax: 3
 collision:
   E: 1.0e8
+fracture:
+  criterion: mohr_coulomb
+  every: 100
+small_floes:
+  min_area: 4.0e6
+  advect: none
 output:
   every: 100

@@ -1,0 +1,89 @@
+"""Minimum floe area, dissolved ice on the grid, and the run-wide mass budget."""
+
+import numpy as np
+import pytest
+
+import floesim
+from conftest import square
+from floesim.errors import ConfigError
+from floesim.plugins.small_floes import upwind_step
+
+BOX = ["domain.x0=0", "domain.x1=100000", "domain.y0=0", "domain.y1=100000"]
+
+
+def _plugin(sim, key):
+    return next(p for p in sim.plugins if p.key == key)
+
+
+def test_all_floes_below_threshold_dissolve_into_the_grid(tmp_path):
+    cfg = floesim.compose([*BOX, "floes.count=60", "small_floes=default", "small_floes.min_area=1e9",
+                           "small_floes.advect=none", f"output.path={tmp_path / 'o.zarr'}", "output.every=1"])
+    sim = floesim.Simulation(cfg)
+    mass0 = sim.state.total_mass()
+    n0 = sim.state.n
+    sim.run(2, progress=False)
+    assert sim.state.n == 0
+    small = _plugin(sim, "small_floes")
+    assert abs(small.total() - mass0) <= 1e-12 * mass0
+    assert small.count == n0 and abs(small.mass_dissolved - mass0) <= 1e-12 * mass0
+    tree = floesim.open_output(tmp_path / "o.zarr")
+    grid = tree["grid"].to_dataset()
+    cell_area = float(np.diff(grid.x[:2])[0] * np.diff(grid.y[:2])[0])
+    assert grid.dissolved_mass.shape == (3, 10, 10) and grid.dissolved_mass.attrs["units"] == "kg m-2"
+    assert float(grid.dissolved_mass[0].sum()) == 0.0
+    assert abs(float(grid.dissolved_mass[-1].sum()) * cell_area - mass0) <= 1e-12 * mass0
+    summary = tree["summary"].to_dataset()
+    budget = summary.total_mass + summary.dissolved_mass + summary.exported_mass
+    assert np.allclose(budget, mass0, rtol=1e-12, atol=0)
+    # Deposited where the floes were: mass per cell matches the ice mass the grid plugin saw.
+    assert np.allclose(grid.dissolved_mass[-1], grid["mass"][0], rtol=1e-9, atol=1e-9 * float(grid["mass"][0].max()))
+
+
+def test_upwind_advection_conserves_and_moves_mass_at_the_current_speed():
+    ny, nx, dx, dy = 8, 40, 1000.0, 1000.0
+    mass = np.zeros((ny, nx))
+    mass[3:5, 5:8] = [[1.0, 3.0, 2.0], [2.0, 5.0, 1.0]]
+    u = np.full((ny, nx + 1), 0.3)
+    v = np.full((ny + 1, nx), -0.05)
+    sides = {"west": "periodic", "east": "periodic", "south": "wall", "north": "wall"}
+    xc = (np.arange(nx) + 0.5) * dx
+    total0, mean0 = mass.sum(), (mass.sum(axis=0) @ xc) / mass.sum()
+    dt = 1000.0
+    for _ in range(20):
+        mass, out = upwind_step(mass, u, v, dt, dx, dy, sides)
+        assert out == 0.0 and mass.min() >= 0
+    assert abs(mass.sum() - total0) <= 1e-14 * total0
+    # First-order upwind moves the first moment exactly with the current (no wrap reached yet).
+    assert np.isclose((mass.sum(axis=0) @ xc) / mass.sum(), mean0 + 0.3 * 20 * dt, rtol=1e-12)
+    # Open east side: what leaves is reported, nothing is lost.
+    open_sides = dict(sides, west="open", east="open")
+    total = mass.sum()
+    left = 0.0
+    for _ in range(200):
+        mass, out = upwind_step(mass, u, v, dt, dx, dy, open_sides)
+        left += out
+    assert left > 0.5 * total and abs(mass.sum() + left - total) <= 1e-13 * total
+
+
+def test_dissolved_mass_advected_by_ocean_leaves_through_open_side():
+    cfg = floesim.compose([*BOX, "floes.count=0", "small_floes=default", "small_floes.min_area=5e6",
+                           "ocean=uniform", "ocean.u=0.5", "ocean.v=0.0", "domain.east.type=open", "domain.west.type=wall", "drag=none",
+                           "collision=none", "stress_history=none"])
+    state = floesim.FloeState(920.0)
+    state.add([square(95000, 50000, 1000), square(20000, 30000, 1500), square(60000, 60000, 3000)], 1.0)
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    mass0 = state.total_mass()
+    small = _plugin(sim, "small_floes")
+    for _ in range(400):
+        sim.step()
+        assert abs(state.total_mass() + small.total() + state.exported_mass - mass0) <= 1e-12 * mass0
+    assert state.n == 1 and small.exported > 0 and state.exported_mass == small.exported
+
+
+def test_config_errors():
+    with pytest.raises(ConfigError, match="small_floes.advect: 'ocean' needs an ocean field"):
+        floesim.Simulation(floesim.compose(["small_floes=default", "ocean=none"]), output=False)
+    with pytest.raises(ConfigError, match="small_floes.nx, ny: 5 x None differ from the grid plugin's 10 x 10"):
+        floesim.Simulation(floesim.compose(["small_floes=default", "small_floes.nx=5"]), output=False)
+    with pytest.raises(ConfigError, match="small_floes.advect: must be one of"):
+        floesim.Simulation(floesim.compose(["small_floes=default", "small_floes.advect=ice"]), output=False)
