@@ -87,3 +87,37 @@ def test_config_errors():
         floesim.Simulation(floesim.compose(["small_floes=default", "small_floes.nx=5"]), output=False)
     with pytest.raises(ConfigError, match="small_floes.advect: must be one of"):
         floesim.Simulation(floesim.compose(["small_floes=default", "small_floes.advect=ice"]), output=False)
+
+
+ALL_PROCESSES = [
+    # Packed floes squeezed between moving north/south walls, open east/west sides.
+    "scene=compression", "floes.count=80", "domain.north.velocity=1.0", "domain.south.velocity=1.0",
+    "domain.east.type=open", "domain.west.type=open", "ocean=uniform", "ocean.u=0.2", "ocean.v=0.0",
+    "fracture.every=20", "fracture.sigma_c=5e4",
+    "corner_grinding=default", "corner_grinding.every=10",
+    "simplification=default", "simplification.every=20", "simplification.max_vertices=6",
+    "small_floes.min_area=8e6", "small_floes.advect=ocean",
+]
+
+
+def test_mass_budget_closes_with_every_process_on(tmp_path):
+    """total_mass + dissolved_mass + exported_mass is constant to round-off at every output time."""
+    cfg = floesim.compose([*ALL_PROCESSES, "run.steps=300", "output.every=20",
+                           f"output.path={tmp_path / 'o.zarr'}"])
+    sim = floesim.Simulation(cfg)
+    mass0 = sim.state.total_mass()
+    sim.run(progress=False)
+    tree = floesim.open_output(tmp_path / "o.zarr")
+    s = tree["summary"].to_dataset()
+    budget = (s.total_mass + s.dissolved_mass + s.exported_mass).values
+    assert np.all(np.abs(budget - mass0) <= 1e-12 * mass0), np.abs(budget - mass0).max() / mass0
+    # Every process acted, and the count of floes first rose.
+    for name in ("fracture_count", "corner_grinding_count", "simplification_count", "small_floes_count"):
+        assert float(s[name][-1]) > 0, name
+    assert float(s.dissolved_mass[-1]) > 0 and float(s.exported_mass[-1]) > 0
+    assert int(s.floe_count.max()) > int(s.floe_count[0])
+    # Lineage: every floe alive at the end traces back to the initial field.
+    final = floesim.floes_at(tree, -1)
+    initial = set(floesim.floes_at(tree, 0).floe_id.values.tolist())
+    for fid in final.floe_id.values[:50].tolist():
+        assert fid in initial or set(floesim.ancestors(tree, fid)) & initial
