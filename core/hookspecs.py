@@ -98,7 +98,10 @@ def floesim_process(state, clock):
 
     Must conserve mass and linear momentum, and angular momentum where the
     physics says so; add and remove floes in batches with
-    ``state.add(..., parents=...)`` and ``state.remove(rows)``.
+    ``state.add(..., parents=[[ids]], process=self.key)`` (children first,
+    then ``state.remove(rows)`` of the parents) and change shapes or
+    thicknesses in place with ``state.reshape(rows, polygons, h=...,
+    motion=...)``.
     """
 
 

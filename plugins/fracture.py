@@ -36,7 +36,8 @@ has one owner and nothing is counted twice.
 ``/summary``: ``fracture_count`` (floes fractured), ``fracture_pieces``
 (floes created), ``fracture_mass`` (kg of ice in fractured floes), all
 cumulative, ``fracture_calls`` and ``fracture_last_call`` (floes fractured
-at the latest call).
+at the latest call).  The store's root attribute ``fracture_per_call`` lists
+``[time (s), floes fractured]`` for every call that fractured something.
 """
 
 from __future__ import annotations
@@ -136,6 +137,7 @@ class Fracture(Plugin):
         self.mass_fractured = 0.0
         self.calls = 0
         self.last_call = 0
+        self.per_call = []
         self._recent = deque(maxlen=max(p.child_wait, 1))
 
     @floesim.hookimpl
@@ -175,6 +177,8 @@ class Fracture(Plugin):
                               f"expected ({state.n},)")
         rows = np.flatnonzero(failed & self.eligible(state))
         children = self.split(state, rows, clock.time) if rows.size else np.zeros(0, dtype=np.int64)
+        if rows.size:
+            self.per_call.append([float(clock.time), int(rows.size)])
         self._recent.append(children)
 
     def split(self, state, rows, time) -> np.ndarray:
@@ -196,6 +200,11 @@ class Fracture(Plugin):
         self.mass_fractured += float(state.mass[rows].sum())
         state.remove(rows)
         return ids
+
+    @floesim.hookimpl
+    def floesim_finalize(self, simulation):
+        if simulation.writer is not None:
+            simulation.writer.set_attrs(**{f"{self.key}_per_call": self.per_call})
 
     @floesim.hookimpl
     def floesim_summary(self, state, clock):

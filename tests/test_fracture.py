@@ -175,3 +175,22 @@ def test_user_criterion_fractures_sheared_floes():
     # Children copy the parent's stress (FieldSpec on_split="copy").
     assert np.allclose(state.fields["stress"][state.id > 1], [[1.5e5, 0], [0, -1.5e5]])
     assert frac.floesim_summary(state=state, clock=sim.clock)["fracture_count"][0] == 1
+
+
+@pytest.mark.slow
+def test_compression_scene_fractures_and_floe_count_rises(tmp_path):
+    """The shipped compression scene (Mohr-Coulomb every 100 steps, min_area 4 km²) from the config."""
+    import json
+
+    cfg = floesim.compose(["scene=compression", "run.steps=3700", f"output.path={tmp_path / 'c.zarr'}"])
+    sim = floesim.Simulation(cfg)
+    sim.run(progress=False)
+    tree = floesim.open_output(tmp_path / "c.zarr")
+    s = tree["summary"].to_dataset()
+    assert int(s.floe_count[-1]) > 200 and float(s.fracture_count[-1]) >= 1
+    budget = (s.total_mass + s.dissolved_mass + s.exported_mass).values
+    assert np.all(np.abs(budget - budget[0]) <= 1e-12 * budget[0])
+    per_call = json.loads(tree.attrs["fracture_per_call"])
+    assert sum(n for _, n in per_call) == float(s.fracture_count[-1])
+    newest = int(floesim.floes_at(tree, -1).floe_id.max())
+    assert floesim.ancestors(tree, newest)  # a fracture piece knows its parent
