@@ -32,6 +32,7 @@ below the minimum floe area is dissolved by ``small_floes`` later in the step
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +41,11 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 from floesim.ragged import gather_index, offsets_from_counts, take_slices
+
+
+# Each grinding plugin's collision plugin, kept outside the plugin's __dict__: a checkpoint
+# pickles plugin dicts, and a restored run must read its own collision plugin, not a copy.
+_COLLISION = weakref.WeakKeyDictionary()
 
 
 def break_probability(alpha_degrees, n_vertices):
@@ -66,15 +72,16 @@ class CornerGrinding(Plugin):
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
-        self.collision = next((p for p in simulation.plugins if hasattr(p, "contacts")), None)
-        if self.collision is None:
+        collision = next((p for p in simulation.plugins if hasattr(p, "contacts")), None)
+        if collision is None:
             raise ConfigError(f"{self.key}: corner grinding needs the contacts of a collision process")
+        _COLLISION[self] = collision
         self.rng = simulation.rng_for(self.key)
 
     @floesim.hookimpl
     def floesim_add_forces(self, state, clock):
         """Keep this step's contact points in each floe's body frame (collision ran just before)."""
-        contacts = self.collision.contacts
+        contacts = _COLLISION[self].contacts
         if not contacts or contacts["regions"].n_regions == 0:
             self._contacts = None
             return

@@ -121,3 +121,25 @@ def test_mass_budget_closes_with_every_process_on(tmp_path):
     initial = set(floesim.floes_at(tree, 0).floe_id.values.tolist())
     for fid in final.floe_id.values[:50].tolist():
         assert fid in initial or set(floesim.ancestors(tree, fid)) & initial
+
+
+def test_checkpoint_restore_with_every_process_on(tmp_path):
+    """A run with fracture, grinding, simplification and small floes continues bit-for-bit."""
+    over = [*ALL_PROCESSES, "floes.count=40"]
+    straight = floesim.Simulation(floesim.compose(over), output=False)
+    straight.run(130, progress=False)
+    first = floesim.Simulation(floesim.compose(over), output=False)
+    first.run(65, progress=False)
+    first.checkpoint(tmp_path / "ckpt.pkl")
+    resumed = floesim.Simulation.restore(tmp_path / "ckpt.pkl", output=False)
+    resumed.run(65, progress=False)
+    a, b = straight.state, resumed.state
+    assert np.array_equal(a.id, b.id)
+    for name in ("x", "y", "alpha", "u", "v", "omega", "h", "area"):
+        assert np.array_equal(a[name], b[name]), name
+    assert np.array_equal(a.vx, b.vx) and len(a.lineage) == len(b.lineage)
+    pa, pb = ({p.key: p for p in sim.plugins} for sim in (straight, resumed))
+    assert np.array_equal(pa["small_floes"].cells, pb["small_floes"].cells)
+    for key in ("fracture", "corner_grinding", "simplification", "small_floes"):
+        assert pa[key].count == pb[key].count, key
+    assert min(pa[key].count for key in ("fracture", "corner_grinding", "small_floes")) > 0
