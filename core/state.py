@@ -242,8 +242,8 @@ class FloeState:
         :attr:`lineage` with ``time`` (s) and ``process`` (the process
         name, e.g. ``"fracture"``).
         """
-        rings = [_as_ring(p, k) for k, p in enumerate(polygons)]
-        m = len(rings)
+        rings = _as_rings(polygons)
+        m = len(rings[2])
         if m == 0:
             return np.zeros(0, dtype=np.int64)
         h = _broadcast(h, m, "h")
@@ -402,7 +402,7 @@ class FloeState:
         if polygons is not None:
             if len(polygons) != m:
                 raise FloeError(f"reshape: expected {m} polygons, got {len(polygons)}")
-            rings = [_as_ring(p, int(self.id[r])) for p, r in zip(polygons, rows)]
+            rings = _as_rings(polygons, names=[f"floe id {int(i)}" for i in self.id[rows]])
             body = _body_frame(rings, self.alpha[rows])
             index, offsets = replace_slices(self.offsets, rows, body.offsets)
             self.vx = np.concatenate((self.vx, body.bx))[index]
@@ -477,11 +477,9 @@ class _Body:
 
 
 def _body_frame(rings, alpha) -> _Body:
-    """Geometry of world-frame rings at angles ``alpha``: body-frame vertices and properties."""
-    counts = np.array([len(r) for r in rings], dtype=np.int64)
+    """Geometry of world-frame rings ``(wx, wy, counts)`` at angles ``alpha``: body-frame vertices and properties."""
+    wx, wy, counts = rings
     offsets = offsets_from_counts(counts)
-    wx = np.concatenate([r[:, 0] for r in rings])
-    wy = np.concatenate([r[:, 1] for r in rings])
     area, cx, cy, polar = polygon_properties(wx, wy, offsets)
     bx = wx - np.repeat(cx, counts)
     by = wy - np.repeat(cy, counts)
@@ -492,22 +490,56 @@ def _body_frame(rings, alpha) -> _Body:
     return _Body(offsets, area, cx, cy, polar, bx, by, bounding_radius(bx, by, offsets))
 
 
-def _as_ring(poly, index) -> np.ndarray:
-    """Validate one polygon and return its exterior ring, CCW, not closed."""
+def _as_rings(polygons, names=None):
+    """Validate polygons (vertex arrays or shapely) in one vectorized pass.
+
+    Returns the exterior rings, counter-clockwise and not closed, as flat
+    ``(wx, wy, counts)``.  Errors name the offending polygon: ``floe <k>`` (its
+    index in ``polygons``) or ``names[k]``.
+    """
     import shapely
 
-    if not isinstance(poly, shapely.Polygon):
+    name = (lambda k: f"floe {k}") if names is None else (lambda k: names[k])
+    polygons = list(polygons)
+    m = len(polygons)
+    geoms = np.empty(m, dtype=object)
+    arrays, where = [], []
+    for k, poly in enumerate(polygons):
+        if isinstance(poly, shapely.Polygon):
+            geoms[k] = poly
+            continue
         arr = np.asarray(poly, dtype=np.float64)
         if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3:
-            raise FloeError(f"floe {index}: a polygon needs an (n>=3, 2) vertex array, got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise FloeError(f"floe {index}: polygon has non-finite vertices")
-        poly = shapely.Polygon(arr)
-    if poly.is_empty or not poly.is_valid or poly.area <= 0:
-        reason = shapely.is_valid_reason(poly) if not poly.is_empty else "empty"
-        raise FloeError(f"floe {index}: invalid polygon ({reason})")
-    if len(poly.interiors):
-        raise FloeError(f"floe {index}: polygons with holes are not supported")
-    ring = shapely.orient_polygons(poly) if hasattr(shapely, "orient_polygons") else shapely.geometry.polygon.orient(poly)
-    coords = np.asarray(ring.exterior.coords)[:-1]
-    return coords
+            raise FloeError(f"{name(k)}: a polygon needs an (n>=3, 2) vertex array, got shape {arr.shape}")
+        arrays.append(arr)
+        where.append(k)
+    if arrays:
+        coords = np.concatenate(arrays)
+        if not np.all(np.isfinite(coords)):
+            bad = next(k for k, a in zip(where, arrays) if not np.all(np.isfinite(a)))
+            raise FloeError(f"{name(bad)}: polygon has non-finite vertices")
+        ring_of = np.repeat(np.arange(len(arrays)), [len(a) for a in arrays])
+        geoms[np.asarray(where)] = shapely.polygons(shapely.linearrings(coords, indices=ring_of))
+    valid = shapely.is_valid(geoms) & ~shapely.is_empty(geoms) & (shapely.area(geoms) > 0)
+    if not valid.all():
+        k = int(np.flatnonzero(~valid)[0])
+        reason = "empty" if geoms[k].is_empty else shapely.is_valid_reason(geoms[k])
+        raise FloeError(f"{name(k)}: invalid polygon ({reason})")
+    holes = shapely.get_num_interior_rings(geoms) > 0
+    if holes.any():
+        raise FloeError(f"{name(int(np.flatnonzero(holes)[0]))}: polygons with holes are not supported")
+    if hasattr(shapely, "orient_polygons"):  # shapely >= 2.1
+        oriented = shapely.orient_polygons(geoms)
+    else:
+        from shapely.geometry.polygon import orient
+
+        oriented = np.array([orient(g) for g in geoms], dtype=object)
+    exterior = shapely.get_exterior_ring(oriented)
+    xy = shapely.get_coordinates(exterior)
+    closed = shapely.get_num_coordinates(exterior)
+    # Drop each ring's repeated closing vertex.
+    last = np.cumsum(closed) - 1
+    keep = np.ones(xy.shape[0], dtype=bool)
+    keep[last] = False
+    xy = xy[keep]
+    return np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), (closed - 1).astype(np.int64)
