@@ -5,6 +5,8 @@
    100 steps (``run.dt`` 1 s for both; Mohr–Coulomb, weak ice ``sigma_c = 2e4`` Pa so floes do
    break), corner grinding every 10, simplification every 20 and small floes
    (``min_area`` 0.5 km²) on: mean step time over ``--steps`` steps each.
+   Contacts alone are also timed on the final state of that run (same
+   floes), since the processes leave more, smaller floes behind.
 2. One fracture call splitting 100 floes of that scene (Voronoi pieces,
    state update), median of ``--repeats``.
 3. Simplification of 400-vertex floes to ``max_vertices`` k: relative area
@@ -64,8 +66,14 @@ def scene_costs(n, steps):
     full = packed_simulation(n, extra=[*STEP, *PROCESSES])
     t_full = mean_step(full, steps)
     plugins = {p.key: p for p in full.plugins}
+    # Contacts alone on the final state of the full run: the same floes, no shape-changing process.
+    import floesim
+
+    same = floesim.Simulation(base.config, state=pickle.loads(pickle.dumps(full.state)), output=False)
+    t_same = mean_step(same, steps // 3)
     return {"floes": n, "steps": steps, "contacts_only_s": t_base, "all_processes_s": t_full,
             "rise": t_full / t_base - 1.0, "floes_at_end": full.state.n,
+            "contacts_only_final_state_s": t_same,
             "fractured": plugins["fracture"].count, "corners_broken": plugins["corner_grinding"].count,
             "simplified": plugins["simplification"].count, "dissolved": plugins["small_floes"].count}
 
@@ -142,6 +150,8 @@ def main(argv=None):
     print(f"\n| floes | contacts only (ms/step) | + fracture/grinding/simplification/small floes (ms/step) | rise |"
           f"\n|---|---|---|---|\n| {scene['floes']} | {1e3 * scene['contacts_only_s']:.2f} | "
           f"{1e3 * scene['all_processes_s']:.2f} | {100 * scene['rise']:+.0f} % |")
+    print(f"contacts alone on the {scene['floes_at_end']} floes of the final state: "
+          f"{1e3 * scene['contacts_only_final_state_s']:.2f} ms/step")
     print(f"(over {scene['steps']} steps: {scene['fractured']} floes fractured, {scene['corners_broken']} corners "
           f"broken, {scene['simplified']} simplifications, {scene['dissolved']} floes dissolved, "
           f"{scene['floes_at_end']} floes at the end)")
