@@ -1,7 +1,6 @@
 """Corner grinding: the corner rule, exact conservation, a square pressed into a wall corner."""
 
 import numpy as np
-import pytest
 import shapely
 
 import floesim

@@ -7,7 +7,7 @@ import shapely
 import floesim
 from conftest import square
 from floesim.errors import ConfigError
-from floesim.plugins.fracture import Fracture, build_criterion, principal_stresses
+from floesim.plugins.fracture import build_criterion, principal_stresses
 from floesim.plugins.fracture_criteria import Hibler, MohrCoulomb
 from floesim.plugins.voronoi_split import voronoi_pieces
 
@@ -62,6 +62,8 @@ def test_free_flight_fracture_conserves_mass_momentum_angular_momentum_energy():
     assert abs(s.area.sum() - area0) <= 1e-12 * area0
     # Every piece moves with the rigid parent: same spin, rigid-body velocity at its centroid.
     assert np.all(s.omega == 3e-4)
+    # AB2 history is not inherited (FieldSpec fill): the pieces restart with forward Euler.
+    assert not s.fields["ab2_has_history"].any() and not s.fields["ab2_previous_tendency"].any()
     assert np.array_equal(s.lineage.parents_of(int(s.id[0])), [0])
     assert set(s.lineage.process) == {"fracture"}
 

@@ -5,7 +5,7 @@ import pytest
 import shapely
 
 import floesim
-from floesim.plugins.simplification import Simplification, ring_significance, simplify_rings
+from floesim.plugins.simplification import Simplification, ring_significance
 
 RHO = 920.0
 
