@@ -34,11 +34,15 @@ run:
   substeps: 1       # force/integration sub-steps per step (stiff contacts)
   max_speed: 10.0   # m/s: a faster floe stops the run (instability guard)
   progress: null    # null: progress bar only on a terminal
+  resume: null      # checkpoint file to continue (run.steps stays the total step count)
+  checkpoint_every: 0    # steps between checkpoints (0: none)
+  checkpoint_path: null  # null: beside the store (<store stem>.ckpt)
 
 output:
   path: null        # null: <hydra run dir>/floesim.zarr
   every: 10         # steps between records
   buffer: 10        # records buffered between writes
+  flush_seconds: 10.0  # s: no record stays unwritten longer (a killed run loses at most this)
   overwrite: true
 
 domain:
@@ -63,6 +67,55 @@ floes:
   u: 0.0
   v: 0.0
   relax: 0         # Lloyd iterations of the Voronoi seeds (rounder floes, no slivers)
+  layout: scaled   # scaled: cells shrunk by sqrt(concentration); packed: fraction c of cells kept, gap m apart
+  gap: 0.0         # m, packed layout: distance between neighbouring floes
+  allow_overlap: false   # accept initial overlaps (floe-floe beyond max_overlap_fraction, floe-wall)
+  max_overlap_fraction: ${oc.select:collision.pathological_fraction,0.5}
 
 coast:
   source: null      # GeoJSON FeatureCollection of static coast/island polygons (model metres)
+
+# `floesim --help`
+hydra:
+  help:
+    app_name: floesim
+    header: |
+      floesim: a discrete-element sea-ice model of polygonal floes (SubZero).
+      Runs the configured scene and writes a Zarr store (default: outputs/<date>/<time>/floesim.zarr).
+    footer: |
+      Exit codes: 0 success, 2 configuration or input error, 3 the run stopped (unstable or failed).
+      More: README.md; `floesim --cfg job` prints the composed config, `floesim --hydra-help` Hydra's options.
+    template: |
+      ${hydra.help.header}
+      Usage: floesim [group=option ...] [key=value ...]    (-m for a sweep: floesim -m run.seed=1,2,3)
+
+      == Config groups (group=option) ==
+        scene             the experiment: domain, floe field, forcing, run length
+        drag              ocean and air surface stress on each floe
+        collision         floe-floe, wall and coast contact forces
+        integrator        time integration of floe motion
+        boundaries        periodic wrap, open-side removal, moving walls
+        stress_history    accumulated floe stress from the contact stress
+        grid              Eulerian diagnostics on a regular grid at output steps
+        ocean             ocean current field read by drag
+        atmos             wind field read by drag
+        fracture          floe fracture
+        corner_grinding   grinding of floe corners in contact
+        welding           welding of floes in contact
+        ridging           ridging and rafting of overlapping floes
+        thermo            thermodynamic growth and melt
+        packing           new floes in open water
+        simplification    polygon simplification
+        small_floes       removal of floes below a size
+
+      Options of each group:
+      $APP_CONFIG_GROUPS
+
+      == Core keys (key=value) ==
+        run.dt, run.steps (total), run.seed, run.substeps, run.max_speed, run.progress,
+        run.resume=<checkpoint>, run.checkpoint_every, run.checkpoint_path,
+        output.path, output.every, output.buffer, output.flush_seconds, output.overwrite,
+        domain.x0/x1/y0/y1, domain.<side>.type/velocity, ice.density,
+        floes.source/count/concentration/layout/gap/h/h_std/u/v/relax/allow_overlap, coast.source
+
+      ${hydra.help.footer}

@@ -3,17 +3,28 @@
     floesim                                   # default scene
     floesim scene=drift run.steps=100         # another scene, fewer steps
     floesim -m collision.E=5e7,1e8,1.5e8      # a multirun sweep
+    floesim run.resume=outputs/.../floesim.ckpt run.steps=7200   # continue a run
+
+Exit codes: 0 success; 2 a configuration or input error, Hydra's own included
+(an unknown key or group option, an unparsable override); 3 the run stopped
+(instability, walls that met, or an unexpected error inside a step), with the
+store flushed.  Hydra is told to raise its errors (``HYDRA_FULL_ERROR``) so
+they reach :func:`main`, which reports them in one line naming the key.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import sys
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import HydraException
 from omegaconf import DictConfig
+from omegaconf.errors import OmegaConfBaseException
 
+from .config import describe_hydra_error
 from .errors import FloesimError, InstabilityError
 from .simulation import Simulation
 
@@ -22,15 +33,22 @@ log = logging.getLogger("floesim")
 
 @hydra.main(config_path="pkg://floesim.conf", config_name="config", version_base="1.3")
 def _run(cfg: DictConfig) -> None:
-    output_dir = HydraConfig.get().runtime.output_dir
+    hydra_cfg = HydraConfig.get()
+    output_dir = hydra_cfg.runtime.output_dir
     sim = None
     try:
-        sim = Simulation(cfg, output_dir=output_dir)
+        resume = cfg.get("run", {}).get("resume", None)
+        if resume:
+            overrides = [o for o in hydra_cfg.overrides.task if o.split("=", 1)[0].lstrip("+") != "run.resume"]
+            sim = Simulation.restore(resume, overrides=overrides)
+        else:
+            sim = Simulation(cfg, output_dir=output_dir)
         print(sim.describe())
         summary = sim.run()
         print(summary)
     except InstabilityError as err:
-        print(f"floesim: error: {err}\nfloesim: output so far kept in {sim.output_path}", file=sys.stderr)
+        kept = f"\nfloesim: output so far kept in {sim.output_path}" if sim is not None and sim.output_path else ""
+        print(f"floesim: error: {err}{kept}", file=sys.stderr)
         raise SystemExit(3) from None
     except FloesimError as err:
         print(f"floesim: error: {err}", file=sys.stderr)
@@ -39,7 +57,16 @@ def _run(cfg: DictConfig) -> None:
 
 def main() -> None:
     """Console-script entry point."""
-    _run()
+    user_full_error = "HYDRA_FULL_ERROR" in os.environ
+    # Hydra then raises its composition errors instead of printing them and exiting with 1.
+    os.environ["HYDRA_FULL_ERROR"] = "1"
+    try:
+        _run()
+    except (HydraException, OmegaConfBaseException) as err:
+        if user_full_error:
+            raise
+        print(f"floesim: error: {describe_hydra_error(err, sys.argv[1:])}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

@@ -12,7 +12,9 @@ names the full key.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import logging
+import re
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -24,6 +26,7 @@ from .errors import ConfigError
 log = logging.getLogger("floesim")
 
 SIDE_TYPES = ("wall", "periodic", "open", "moving")
+FLOE_LAYOUTS = ("scaled", "packed")
 
 
 @dataclass
@@ -36,6 +39,9 @@ class RunConfig:
     substeps: int = 1  # force/integration sub-steps per step (stiff contacts)
     max_speed: float = 10.0  # m/s; a floe faster than this stops the run
     progress: Optional[bool] = None  # None: a bar only when stderr is a terminal
+    resume: Optional[str] = None  # checkpoint file to continue (CLI); run.steps stays the total
+    checkpoint_every: int = 0  # steps between checkpoints (0: none)
+    checkpoint_path: Optional[str] = None  # None: beside the store, <store stem>.ckpt
 
 
 @dataclass
@@ -45,6 +51,7 @@ class OutputConfig:
     path: Optional[str] = None  # None: <hydra output dir or cwd>/floesim.zarr
     every: int = 10  # steps between records
     buffer: int = 10  # records held in memory between writes
+    flush_seconds: float = 10.0  # s of wall time a record may stay in memory (bounds what a kill loses)
     overwrite: bool = True
 
 
@@ -83,9 +90,17 @@ class FloesConfig:
 
     With ``source`` set, floes are read from a GeoJSON FeatureCollection of
     polygons in model metres (properties ``h``, optional ``u``, ``v``,
-    ``omega``); otherwise a Voronoi tessellation of ``count`` cells (after
-    ``relax`` Lloyd iterations) is shrunk about each cell's centroid to the
-    target ``concentration``.
+    ``omega``); otherwise a Voronoi tessellation (after ``relax`` Lloyd
+    iterations) laid out by ``layout``: ``scaled`` shrinks ``count`` cells
+    about their centroids to the exact ``concentration``; ``packed`` keeps
+    ``count`` cells out of ``count / concentration`` (a random fraction
+    ``concentration`` of them) and shrinks each inward by ``gap / 2`` metres,
+    so neighbours nearly touch.
+
+    At start, floes read or generated wholly outside a wall, partly outside one,
+    or overlapping another by more than ``max_overlap_fraction`` of the smaller
+    floe's area are rejected; ``allow_overlap`` accepts the last two
+    (deliberate overlaps).
     """
 
     source: Optional[str] = None
@@ -96,6 +111,10 @@ class FloesConfig:
     u: float = 0.0  # m/s
     v: float = 0.0
     relax: int = 0  # Lloyd iterations on the Voronoi seeds (0: the paper's plain Voronoi field)
+    layout: str = "scaled"  # scaled (sqrt(c) about centroids) | packed (cells kept with probability c, gap m apart)
+    gap: float = 0.0  # m, distance between neighbouring packed floes
+    allow_overlap: bool = False  # accept initial floe-floe overlaps and floes across a wall
+    max_overlap_fraction: float = 0.5  # initial overlap / smaller floe area that is rejected
 
 
 @dataclass
@@ -134,8 +153,55 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
     try:
         with initialize_config_module(config_module="floesim.conf", version_base="1.3"):
             return hydra_compose(config_name=config_name, overrides=list(overrides or []))
-    except Exception as err:  # Hydra's own errors already name the override
-        raise ConfigError(str(err)) from err
+    except Exception as err:
+        raise ConfigError(describe_hydra_error(err, overrides)) from err
+
+
+def describe_hydra_error(err: Exception, overrides=None) -> str:
+    """A one-line message for an error Hydra raised while composing, starting with the key.
+
+    A misspelled key gets the closest valid key (``run.stepz: unknown key; did you
+    mean run.steps?``) instead of Hydra's advice to add it with ``+``; an unknown
+    group option lists the available ones.
+    """
+    text = str(err)
+    cause = err.__cause__ if err.__cause__ is not None else err
+    full_key = getattr(cause, "full_key", None)
+    missing = re.search(r"Could not find '([^']+)/([^'/]+)'", text)
+    if missing:
+        group, option = missing.groups()
+        options = re.findall(r"^\t(\S+)$", text.split("Config search path")[0], re.M)
+        listed = f" (available: {', '.join(options)})" if options else ""
+        return f"{group}: no config option {option!r}{listed}"
+    if full_key and isinstance(full_key, str) and ("not in struct" in str(cause) or "Could not override" in text):
+        hint = suggest_key(full_key, _group_choices(overrides))
+        return f"{full_key}: unknown key{hint}"
+    lines = [line for line in text.splitlines() if line.strip() and not line.startswith("See https://")]
+    return " ".join(lines[:3]) or type(err).__name__
+
+
+def _group_choices(overrides) -> list[str]:
+    """The group selections among the overrides (``scene=compression``), to compose a reference config."""
+    out = []
+    for text in overrides or ():
+        key, sep, value = str(text).partition("=")
+        if sep and key.isidentifier() and key != "hydra" and "," not in value:
+            out.append(text)
+    return out
+
+
+def suggest_key(full_key: str, group_overrides=()) -> str:
+    """``"; did you mean run.steps?"`` for ``run.stepz`` (empty when nothing is close)."""
+    parent, _, leaf = full_key.rpartition(".")
+    try:
+        reference = compose(list(group_overrides))
+        node = OmegaConf.select(reference, parent) if parent else reference
+    except Exception:
+        return ""
+    if not isinstance(node, DictConfig):
+        return ""
+    close = difflib.get_close_matches(leaf, [str(k) for k in node.keys()], n=1, cutoff=0.6)
+    return f"; did you mean {parent + '.' if parent else ''}{close[0]}?" if close else ""
 
 
 def check_structured(schema, node, key: str):
@@ -152,6 +218,11 @@ def check_structured(schema, node, key: str):
         sub = getattr(err, "full_key", None) or getattr(err, "key", None) or ""
         full = f"{key}.{sub}" if sub else key
         msg = str(err).splitlines()[0]
+        leaf = str(sub).rpartition(".")[2]
+        if "not in" in msg and dataclasses.is_dataclass(schema) and "." not in str(sub):
+            close = difflib.get_close_matches(leaf, [f.name for f in dataclasses.fields(schema)], n=1, cutoff=0.6)
+            if close:
+                msg += f"; did you mean {key}.{close[0]}?"
         raise ConfigError(f"{full}: {msg}") from None
 
 
@@ -197,6 +268,12 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     _require(fl.h > 0, "floes.h", f"thickness must be positive, got {fl.h}")
     _require(fl.h_std >= 0, "floes.h_std", "must be >= 0")
     _require(fl.relax >= 0, "floes.relax", "must be >= 0")
+    _require(fl.layout in FLOE_LAYOUTS, "floes.layout", f"must be one of {FLOE_LAYOUTS}, got {fl.layout!r}")
+    _require(fl.gap >= 0, "floes.gap", f"must be >= 0, got {fl.gap}")
+    _require(0 < fl.max_overlap_fraction <= 1, "floes.max_overlap_fraction",
+             f"must be in (0, 1], got {fl.max_overlap_fraction}")
+    _require(run.checkpoint_every >= 0, "run.checkpoint_every", f"must be >= 0, got {run.checkpoint_every}")
+    _require(core.output.flush_seconds > 0, "output.flush_seconds", f"must be positive, got {core.output.flush_seconds}")
     return core
 
 

@@ -17,15 +17,22 @@ Layout (read it with ``xarray.open_datatree(path, engine="zarr")`` or
 The records of output time ``k`` are rows ``record_start[k]`` to
 ``record_start[k] + floe_count[k]`` of ``/floes`` (a CF contiguous ragged
 array; ``floe_count`` carries ``sample_dimension = "record"``).  Records are
-buffered (``output.buffer`` output times) and appended in one write per
-array; ``/summary`` is appended last, so a reader trusts rows up to the last
-summary entry and :func:`open_output` trims anything a killed run left past it.
+buffered (at most ``output.buffer`` output times, and none longer than
+``output.flush_seconds`` of wall time) and appended in one write per array;
+``/summary`` is appended last, so a reader trusts rows up to the last summary
+entry and :func:`open_output` trims anything a killed run left past it.
+
+A restored run continues the store of its checkpoint: :meth:`OutputWriter.reopen`
+cuts every array back to the checkpoint's position (what a run that went on
+past the checkpoint wrote is dropped; nothing from before it is touched) and
+appends from there.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+import time as wallclock
 import warnings
 from pathlib import Path
 
@@ -33,6 +40,7 @@ import numpy as np
 import zarr
 
 from . import __version__
+from .errors import ConfigError
 
 FLOE_VARIABLES = {
     "time": ("s", "model time of the record"),
@@ -72,15 +80,24 @@ class OutputWriter:
     :param path: store directory (``.zarr``)
     :param config_yaml: resolved config, stored as the root attribute ``config``
     :param buffer: output times held in memory between writes
+    :param flush_seconds: wall-time bound (s) on how long a record stays in memory
+        (so a killed run loses at most that much wall time of records); ``None``: no bound
     """
 
-    def __init__(self, path, *, config_yaml: str = "", buffer: int = 10, overwrite: bool = True, attrs=None):
+    def __init__(self, path, *, config_yaml: str = "", buffer: int = 10, overwrite: bool = True, attrs=None,
+                 flush_seconds: float | None = None, _reopen: dict | None = None):
         self.path = Path(path)
+        self.buffer_size = int(buffer)
+        self.flush_seconds = flush_seconds
+        self._pending: list[dict] = []
+        self._pending_since = 0.0
+        if _reopen is not None:
+            self._continue(_reopen, config_yaml, attrs)
+            return
         if self.path.exists():
             if not overwrite:
                 raise FileExistsError(f"output.path: {self.path} exists (set output.overwrite=true to replace it)")
             shutil.rmtree(self.path)
-        self.buffer_size = int(buffer)
         self.root = zarr.open_group(str(self.path), mode="w", zarr_format=3)
         self.root.attrs.update({
             "Conventions": "CF-1.8",
@@ -110,11 +127,53 @@ class OutputWriter:
         for name, axis in (("node_x", "X"), ("node_y", "Y")):
             self.floes.create_array(name, shape=(0,), chunks=(NODE_CHUNK,), dtype="f8", dimension_names=["node"],
                                     attributes={"units": "m", "axis": axis, "long_name": f"polygon vertex {axis.lower()}"})
-        self._pending: list[dict] = []
         self._records_written = 0
         self._times_written = 0
+        self._nodes_written = 0
         self._extra_attrs: dict[str, dict] = {}
         self._group_dims: dict[str, tuple] = {}
+
+    # ------------------------------------------------------ continuation
+    def position(self) -> dict:
+        """Where the store stands (after a flush): what a checkpoint keeps to continue it."""
+        self.flush()
+        return {"path": str(self.path.resolve()), "times": self._times_written, "records": self._records_written,
+                "nodes": self._nodes_written, "extra_attrs": dict(self._extra_attrs),
+                "group_dims": dict(self._group_dims)}
+
+    @classmethod
+    def reopen(cls, position: dict, *, path=None, config_yaml: str = "", buffer: int = 10,
+               flush_seconds: float | None = None, attrs=None) -> "OutputWriter":
+        """Continue the store of a checkpoint's ``position`` (see :meth:`position`).
+
+        ``path`` None continues the store in place; another path gets a copy of
+        it, so the original is left as it was.  Either way every array is cut back
+        to the checkpoint's position and the run appends from there.
+        """
+        source = Path(position["path"])
+        target = source if path is None else Path(path)
+        if not source.exists():
+            raise ConfigError(f"output.path: the checkpoint's store {source} does not exist "
+                                    f"(restore with output_path=<new store> to start a new one)")
+        if target.resolve() != source.resolve():
+            if target.exists():
+                raise ConfigError(f"output.path: {target} exists; name a new store for the restored run")
+            shutil.copytree(source, target)
+        return cls(target, config_yaml=config_yaml, buffer=buffer, flush_seconds=flush_seconds, attrs=attrs,
+                   _reopen=position)
+
+    def _continue(self, position, config_yaml, attrs):
+        _drop_consolidated_metadata(self.path)
+        self.root = zarr.open_group(str(self.path), mode="r+", zarr_format=3, use_consolidated=False)
+        trim_store(self.root, times=position["times"], records=position["records"], nodes=position["nodes"])
+        self.root.attrs.update({"config": config_yaml, **(attrs or {})})
+        self.floes = self.root["floes"]
+        self.summary = self.root["summary"]
+        self._records_written = position["records"]
+        self._times_written = position["times"]
+        self._nodes_written = position["nodes"]
+        self._extra_attrs = dict(position["extra_attrs"])
+        self._group_dims = dict(position["group_dims"])
 
     # ------------------------------------------------------------- write
     def record(self, state, clock, *, extra=None, summary=None) -> None:
@@ -163,8 +222,18 @@ class OutputWriter:
                 raise ValueError(f"output field {name!r}: expected {n} values, got {values.shape[0]}")
             snap["floes"][name] = values
             self._extra_attrs.setdefault(name, dict(attrs))
+        if not self._pending:
+            self._pending_since = wallclock.monotonic()
         self._pending.append(snap)
         if len(self._pending) >= self.buffer_size:
+            self.flush()
+        else:
+            self.flush_if_due()
+
+    def flush_if_due(self) -> None:
+        """Flush when the oldest buffered record is ``flush_seconds`` old (cheap: call it every step)."""
+        if (self._pending and self.flush_seconds is not None
+                and wallclock.monotonic() - self._pending_since >= self.flush_seconds):
             self.flush()
 
     def flush(self) -> None:
@@ -174,6 +243,7 @@ class OutputWriter:
         pending, self._pending = self._pending, []
         for name in ("node_x", "node_y"):
             self.floes[name].append(np.concatenate([p["nodes"][name] for p in pending]))
+        self._nodes_written += sum(p["nodes"]["node_x"].size for p in pending)
         names = pending[0]["floes"].keys()
         for name in names:
             data = np.concatenate([p["floes"][name] for p in pending])
@@ -215,6 +285,8 @@ class OutputWriter:
         g = self.root.require_group(group)
         for name, (values, attrs) in coords.items():
             values = np.asarray(values)
+            if name in g:  # a continued store already has them
+                continue
             arr = g.create_array(name, shape=values.shape, dtype=values.dtype, dimension_names=[name],
                                  attributes=dict(attrs))
             arr[...] = values
@@ -285,12 +357,14 @@ def open_output(path):
 
 
 def _open_partial(path):
+    """Every group of a store whose arrays a kill left at different lengths, each dimension
+    cut to its shortest array (``/summary``, ``/floes``, ``/grid`` and any plugin group)."""
     import xarray as xr
 
-    root = zarr.open_group(str(path), mode="r")
-    groups = {}
-    for name in ("summary", "floes"):
-        arrays = dict(root[name].arrays())
+    root = zarr.open_group(str(path), mode="r", use_consolidated=False)
+    groups = {"/": xr.Dataset(attrs=dict(root.attrs))}
+    for name, group in root.groups():
+        arrays = dict(group.arrays())
         lengths = {}
         for arr in arrays.values():
             for dim, size in zip(arr.metadata.dimension_names or (), arr.shape):
@@ -300,9 +374,28 @@ def _open_partial(path):
             dims = tuple(arr.metadata.dimension_names or ())
             data = arr[tuple(slice(0, lengths[d]) for d in dims)] if dims else arr[()]
             variables[key] = xr.Variable(dims, data, attrs=dict(arr.attrs))
-        groups[f"/{name}"] = xr.Dataset(variables, attrs=dict(root[name].attrs))
-    groups["/"] = xr.Dataset(attrs=dict(root.attrs))
+        groups[f"/{name}"] = xr.Dataset(variables, attrs=dict(group.attrs))
     return xr.DataTree.from_dict(groups)
+
+
+def trim_store(root, *, times: int, records: int, nodes: int) -> None:
+    """Cut every array of an open store back to ``times`` output times, ``records`` floe
+    records and ``nodes`` polygon nodes (dimensions ``time``, ``record``, ``node``)."""
+    limits = {"time": times, "record": records, "node": nodes}
+    for _, group in root.groups():
+        for _, arr in group.arrays():
+            dims = arr.metadata.dimension_names or ()
+            shape = tuple(min(size, limits.get(dim, size)) for dim, size in zip(dims, arr.shape))
+            if shape != arr.shape:
+                arr.resize(shape)
+
+
+def _drop_consolidated_metadata(path) -> None:
+    """Remove the consolidated metadata of a closed store (stale once the store is appended to)."""
+    meta = Path(path) / "zarr.json"
+    doc = json.loads(meta.read_text())
+    if doc.pop("consolidated_metadata", None) is not None:
+        meta.write_text(json.dumps(doc, indent=2))
 
 
 def floes_at(tree, index: int):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import pickle
 import sys
 import time as wallclock
@@ -25,7 +26,7 @@ from . import __version__, hookspecs
 from .clock import Clock, IterationInterval
 from .config import CoreConfig, check_core, pipeline_entries
 from .domain import Domain
-from .errors import ConfigError, InstabilityError
+from .errors import ConfigError, FloesimError, InstabilityError
 from .floe_field import initial_floes, load_coast
 from .output import OutputWriter
 from .plugin import build_plugin
@@ -57,7 +58,7 @@ class Simulation:
     """
 
     def __init__(self, cfg: DictConfig, *, state: FloeState | None = None, output: bool = True,
-                 output_dir: str | Path | None = None):
+                 output_dir: str | Path | None = None, _writer: OutputWriter | None = None):
         self.config = cfg
         self.core: CoreConfig = check_core(cfg)
         run = self.core.run
@@ -87,13 +88,14 @@ class Simulation:
         if state is None:
             initial_floes(self.state, self.core.floes, self.domain, self.rng_for("floes"))
         self.coast = load_coast(self.core.coast.source)
-        self.writer = None
-        self.output_path = None
-        if output:
+        self.writer = _writer
+        self.output_path = None if _writer is None else _writer.path
+        self._last_record_iteration = None
+        if output and _writer is None:
             self.output_path = self._resolve_output_path(output_dir)
             self.writer = OutputWriter(self.output_path, config_yaml=OmegaConf.to_yaml(cfg, resolve=True),
                                        buffer=self.core.output.buffer, overwrite=self.core.output.overwrite,
-                                       attrs={"pipeline": ", ".join(p.key for p in self.plugins)})
+                                       flush_seconds=self.core.output.flush_seconds, attrs=self._store_attrs())
         self.pm.hook.floesim_initialize(simulation=self)
         self._check_stable_dt()
 
@@ -109,6 +111,9 @@ class Simulation:
         random numbers another process draws.
         """
         return np.random.default_rng([self.seed, zlib.crc32(name.encode())])
+
+    def _store_attrs(self) -> dict:
+        return {"pipeline": ", ".join(p.key for p in self.plugins)}
 
     def _resolve_output_path(self, output_dir) -> Path:
         path = self.core.output.path
@@ -184,21 +189,40 @@ class Simulation:
         return callers
 
     def check_stability(self) -> None:
-        """Stop with :class:`InstabilityError` on non-finite state or runaway speed."""
+        """Stop with :class:`InstabilityError` on a non-finite state, runaway speed or a
+        non-positive thickness, area or mass."""
         s = self.state
         speed2 = s.u * s.u + s.v * s.v
         vmax = self.core.run.max_speed
-        finite = np.isfinite(s.x) & np.isfinite(s.y) & np.isfinite(speed2) & np.isfinite(s.omega) & np.isfinite(s.alpha)
-        bad = ~finite | (speed2 > vmax * vmax) | (np.abs(s.omega) * s.rmax > vmax)
+        finite = (np.isfinite(s.x) & np.isfinite(s.y) & np.isfinite(speed2) & np.isfinite(s.omega)
+                  & np.isfinite(s.alpha))
+        # NaN fails every comparison, so a non-finite h, area or mass lands here too.
+        positive = (s.h > 0) & (s.area > 0) & (s.mass > 0) & np.isfinite(s.h) & np.isfinite(s.mass)
+        bad = ~finite | ~positive | (speed2 > vmax * vmax) | (np.abs(s.omega) * s.rmax > vmax)
         if bad.any():
             ids = s.id[bad]
             rows = np.flatnonzero(bad)[:5]
             detail = ", ".join(f"floe {s.id[r]}: |U|={math.sqrt(speed2[r]) if np.isfinite(speed2[r]) else float('nan'):.3g} m/s, "
-                               f"omega*rmax={abs(s.omega[r]) * s.rmax[r]:.3g} m/s" for r in rows)
+                               f"omega*rmax={abs(s.omega[r]) * s.rmax[r]:.3g} m/s, h={s.h[r]:.3g} m, "
+                               f"area={s.area[r]:.3g} m2, mass={s.mass[r]:.3g} kg" for r in rows)
             raise InstabilityError(
                 f"unstable at step {self.clock.iteration} (t = {self.clock.time:g} s): {ids.size} floe(s) "
-                f"non-finite or faster than run.max_speed = {vmax:g} m/s [{detail}]; "
-                f"reduce run.dt or check forcing", step=self.clock.iteration, time=self.clock.time, floe_ids=ids)
+                f"non-finite, with non-positive thickness/area/mass, or faster than run.max_speed = {vmax:g} m/s "
+                f"[{detail}]; reduce run.dt or check forcing", step=self.clock.iteration, time=self.clock.time,
+                floe_ids=ids)
+
+    def _internal_error(self, err: Exception, step: int) -> InstabilityError:
+        """An exception a plugin or kernel raised mid-step, as a run error naming the step and
+        the floes whose state is not finite (usually the cause)."""
+        s = self.state
+        values = [s.x, s.y, s.u, s.v, s.omega, s.alpha, s.h, s.area, s.mass]
+        finite = np.logical_and.reduce([np.isfinite(a) for a in values]) if s.n else np.zeros(0, bool)
+        ids = s.id[~finite]
+        floes = (f"non-finite floe(s) {', '.join(map(str, ids[:10]))}{' ...' if ids.size > 10 else ''}"
+                 if ids.size else "every floe's state is finite")
+        return InstabilityError(
+            f"internal error at step {step} (t = {self.clock.time:g} s): {type(err).__name__}: {err} "
+            f"[{floes}]; the store holds every record before it", step=step, time=self.clock.time, floe_ids=ids)
 
     def write_output(self) -> None:
         extra = {}
@@ -208,10 +232,22 @@ class Simulation:
         for scalars in self.pm.hook.floesim_summary(state=self.state, clock=self.clock):
             summary.update(scalars or {})
         self.writer.record(self.state, self.clock, extra=extra, summary=summary)
+        self._last_record_iteration = self.clock.iteration
 
     def run(self, steps: int | None = None, *, progress: bool | None = None) -> RunSummary:
-        """Run ``steps`` steps (default ``run.steps``); the output is flushed even on error."""
-        steps = self.core.run.steps if steps is None else int(steps)
+        """Run to step ``run.steps`` (a total: a restored run finishes the same run), or
+        ``steps`` more steps; the last step is always recorded and the output is flushed
+        even on error.
+
+        An exception that is not a floesim error (a kernel meeting a NaN, a plugin bug)
+        stops the run as an :class:`InstabilityError` naming the step and floes.
+        """
+        if steps is None:
+            steps = self.core.run.steps - self.clock.iteration
+            if steps < 0:
+                raise ConfigError(f"run.steps: {self.core.run.steps} is before the current step "
+                                  f"{self.clock.iteration} (run.steps counts from t = 0)")
+        steps = int(steps)
         if progress is None:
             progress = self.core.run.progress if self.core.run.progress is not None else sys.stderr.isatty()
         bar = None
@@ -220,14 +256,29 @@ class Simulation:
 
             bar = tqdm(total=steps, unit="step", dynamic_ncols=True, file=sys.stderr)
         start = wallclock.perf_counter()
-        if self.writer is not None and self.clock.iteration == 0:
-            self.write_output()
+        every = self.core.output.every
+        checkpoint_every = self.core.run.checkpoint_every
         try:
+            if self.writer is not None and (self.clock.iteration == 0 or self._last_record_iteration is None) \
+                    and self.writer._times_written + len(self.writer._pending) == 0:
+                self.write_output()
+            first = self.clock.iteration + 1
             for k in range(steps):
-                self.step()
+                try:
+                    self.step()
+                except FloesimError:
+                    raise
+                except Exception as err:
+                    raise self._internal_error(err, first + k) from err
+                if self.writer is not None:
+                    self.writer.flush_if_due()
+                if checkpoint_every and self.clock.iteration % checkpoint_every == 0:
+                    self.checkpoint(self.checkpoint_path())
                 if bar is not None and (k % 10 == 9 or k == steps - 1):
                     bar.update(k + 1 - bar.n)
                     bar.set_postfix_str(f"t={_format_time(self.clock.time)} floes={self.state.n}", refresh=False)
+            if self.writer is not None and self._last_record_iteration != self.clock.iteration:
+                self.write_output()  # the last step of a run is always recorded
         finally:
             if bar is not None:
                 bar.close()
@@ -236,35 +287,96 @@ class Simulation:
                           str(self.output_path) if self.output_path else None)
 
     # ---------------------------------------------------------- checkpoints
+    def checkpoint_path(self) -> Path:
+        """Where ``run.checkpoint_every`` writes: ``run.checkpoint_path``, else beside the store."""
+        if self.core.run.checkpoint_path:
+            return Path(self.core.run.checkpoint_path)
+        if self.output_path is not None:
+            return Path(self.output_path).with_suffix(".ckpt")
+        return Path("floesim.ckpt")
+
     def checkpoint(self, path) -> None:
         """Write everything needed to continue this run bit-for-bit to ``path``.
 
         The floe state (AB2 history and plugin fields included), clock,
-        domain (moving walls), schedules and every plugin's own data (its
+        domain (moving walls), schedules, every plugin's own data (its
         random generator, quadrature points, spring displacements, ring
-        buffers …) go into one pickle, so shared references survive.
+        buffers …) and the store's position (flushed first) go into one
+        pickle, so shared references survive.  A small header (format,
+        floesim version, step) is pickled before it, so :meth:`restore` can
+        refuse a checkpoint of another version before unpickling its objects.
+        The file is written beside ``path`` and renamed over it, so a run
+        killed mid-checkpoint leaves the previous checkpoint intact.
         """
+        path = Path(path)
+        header = {"format": CHECKPOINT_FORMAT, "floesim_version": __version__,
+                  "step": self.clock.iteration, "time": self.clock.time}
         payload = {
-            "floesim_version": __version__,
             "config": OmegaConf.to_yaml(self.config, resolve=True),
             "state": self.state, "clock": self.clock, "domain": self.domain,
             "schedules": self.schedules,
             "plugins": {p.key: p.__dict__ for p in self.plugins},
+            "output": None if self.writer is None else {**self.writer.position(),
+                                                         "last_record_iteration": self._last_record_iteration},
         }
-        with open(path, "wb") as fh:
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump(header, fh, protocol=pickle.HIGHEST_PROTOCOL)
             pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
 
     @classmethod
-    def restore(cls, path, **kwargs) -> "Simulation":
-        """Continue a run from :meth:`checkpoint` (``output=...`` as for a new run)."""
-        with open(path, "rb") as fh:
-            payload = pickle.load(fh)
+    def restore(cls, path, *, overrides=None, output: bool = True, output_path=None,
+                output_dir=None) -> "Simulation":
+        """Continue a run from :meth:`checkpoint` with the config it was written with.
+
+        :param overrides: ``["run.steps=7200", ...]`` or a dict; only the run-control keys
+            :data:`RESUME_KEYS` may change (``output.path`` is ``output_path``)
+        :param output_path: a new store for the restored run (a copy of the checkpoint's
+            store up to the checkpoint, then continued); default: continue the
+            checkpoint's store in place, cutting what was written after the checkpoint
+        :param output_dir: as ``output_path = output_dir / "floesim.zarr"``
+        :param output: False writes nothing
+
+        ``run.steps`` stays the total step count of the run, so :meth:`run` finishes it.
+        """
+        header, payload = _read_checkpoint(Path(path))
         cfg = OmegaConf.create(payload["config"])
-        sim = cls(cfg, state=payload["state"], **kwargs)
+        for key, value in _resume_overrides(overrides):
+            if key == "output.path":
+                output_path = value if output_path is None else output_path
+                continue
+            OmegaConf.update(cfg, key, value, merge=False)
+        core = check_core(cfg)
+        writer = None
+        if output:
+            position = payload["output"]
+            if output_path is None and output_dir is not None:
+                output_path = Path(output_dir) / "floesim.zarr"
+            if output_path is not None:
+                OmegaConf.update(cfg, "output.path", str(output_path), merge=False)
+            yaml = OmegaConf.to_yaml(cfg, resolve=True)
+            common = dict(config_yaml=yaml, buffer=core.output.buffer, flush_seconds=core.output.flush_seconds)
+            if position is not None:
+                writer = OutputWriter.reopen(position, path=output_path, **common)
+            elif output_path is not None:
+                writer = OutputWriter(output_path, overwrite=core.output.overwrite, **common)
+            else:
+                raise ConfigError(f"output.path: checkpoint {path} has no store (its run wrote none); "
+                                  f"name one for the restored run (output_path=...)")
+        sim = cls(cfg, state=payload["state"], output=False, _writer=writer)
         sim.clock, sim.domain = payload["clock"], payload["domain"]
         sim.schedules = payload["schedules"]
         for plugin in sim.plugins:
+            if plugin.key not in payload["plugins"]:
+                raise ConfigError(f"{path}: the checkpoint has no data for process {plugin.key!r}")
             plugin.__dict__.update(payload["plugins"][plugin.key])
+        if writer is not None:
+            sim._last_record_iteration = (payload["output"] or {}).get("last_record_iteration")
+            sim.writer.set_attrs(**sim._store_attrs())
+        log.info("restored %s at step %d (t = %g s)", path, header["step"], header["time"])
         return sim
 
     def close(self) -> None:
@@ -275,6 +387,52 @@ class Simulation:
             if self.writer is not None:
                 self.writer.set_attrs(final_iteration=self.clock.iteration, final_time=self.clock.time)
                 self.writer.close()
+
+
+CHECKPOINT_FORMAT = "floesim checkpoint 1"
+# Keys a resumed run may change: how long it runs and where and how it writes, not the model.
+RESUME_KEYS = ("run.steps", "run.progress", "run.checkpoint_every", "run.checkpoint_path", "output.path",
+               "output.buffer", "output.flush_seconds")
+
+
+def _read_checkpoint(path: Path):
+    try:
+        with open(path, "rb") as fh:
+            header = pickle.load(fh)
+            if not isinstance(header, dict) or header.get("format") != CHECKPOINT_FORMAT:
+                raise ConfigError(f"{path}: not a floesim checkpoint (expected format {CHECKPOINT_FORMAT!r})")
+            if header.get("floesim_version") != __version__:
+                raise ConfigError(
+                    f"{path}: written by floesim {header.get('floesim_version')}, this is floesim {__version__}; "
+                    f"a checkpoint continues only with the version that wrote it (its objects are pickled)")
+            payload = pickle.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"run.resume: no such checkpoint {str(path)!r}") from None
+    except (pickle.UnpicklingError, EOFError, AttributeError, ModuleNotFoundError) as err:
+        raise ConfigError(f"{path}: unreadable checkpoint ({type(err).__name__}: {err})") from None
+    return header, payload
+
+
+def _resume_overrides(overrides):
+    """``(key, value)`` pairs of restore overrides; only :data:`RESUME_KEYS` are allowed."""
+    if not overrides:
+        return []
+    if isinstance(overrides, dict):
+        items = list(overrides.items())
+    else:
+        items = []
+        for text in overrides:
+            key, sep, value = str(text).partition("=")
+            key = key.lstrip("+")
+            if not sep:
+                raise ConfigError(f"{text}: expected key=value")
+            # from_dotlist parses the value as YAML, as Hydra does (7200 -> int, null -> None).
+            items.append((key, OmegaConf.select(OmegaConf.from_dotlist([f"{key}={value}"]), key)))
+    for key, _ in items:
+        if key not in RESUME_KEYS:
+            raise ConfigError(f"{key}: a resumed run keeps its checkpoint's config; only {', '.join(RESUME_KEYS)} "
+                              f"may be given with run.resume")
+    return items
 
 
 def _format_time(seconds: float) -> str:

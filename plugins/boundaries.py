@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import floesim
-from floesim.errors import ConfigError
+from floesim.errors import InstabilityError
 from floesim.plugin import Plugin
 
 SIDES = ("north", "south", "east", "west")
@@ -47,7 +47,10 @@ class DomainBoundaries(Plugin):
         if d.west == "moving":
             d.x0 += d.west_velocity * clock.dt
         if d.x1 <= d.x0 or d.y1 <= d.y0:
-            raise ConfigError(f"domain: moving walls met at step {clock.iteration} (domain closed)")
+            # A run-time event, not a bad config: the store keeps everything up to here.
+            raise InstabilityError(f"domain: moving walls met at step {clock.iteration} (t = {clock.time:g} s; "
+                                   f"x0 = {d.x0:g}, x1 = {d.x1:g}, y0 = {d.y0:g}, y1 = {d.y1:g} m)",
+                                   step=clock.iteration, time=clock.time, floe_ids=[])
         if d.periodic_x:
             state.x[:] = d.x0 + np.mod(state.x - d.x0, d.width)
         if d.periodic_y:

@@ -82,7 +82,7 @@ def test_existing_store_kept_without_overwrite(tmp_path):
     floesim.Simulation(floesim.compose(["floes.count=5", f"output.path={path}"])).run(1, progress=False)
     with pytest.raises(FileExistsError, match="output.path"):
         floesim.Simulation(floesim.compose(["floes.count=5", f"output.path={path}", "output.overwrite=false"]))
-    assert floesim.open_output(path)["summary"].sizes["time"] == 1
+    assert floesim.open_output(path)["summary"].sizes["time"] == 2  # steps 0 and 1 (the last step)
 
 
 def test_killed_run_leaves_readable_store(tmp_path):
