@@ -239,12 +239,12 @@ def check_core(cfg: DictConfig) -> CoreConfig:
             continue
         raise ConfigError(f"{key}: unknown top-level key (not a core section nor a process config)")
     core = CoreConfig(
-        run=check_structured(RunConfig, cfg.get("run"), "run"),
-        output=check_structured(OutputConfig, cfg.get("output"), "output"),
-        domain=check_structured(DomainConfig, cfg.get("domain"), "domain"),
-        ice=check_structured(IceConfig, cfg.get("ice"), "ice"),
-        floes=check_structured(FloesConfig, cfg.get("floes"), "floes"),
-        coast=check_structured(CoastConfig, cfg.get("coast"), "coast"),
+        run=check_structured(RunConfig, _resolved(cfg, "run"), "run"),
+        output=check_structured(OutputConfig, _resolved(cfg, "output"), "output"),
+        domain=check_structured(DomainConfig, _resolved(cfg, "domain"), "domain"),
+        ice=check_structured(IceConfig, _resolved(cfg, "ice"), "ice"),
+        floes=check_structured(FloesConfig, _resolved(cfg, "floes"), "floes"),
+        coast=check_structured(CoastConfig, _resolved(cfg, "coast"), "coast"),
     )
     run, dom = core.run, core.domain
     _require(run.dt > 0, "run.dt", f"time step must be positive, got {run.dt}")
@@ -275,6 +275,19 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     _require(run.checkpoint_every >= 0, "run.checkpoint_every", f"must be >= 0, got {run.checkpoint_every}")
     _require(core.output.flush_seconds > 0, "output.flush_seconds", f"must be positive, got {core.output.flush_seconds}")
     return core
+
+
+def _resolved(cfg: DictConfig, key: str):
+    """Section ``key`` with its interpolations resolved in the whole config
+    (``floes.max_overlap_fraction: ${oc.select:collision.pathological_fraction,0.5}``)."""
+    node = cfg.get(key)
+    if not isinstance(node, DictConfig):
+        return node
+    try:
+        return OmegaConf.create(OmegaConf.to_container(node, resolve=True))
+    except OmegaConfBaseException as err:
+        sub = getattr(err, "full_key", None) or key
+        raise ConfigError(f"{sub}: {str(err).splitlines()[0]}") from None
 
 
 def pipeline_entries(cfg: DictConfig) -> list[tuple[str, Any]]:

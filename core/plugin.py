@@ -6,6 +6,8 @@ A process config names its plugin in one of two ways:
   The built-in processes are registered there by floesim's own
   ``pyproject.toml``; a third-party package adds its own entries the same way.
 * ``_target_: package.module.Class`` — an import path, no packaging needed.
+  A module in the current working directory is found too (as ``python -m``
+  would find it), without setting ``PYTHONPATH``.
 
 Only plugins a config names are imported and registered, so a process a
 scene does not ask for costs nothing.
@@ -15,7 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import os
+import sys
 from importlib.metadata import entry_points
+from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -67,7 +72,7 @@ def resolve_plugin_class(key: str, node: DictConfig):
     if target is not None:
         mod, _, attr = str(target).rpartition(".")
         try:
-            return getattr(importlib.import_module(mod), attr)
+            return getattr(_import_module(mod), attr)
         except (ImportError, AttributeError, ValueError) as err:
             raise ConfigError(f"{key}._target_: cannot import {target!r} ({err})") from None
     eps = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
@@ -78,6 +83,23 @@ def resolve_plugin_class(key: str, node: DictConfig):
         return eps[name].load()
     except Exception as err:
         raise ConfigError(f"{key}.plugin: plugin {name!r} failed to load: {err}") from err
+
+
+def _import_module(name: str):
+    """Import ``name``; if it is not found, look in the working directory as well.
+
+    The cwd is appended (not prepended), so it never shadows an installed package.
+    """
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as err:
+        cwd = os.getcwd()
+        top = name.partition(".")[0]
+        if err.name != top or cwd in sys.path or not (Path(cwd, top + ".py").is_file() or Path(cwd, top).is_dir()):
+            raise
+        sys.path.append(cwd)
+        importlib.invalidate_caches()
+        return importlib.import_module(name)
 
 
 def build_plugin(key: str, node: DictConfig):

@@ -1,0 +1,323 @@
+"""No lost output, honest errors: final record, checkpoint/restore of the store, partial
+stores, stability guard, input rejected up front (issue 6)."""
+
+import json
+import pickle
+import sys
+import types
+
+import numpy as np
+import pytest
+import shapely
+import zarr
+
+import floesim
+from floesim.errors import ConfigError, FloeError
+from floesim.floe_field import packed_voronoi_floes, write_geojson
+from floesim.output import _drop_consolidated_metadata
+
+from conftest import square
+
+
+class _Counter(floesim.Plugin):
+    """Counts steps (its own data, restored from checkpoints) and reports them in /summary."""
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        self.steps = 0
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        self.steps += 1
+
+    @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        return {"counted_steps": (self.steps, {"units": "1", "long_name": "steps counted"})}
+
+
+class _Poison(floesim.Plugin):
+    """Sets floe 0's position to NaN after step 3 (a model-state bug a kernel then meets)."""
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        if clock.iteration == 3:
+            state.x[0] = np.nan
+
+
+_mod = types.ModuleType("reliability_plugins")
+_mod.Counter, _mod.Poison = _Counter, _Poison
+sys.modules["reliability_plugins"] = _mod
+
+
+# ------------------------------------------------------------------ final record
+def test_last_step_is_recorded(tmp_path):
+    cfg = floesim.compose(["floes.count=10", "run.steps=100", "output.every=30", f"output.path={tmp_path / 'o.zarr'}"])
+    sim = floesim.Simulation(cfg)
+    sim.run(progress=False)
+    tree = floesim.open_output(sim.output_path)
+    summary = tree["summary"].to_dataset()
+    assert summary.iteration.values.tolist() == [0, 30, 60, 90, 100]
+    assert tree.attrs["final_time"] == float(summary.time[-1]) == 100 * cfg.run.dt
+    assert np.array_equal(floesim.floes_at(tree, -1).x, sim.state.x)
+
+
+# ---------------------------------------------------------------- checkpoints
+def _restart_config(path, *extra):
+    return floesim.compose(["floes.count=30", "floes.layout=packed", "floes.gap=0", "floes.relax=1", "run.steps=40",
+                            "output.every=7", "output.buffer=2", f"output.path={path}",
+                            "pipeline=[drag,collision,integrator,boundaries,stress_history,grid,counter]",
+                            "+counter={_target_: reliability_plugins.Counter}", *extra])
+
+
+def _store_contents(path):
+    """Every array (data, dims, attrs) and every group's attrs of a store, by path."""
+    root = zarr.open_group(str(path), mode="r", use_consolidated=False)
+    out = {"/": {k: v for k, v in root.attrs.items() if k != "config"}}
+    for gname, group in root.groups():
+        out[gname] = dict(group.attrs)
+        for aname, arr in group.arrays():
+            out[f"{gname}/{aname}"] = (arr[...], tuple(arr.metadata.dimension_names or ()), dict(arr.attrs))
+    return out
+
+
+def test_restore_continues_the_same_store_identically(tmp_path):
+    straight = floesim.Simulation(_restart_config(tmp_path / "straight.zarr"))
+    straight.run(progress=False)
+    # The interrupted run checkpoints at step 20, then goes on to step 30 before it "dies".
+    first = floesim.Simulation(_restart_config(tmp_path / "resumed.zarr", "run.checkpoint_every=20"))
+    first.run(30, progress=False)
+    ckpt = tmp_path / "resumed.ckpt"
+    assert ckpt.exists()
+    assert floesim.open_output(tmp_path / "resumed.zarr")["summary"].iteration.values[-1] == 30
+    resumed = floesim.Simulation.restore(ckpt)
+    assert resumed.clock.iteration == 20 and resumed.output_path == (tmp_path / "resumed.zarr").resolve()
+    summary = resumed.run(progress=False)  # run.steps is the total: 20 more steps
+    assert summary.steps == 20 and resumed.clock.iteration == 40
+    a, b = _store_contents(tmp_path / "straight.zarr"), _store_contents(tmp_path / "resumed.zarr")
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], tuple):
+            assert np.array_equal(a[key][0], b[key][0], equal_nan=True), key
+            assert a[key][1:] == b[key][1:], key
+        else:
+            assert a[key] == b[key], key
+    tree = floesim.open_output(tmp_path / "resumed.zarr")
+    assert tree["summary"].iteration.values.tolist() == [0, 7, 14, 21, 28, 35, 40]
+    assert tree["grid"].sizes["time"] == 7 and "counted_steps" in tree["summary"]
+    assert tree["summary"].counted_steps.values.tolist() == [0, 7, 14, 21, 28, 35, 40]
+    assert (tree["floes"]["stress"].values != 0).any()  # contacts happened
+
+
+def test_restore_to_a_new_store_leaves_the_original(tmp_path):
+    first = floesim.Simulation(_restart_config(tmp_path / "a.zarr", "run.checkpoint_every=20", "run.steps=30"))
+    first.run(progress=False)
+    before = floesim.open_output(tmp_path / "a.zarr")["summary"].iteration.values.tolist()
+    resumed = floesim.Simulation.restore(tmp_path / "a.ckpt", output_path=tmp_path / "b.zarr",
+                                         overrides=["run.steps=40"])
+    resumed.run(progress=False)
+    assert floesim.open_output(tmp_path / "a.zarr")["summary"].iteration.values.tolist() == before == [0, 7, 14, 21, 28, 30]
+    assert floesim.open_output(tmp_path / "b.zarr")["summary"].iteration.values.tolist() == [0, 7, 14, 21, 28, 35, 40]
+    with pytest.raises(ConfigError, match="collision.E: a resumed run keeps its checkpoint's config"):
+        floesim.Simulation.restore(tmp_path / "a.ckpt", overrides=["collision.E=1e9"])
+
+
+def test_checkpoint_of_another_version_is_refused(tmp_path):
+    sim = floesim.Simulation(floesim.compose(["floes.count=5"]), output=False)
+    sim.run(2, progress=False)
+    sim.checkpoint(tmp_path / "c.ckpt")
+    with open(tmp_path / "c.ckpt", "rb") as fh:
+        header, payload = pickle.load(fh), pickle.load(fh)
+    header["floesim_version"] = "0.0.1"
+    with open(tmp_path / "old.ckpt", "wb") as fh:
+        pickle.dump(header, fh)
+        pickle.dump(payload, fh)
+    with pytest.raises(ConfigError, match=r"written by floesim 0\.0\.1, this is floesim " + floesim.__version__):
+        floesim.Simulation.restore(tmp_path / "old.ckpt", output=False)
+    (tmp_path / "junk.ckpt").write_bytes(b"not a pickle")
+    with pytest.raises(ConfigError, match="junk.ckpt: .*checkpoint"):
+        floesim.Simulation.restore(tmp_path / "junk.ckpt", output=False)
+
+
+def test_checkpoint_is_atomic(tmp_path, monkeypatch):
+    sim = floesim.Simulation(floesim.compose(["floes.count=5"]), output=False)
+    sim.run(3, progress=False)
+    path = tmp_path / "c.ckpt"
+    sim.checkpoint(path)
+    sim.run(2, progress=False)
+    import floesim.simulation as simulation
+
+    real_dump = pickle.dump
+
+    def dying_dump(obj, fh, **kw):  # the header goes out, then the run is "killed"
+        if "state" in obj:
+            fh.write(b"half a payload")
+            raise KeyboardInterrupt
+        real_dump(obj, fh, **kw)
+
+    monkeypatch.setattr(simulation.pickle, "dump", dying_dump)
+    with pytest.raises(KeyboardInterrupt):
+        sim.checkpoint(path)
+    monkeypatch.undo()
+    assert floesim.Simulation.restore(path, output=False).clock.iteration == 3
+
+
+# ------------------------------------------------------------- partial stores
+def test_partial_store_reader_recovers_every_group(tmp_path):
+    cfg = floesim.compose(["floes.count=10", "run.steps=20", "output.every=10", "output.buffer=1",
+                           f"output.path={tmp_path / 'o.zarr'}", "pipeline=[drag,collision,integrator,grid,counter]",
+                           "+counter={_target_: reliability_plugins.Counter}"])
+    floesim.Simulation(cfg).run(progress=False)
+    path = tmp_path / "o.zarr"
+    _drop_consolidated_metadata(path)  # as a run killed before closing
+    root = zarr.open_group(str(path), mode="r+", use_consolidated=False)
+    # Killed in the middle of the next flush: some arrays of /floes and /grid are one write ahead.
+    root["floes"]["x"].append(np.zeros(10))
+    root["grid"]["concentration"].append(np.zeros((1, 10, 10)))
+    root["summary"]["counted_steps"].append(np.zeros(1))
+    tree = floesim.open_output(path)
+    assert tree["summary"].sizes["time"] == 3
+    assert tree["grid"].sizes["time"] == 3 and tree["grid"]["concentration"].shape == (3, 10, 10)
+    assert tree["floes"].sizes["record"] == 30 and tree["summary"].counted_steps.values.tolist() == [0, 10, 20]
+
+
+# ------------------------------------------------------------ stability guard
+@pytest.mark.parametrize("field", ["h", "area", "mass"])
+def test_guard_checks_thickness_area_mass(field):
+    sim = floesim.Simulation(floesim.compose(["floes.count=5", "ocean=none", "atmos=none"]), output=False)
+    sim.state[field][2] = np.nan
+    with pytest.raises(floesim.InstabilityError, match="floe 2") as info:
+        sim.step()
+    assert info.value.floe_ids == [2]
+
+
+def test_internal_error_is_reported_with_step_and_floe(tmp_path):
+    cfg = floesim.compose(["floes.count=10", "output.every=1", f"output.path={tmp_path / 'o.zarr'}",
+                           "pipeline=[drag,collision,integrator,boundaries,poison]",
+                           "+poison={_target_: reliability_plugins.Poison}"])
+    sim = floesim.Simulation(cfg)
+    with pytest.raises(floesim.InstabilityError, match=r"internal error at step 4 .*non-finite floe\(s\) 0") as info:
+        sim.run(10, progress=False)
+    assert info.value.step == 4 and info.value.floe_ids == [0]
+    assert not isinstance(info.value.__cause__, floesim.FloesimError)
+    assert floesim.open_output(tmp_path / "o.zarr")["summary"].iteration.values.tolist() == [0, 1, 2, 3]
+
+
+def test_walls_meeting_is_a_run_error():
+    cfg = floesim.compose(["floes.count=0", "scene=compression", "domain.north.velocity=1000",
+                           "domain.south.velocity=1000", "run.dt=10"])
+    sim = floesim.Simulation(cfg, output=False)
+    with pytest.raises(floesim.InstabilityError, match="moving walls met at step 5"):
+        sim.run(10, progress=False)
+
+
+# ------------------------------------------------------------ input checks
+def _feature(poly, **props):
+    return {"type": "Feature", "properties": props, "geometry": shapely.geometry.mapping(shapely.Polygon(poly))}
+
+
+def _write(path, features):
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": features}))
+    return path
+
+
+@pytest.mark.parametrize("props, message", [
+    ({"h": "1.0"}, "feature 1: property 'h' must be a number .*got str '1.0'"),
+    ({"h": 1.0, "u": "fast"}, "feature 1: property 'u' must be a number"),
+    ({"h": True}, "feature 1: property 'h' must be a number"),
+    ({"h": None}, "feature 1: property 'h' must be a number"),
+])
+def test_geojson_property_types(tmp_path, props, message):
+    path = _write(tmp_path / "f.geojson", [_feature(square(0, 0, 1000), h=1.0), _feature(square(3000, 0, 1000), **props)])
+    with pytest.raises(FloeError, match=message) as info:
+        floesim.Simulation(floesim.compose([f"floes.source={path}"]), output=False)
+    assert "f.geojson" in str(info.value)
+
+
+def test_missing_h_falls_back_and_says_so(tmp_path, caplog):
+    path = _write(tmp_path / "f.geojson", [_feature(square(0, 0, 1000)), _feature(square(3000, 0, 1000), h=2.0),
+                                           _feature(square(6000, 0, 1000))])
+    with caplog.at_level("INFO", logger="floesim"):
+        sim = floesim.Simulation(floesim.compose([f"floes.source={path}", "floes.h=0.7"]), output=False)
+    assert np.allclose(sim.state.h, [0.7, 2.0, 0.7])
+    notes = [r.message for r in caplog.records if "have no 'h'" in r.message]
+    assert len(notes) == 1 and "2 of 3 features" in notes[0] and "floes.h = 0.7 m" in notes[0]
+
+
+def test_degree_coordinates_warn(tmp_path, caplog):
+    path = _write(tmp_path / "deg.geojson", [_feature([(-150, 70), (-149, 70), (-149, 71), (-150, 71)], h=1.0)])
+    floesim.Simulation(floesim.compose([f"floes.source={path}"]), output=False)
+    assert "look like longitude/latitude degrees" in caplog.text or "looks like longitude/latitude degrees" in caplog.text
+    caplog.clear()
+    path = _write(tmp_path / "m.geojson", [_feature(square(0, 0, 1000), h=1.0)])
+    floesim.Simulation(floesim.compose([f"floes.source={path}"]), output=False)
+    assert "degrees" not in caplog.text
+
+
+WALLS = [f"domain.{s}.type=wall" for s in ("north", "south", "east", "west")]
+
+
+def test_floes_outside_walls_rejected(tmp_path):
+    outside = _write(tmp_path / "out.geojson", [_feature(square(0, 0, 1000), h=1.0),
+                                                _feature(square(60_000, 0, 1000), h=1.0)])
+    with pytest.raises(FloeError, match="out.geojson: feature 1: wholly beyond the east wall at 50000 m"):
+        floesim.Simulation(floesim.compose([f"floes.source={outside}", *WALLS]), output=False)
+    across = _write(tmp_path / "across.geojson", [_feature(square(0, 49_800, 1000), h=1.0)])
+    with pytest.raises(FloeError, match="feature 0: partly beyond the north wall"):
+        floesim.Simulation(floesim.compose([f"floes.source={across}", *WALLS]), output=False)
+    floesim.Simulation(floesim.compose([f"floes.source={across}", *WALLS, "floes.allow_overlap=true"]), output=False)
+    # Periodic and open sides have no wall: a floe across them is fine.
+    floesim.Simulation(floesim.compose([f"floes.source={across}", "domain.north.type=open", "domain.south.type=open"]), output=False)
+
+
+def test_pathological_initial_overlap_rejected(tmp_path):
+    path = _write(tmp_path / "o.geojson", [_feature(square(0, 0, 1000), h=1.0), _feature(square(5000, 0, 1000), h=1.0),
+                                           _feature(square(100, 0, 400), h=1.0)])
+    with pytest.raises(FloeError, match=r"o.geojson: features overlap .* 0 and 2 \(100%\)"):
+        floesim.Simulation(floesim.compose([f"floes.source={path}"]), output=False)
+    sim = floesim.Simulation(floesim.compose([f"floes.source={path}", "floes.allow_overlap=true"]), output=False)
+    assert sim.state.n == 3
+    # A slight overlap (10 % of the smaller floe) is an ordinary contact.
+    slight = _write(tmp_path / "s.geojson", [_feature(square(0, 0, 1000), h=1.0), _feature(square(900, 0, 1000), h=1.0)])
+    assert floesim.Simulation(floesim.compose([f"floes.source={slight}"]), output=False).state.n == 2
+    # The threshold follows collision.pathological_fraction.
+    with pytest.raises(FloeError, match="max_overlap_fraction = 0.05"):
+        floesim.Simulation(floesim.compose([f"floes.source={slight}", "collision.pathological_fraction=0.05"]),
+                           output=False)
+
+
+def test_local_target_module_importable_from_working_directory(tmp_path, monkeypatch):
+    (tmp_path / "my_local_tracer.py").write_text(
+        "import floesim\n"
+        "class Tracer(floesim.Plugin):\n"
+        "    @floesim.hookimpl\n"
+        "    def floesim_process(self, state, clock):\n"
+        "        self.seen = clock.iteration\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    cfg = floesim.compose(["floes.count=3", "pipeline=[drag,integrator,tracer]", "+tracer={_target_: my_local_tracer.Tracer}"])
+    sim = floesim.Simulation(cfg, output=False)
+    sim.run(2, progress=False)
+    assert sim.plugins[-1].seen == 2
+    sys.modules.pop("my_local_tracer", None)
+
+
+# ------------------------------------------------------------ packed layout
+def test_packed_layout_touches_across_a_uniform_gap():
+    from floesim.domain import Domain
+
+    d = Domain(-50_000, 50_000, -50_000, 50_000, *("periodic",) * 4)
+    gap = 20.0
+    polys = [shapely.Polygon(p) for p in packed_voronoi_floes(200, 0.9, gap, d, np.random.default_rng(1), relax=2)]
+    assert len(polys) == 200 and all(p.is_valid for p in polys)
+    tree = shapely.STRtree(polys)
+    i, j = tree.query(polys, predicate="dwithin", distance=2 * gap)
+    keep = i < j
+    dist = shapely.distance(np.asarray(polys)[i[keep]], np.asarray(polys)[j[keep]])
+    # Neighbours face each other across exactly the gap: mitred inward offset of gap / 2 each.
+    assert np.median(dist) == pytest.approx(gap, rel=1e-9) and dist.min() > gap * (1 - 1e-9)
+    # Every floe has neighbours within the gap: contacts throughout once they move.
+    neighbours = np.bincount(np.concatenate([i[keep], j[keep]]), minlength=200)
+    assert neighbours.min() >= 2
+    # Concentration: 200 of round(200 / 0.9) = 222 cells kept, less the gap band.
+    c = sum(p.area for p in polys) / d.area
+    assert 0.85 < c < 0.9 * 1.02
