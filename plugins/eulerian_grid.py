@@ -5,7 +5,7 @@ regular ``nx × ny`` grid over the initial domain by exact polygon ∩ cell
 areas (:mod:`floesim.rasterize`, periodic sides wrapped), giving per cell:
 
 ==================  =======  =============================================
-``concentration``   1        ice area / cell area
+``concentration``   1        area of the union of the floes / cell area, in [0, 1]
 ``thickness``       m        ice volume / ice area (mean over the ice)
 ``u``, ``v``        m s-1    mass-weighted ice velocity
 ``mass``            kg m-2   ice mass per unit area
@@ -15,6 +15,14 @@ areas (:mod:`floesim.rasterize`, periodic sides wrapped), giving per cell:
 written to the output group ``/grid`` with dims ``(time, y, x)`` and cell
 centre coordinates ``x``, ``y``.  Cells without ice hold NaN for
 thickness, velocity and stress.
+
+Floes in contact overlap a little, so the sum of floe areas in a cell can
+exceed the cell (1.03 in the compression scene).  ``concentration`` is the
+area the ice *covers*: the union of the floes (periodic ghosts included),
+intersected with each cell by shapely on a 1 µm precision grid (robust
+overlay; output steps only).  Thickness, mass, velocity and stress stay sums
+over floes (overlapping ice counted in each floe), so ``mass`` integrates
+to the total mass exactly.
 """
 
 from __future__ import annotations
@@ -22,11 +30,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 from floesim.rasterize import cell_sums, polygon_cell_overlaps
+
+
+COVERAGE_PRECISION = 1e-6  # m: snap grid of the union overlay (GEOS is robust at fixed precision)
 
 
 class EulerianGrid(Plugin):
@@ -69,7 +81,8 @@ class EulerianGrid(Plugin):
         mass = cell_sums(floe, cell, area, weight, n_cells)
         with np.errstate(invalid="ignore", divide="ignore"):
             out = {
-                "concentration": (ice / self.cell_area, "1", "sea-ice concentration"),
+                "concentration": (self.coverage(px, py, state.offsets), "1",
+                                  "sea-ice concentration (area covered by the union of floes)"),
                 "thickness": (np.where(ice > 0, volume / ice, np.nan), "m", "mean floe thickness over ice"),
                 "mass": (mass / self.cell_area, "kg m-2", "ice mass per unit area"),
                 "u": (np.where(mass > 0, cell_sums(floe, cell, area, weight * state.u, n_cells) / mass, np.nan),
@@ -84,6 +97,38 @@ class EulerianGrid(Plugin):
                     out[name] = (np.where(volume > 0, s / volume, np.nan), "Pa", f"volume-weighted floe {name}")
         return {name: (values.reshape(shape), {"units": units, "long_name": long_name})
                 for name, (values, units, long_name) in out.items()}
+
+    def coverage(self, px, py, offsets) -> np.ndarray:
+        """Fraction of each cell (flat, row-major ``(ny, nx)``) covered by the union of the floes."""
+        x0, x1, y0, y1, nx, ny = self.grid
+        n = offsets.size - 1
+        if n == 0:
+            return np.zeros(nx * ny)
+        counts = np.diff(offsets)
+        closed = np.insert(np.arange(px.size), offsets[1:], offsets[:-1])
+        ring_offsets = np.concatenate(([0], np.cumsum(counts + 1)))
+        coords = np.column_stack((px[closed], py[closed]))
+        polys = shapely.from_ragged_array(shapely.GeometryType.POLYGON, coords,
+                                          (ring_offsets, np.arange(n + 1)))
+        pieces = [polys]
+        bounds = shapely.bounds(polys)
+        width, height = x1 - x0, y1 - y0
+        sx = (-width, 0.0, width) if self.periodic[0] else (0.0,)
+        sy = (-height, 0.0, height) if self.periodic[1] else (0.0,)
+        for dx in sx:
+            for dy in sy:
+                if dx == 0.0 and dy == 0.0:
+                    continue
+                # Ghost copies of floes reaching across a periodic side, moved back into the domain.
+                hit = ((bounds[:, 2] + dx > x0) & (bounds[:, 0] + dx < x1)
+                       & (bounds[:, 3] + dy > y0) & (bounds[:, 1] + dy < y1))
+                if hit.any():
+                    pieces.append(shapely.transform(polys[hit], lambda c, dx=dx, dy=dy: c + (dx, dy)))
+        union = shapely.union_all(np.concatenate(pieces), grid_size=COVERAGE_PRECISION)
+        ex = np.linspace(x0, x1, nx + 1)
+        ey = np.linspace(y0, y1, ny + 1)
+        cells = shapely.box(*np.meshgrid(ex[:-1], ey[:-1]), *np.meshgrid(ex[1:], ey[1:])).ravel()
+        return shapely.area(shapely.intersection(union, cells, grid_size=COVERAGE_PRECISION)) / self.cell_area
 
     @floesim.hookimpl
     def floesim_diagnostics(self, state, clock):

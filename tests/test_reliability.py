@@ -9,6 +9,7 @@ import types
 import numpy as np
 import pytest
 import shapely
+import shapely.affinity
 import zarr
 
 import floesim
@@ -321,3 +322,52 @@ def test_packed_layout_touches_across_a_uniform_gap():
     # Concentration: 200 of round(200 / 0.9) = 222 cells kept, less the gap band.
     c = sum(p.area for p in polys) / d.area
     assert 0.85 < c < 0.9 * 1.02
+
+
+@pytest.mark.parametrize("count, steps, stressed", [(300, 200, 0.9), (1000, 100, 0.5)])
+def test_default_scene_is_packed_and_collides(count, steps, stressed):
+    sim = floesim.Simulation(floesim.compose([f"floes.count={count}"]), output=False)
+    polys = np.asarray(sim.state.polygons())
+    i, j = shapely.STRtree(polys).query(polys, predicate="dwithin", distance=1.0)
+    keep = i < j
+    neighbours = np.bincount(np.concatenate([i[keep], j[keep]]), minlength=count)
+    assert neighbours.min() >= 1 and np.median(neighbours) >= 4  # every floe touches others
+    for _ in range(steps):
+        sim.step()
+    carrying = (np.abs(sim.state.fields["stress"]).sum(axis=(1, 2)) > 0).mean()
+    assert carrying >= stressed, carrying
+
+
+# ------------------------------------------------------------ grid coverage
+def _brute_force_coverage(polys, domain, nx, ny, periodic):
+    """Per cell: area of (the union of every floe and its periodic copies) ∩ cell, by shapely directly."""
+    W, H = domain[1] - domain[0], domain[3] - domain[2]
+    shifts = [(dx, dy) for dx in ((-W, 0, W) if periodic else (0,)) for dy in ((-H, 0, H) if periodic else (0,))]
+    union = shapely.union_all([shapely.affinity.translate(shapely.Polygon(p), dx, dy) for p in polys for dx, dy in shifts])
+    out = np.zeros((ny, nx))
+    dx, dy = W / nx, H / ny
+    for iy in range(ny):
+        for ix in range(nx):
+            cell = shapely.box(domain[0] + ix * dx, domain[2] + iy * dy, domain[0] + (ix + 1) * dx,
+                               domain[2] + (iy + 1) * dy)
+            out[iy, ix] = union.intersection(cell).area / cell.area
+    return out
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_grid_concentration_is_union_coverage(periodic):
+    sides = [f"domain.{s}.type={'periodic' if periodic else 'wall'}" for s in ("north", "south", "east", "west")]
+    cfg = floesim.compose(["floes.count=0", "grid.nx=2", "grid.ny=2", "domain.x0=0", "domain.x1=4000",
+                           "domain.y0=0", "domain.y1=4000", *sides, "ocean=none", "atmos=none"])
+    state = floesim.FloeState(920.0)
+    # Two floes overlapping by 60 % through the east/west side (periodic) or in the interior,
+    # and two that overlap inside one cell, covering all of it.
+    polys = [square(3800, 2000, 1000), square(200 if periodic else 3400, 2000, 1000),
+             square(1000, 1000, 2000), square(1050, 1000, 2000)]
+    state.add(polys, 1.0)
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    grid = sim.plugins[[p.key for p in sim.plugins].index("grid")]
+    conc = grid.fields(sim.state)["concentration"][0]
+    expected = _brute_force_coverage(polys, (0, 4000, 0, 4000), 2, 2, periodic)
+    assert np.allclose(conc, expected, rtol=1e-9, atol=1e-12)
+    assert conc[0, 0] == pytest.approx(1.0, abs=1e-12) and conc.max() <= 1.0 + 1e-12
