@@ -63,7 +63,7 @@ def test_floe_partly_outside_open_side_is_kept():
 
 
 def test_voronoi_field_reproducible_and_exact_concentration():
-    over = ["floes.count=150", "floes.concentration=0.6", "run.seed=7"]
+    over = ["floes.count=150", "floes.concentration=0.6", "floes.layout=scaled", "run.seed=7"]
     a = floesim.Simulation(floesim.compose(over), output=False).state
     b = floesim.Simulation(floesim.compose(over), output=False).state
     c = floesim.Simulation(floesim.compose(over[:-1] + ["run.seed=8"]), output=False).state
@@ -152,7 +152,7 @@ def test_state_add_remove_lineage():
 
 def test_lloyd_relaxation_removes_slivers():
     base = ["floes.count=200", "floes.concentration=1.0", *sides()]
-    plain = floesim.Simulation(floesim.compose(base), output=False)
+    plain = floesim.Simulation(floesim.compose([*base, "floes.relax=0"]), output=False)
     relaxed = floesim.Simulation(floesim.compose([*base, "floes.relax=3"]), output=False)
     for sim in (plain, relaxed):
         assert np.isclose(sim.state.area.sum(), sim.domain.area, rtol=1e-9)

@@ -231,6 +231,7 @@ def wall_bounces(integrator, dt, bounces=20):
     return sim.state.kinetic_energy() / ke0
 
 
+@pytest.mark.slow  # ~120 s: 20 wall bounces with each integrator
 def test_symplectic_euler_keeps_contact_energy_where_ab2_gains():
     dt = contact_time() / 10
     ab2 = wall_bounces("ab2", dt)

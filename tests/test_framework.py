@@ -122,7 +122,7 @@ def test_plugins_run_in_pipeline_order():
     mod = types.ModuleType("recorder_mod")
     mod.Recorder = Recorder
     sys.modules["recorder_mod"] = mod
-    cfg = floesim.compose(["floes.count=3", "pipeline=[second,drag,collision,integrator,first]",
+    cfg = floesim.compose(["floes.count=10", "pipeline=[second,drag,collision,integrator,first]",
                            "+first={_target_: recorder_mod.Recorder}", "+second={_target_: recorder_mod.Recorder, every: 2}"])
     sim = floesim.Simulation(cfg, output=False)
     sim.run(4, progress=False)

@@ -49,8 +49,11 @@ from pathlib import Path
 
 import pytest
 
+# Builds a wheel and a fresh virtual environment: long, so marked slow (CI still runs it).
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
-TIMEOUT = 180  # s per child process; the whole module takes ~15-30 s
+TIMEOUT = 300  # s per child process (a cold numba compile on a loaded 2-core machine); ~30-100 s in all
 
 
 def _clean_env() -> dict:
