@@ -14,8 +14,6 @@ import zarr
 
 import floesim
 from floesim.errors import ConfigError, FloeError
-from floesim.floe_field import packed_voronoi_floes, write_geojson
-from floesim.output import _drop_consolidated_metadata
 
 from conftest import square
 
@@ -164,6 +162,8 @@ def test_checkpoint_is_atomic(tmp_path, monkeypatch):
 
 # ------------------------------------------------------------- partial stores
 def test_partial_store_reader_recovers_every_group(tmp_path):
+    from floesim.output import _drop_consolidated_metadata
+
     cfg = floesim.compose(["floes.count=10", "run.steps=20", "output.every=10", "output.buffer=1",
                            f"output.path={tmp_path / 'o.zarr'}", "pipeline=[drag,collision,integrator,grid,counter]",
                            "+counter={_target_: reliability_plugins.Counter}"])
@@ -182,10 +182,10 @@ def test_partial_store_reader_recovers_every_group(tmp_path):
 
 
 # ------------------------------------------------------------ stability guard
-@pytest.mark.parametrize("field", ["h", "area", "mass"])
-def test_guard_checks_thickness_area_mass(field):
+@pytest.mark.parametrize("field, value", [("h", np.nan), ("h", 0.0), ("area", np.nan), ("mass", -1.0)])
+def test_guard_checks_thickness_area_mass(field, value):
     sim = floesim.Simulation(floesim.compose(["floes.count=5", "ocean=none", "atmos=none"]), output=False)
-    sim.state[field][2] = np.nan
+    sim.state[field][2] = value
     with pytest.raises(floesim.InstabilityError, match="floe 2") as info:
         sim.step()
     assert info.value.floe_ids == [2]
@@ -305,6 +305,7 @@ def test_local_target_module_importable_from_working_directory(tmp_path, monkeyp
 # ------------------------------------------------------------ packed layout
 def test_packed_layout_touches_across_a_uniform_gap():
     from floesim.domain import Domain
+    from floesim.floe_field import packed_voronoi_floes
 
     d = Domain(-50_000, 50_000, -50_000, 50_000, *("periodic",) * 4)
     gap = 20.0
