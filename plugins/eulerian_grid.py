@@ -18,9 +18,9 @@ thickness, velocity and stress.
 
 Floes in contact overlap a little, so the sum of floe areas in a cell can
 exceed the cell (1.03 in the compression scene).  ``concentration`` is the
-area the ice *covers*: the union of the floes (periodic ghosts included),
-intersected with each cell by shapely on a 1 µm precision grid (robust
-overlay; output steps only).  Thickness, mass, velocity and stress stay sums
+area the ice *covers*: the union of the floes (periodic ghosts included)
+within each cell, by shapely (output steps only; ~0.3 s per record at 1 000
+floes on a loaded machine, against ~0.03 s for the other fields).  Thickness, mass, velocity and stress stay sums
 over floes (overlapping ice counted in each floe), so ``mass`` integrates
 to the total mass exactly.
 """
@@ -38,7 +38,9 @@ from floesim.plugin import Plugin
 from floesim.rasterize import cell_sums, polygon_cell_overlaps
 
 
-COVERAGE_PRECISION = 1e-6  # m: snap grid of the union overlay (GEOS is robust at fixed precision)
+# Snap grid of the overlay: None is GEOS's floating overlay (it falls back to snapping
+# by itself when noding fails); a fixed grid was 2x slower for the same result (1e-10).
+COVERAGE_PRECISION = None
 
 
 class EulerianGrid(Plugin):
@@ -99,17 +101,22 @@ class EulerianGrid(Plugin):
                 for name, (values, units, long_name) in out.items()}
 
     def coverage(self, px, py, offsets) -> np.ndarray:
-        """Fraction of each cell (flat, row-major ``(ny, nx)``) covered by the union of the floes."""
+        """Fraction of each cell (flat, row-major ``(ny, nx)``) covered by the union of the floes.
+
+        Floes (and ghost copies of those reaching across periodic sides) are clipped to
+        the cells they meet, and the pieces of each cell are merged: one small union per
+        cell is about twice as fast as one union of the whole field.
+        """
         x0, x1, y0, y1, nx, ny = self.grid
         n = offsets.size - 1
+        out = np.zeros(nx * ny)
         if n == 0:
-            return np.zeros(nx * ny)
+            return out
         counts = np.diff(offsets)
         closed = np.insert(np.arange(px.size), offsets[1:], offsets[:-1])
         ring_offsets = np.concatenate(([0], np.cumsum(counts + 1)))
         coords = np.column_stack((px[closed], py[closed]))
-        polys = shapely.from_ragged_array(shapely.GeometryType.POLYGON, coords,
-                                          (ring_offsets, np.arange(n + 1)))
+        polys = shapely.from_ragged_array(shapely.GeometryType.POLYGON, coords, (ring_offsets, np.arange(n + 1)))
         pieces = [polys]
         bounds = shapely.bounds(polys)
         width, height = x1 - x0, y1 - y0
@@ -124,11 +131,18 @@ class EulerianGrid(Plugin):
                        & (bounds[:, 3] + dy > y0) & (bounds[:, 1] + dy < y1))
                 if hit.any():
                     pieces.append(shapely.transform(polys[hit], lambda c, dx=dx, dy=dy: c + (dx, dy)))
-        union = shapely.union_all(np.concatenate(pieces), grid_size=COVERAGE_PRECISION)
+        pieces = np.concatenate(pieces)
         ex = np.linspace(x0, x1, nx + 1)
         ey = np.linspace(y0, y1, ny + 1)
         cells = shapely.box(*np.meshgrid(ex[:-1], ey[:-1]), *np.meshgrid(ex[1:], ey[1:])).ravel()
-        return shapely.area(shapely.intersection(union, cells, grid_size=COVERAGE_PRECISION)) / self.cell_area
+        cell, piece = shapely.STRtree(pieces).query(cells, predicate="intersects")
+        order = np.argsort(cell, kind="stable")
+        cell, clipped = cell[order], shapely.intersection(pieces[piece[order]], cells[cell[order]],
+                                                          grid_size=COVERAGE_PRECISION)
+        starts = np.searchsorted(cell, np.arange(cells.size + 1))
+        for k in np.flatnonzero(np.diff(starts)):  # a loop over cells, at output steps only
+            out[k] = shapely.area(shapely.union_all(clipped[starts[k]:starts[k + 1]], grid_size=COVERAGE_PRECISION))
+        return out / self.cell_area
 
     @floesim.hookimpl
     def floesim_diagnostics(self, state, clock):
