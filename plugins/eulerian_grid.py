@@ -19,8 +19,10 @@ thickness, velocity and stress.
 Floes in contact overlap a little, so the sum of floe areas in a cell can
 exceed the cell (1.03 in the compression scene).  ``concentration`` is the
 area the ice *covers*: the union of the floes (periodic ghosts included)
-within each cell, by shapely (output steps only; ~0.3 s per record at 1 000
-floes on a loaded machine, against ~0.03 s for the other fields).  Thickness, mass, velocity and stress stay sums
+within each cell, by shapely (output steps only; 0.1–0.25 s per record at
+300 floes and ~0.3 s at 1 000 on a loaded 2-core machine, against ~0.03 s
+for the other fields).  ``concentration: sum`` reports the sum of floe areas
+instead: fast, but above 1 where floes overlap.  Thickness, mass, velocity and stress stay sums
 over floes (overlapping ice counted in each floe), so ``mass`` integrates
 to the total mass exactly.
 """
@@ -50,11 +52,14 @@ class EulerianGrid(Plugin):
     class Params:
         nx: int = 10
         ny: int = 10
+        concentration: str = "union"  # union: covered area, in [0, 1]; sum: floe areas (fast, > 1 where floes overlap)
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
         if params.nx < 1 or params.ny < 1:
             raise ConfigError(f"nx, ny: must be >= 1, got {params.nx} x {params.ny}")
+        if params.concentration not in ("union", "sum"):
+            raise ConfigError(f"concentration: must be 'union' or 'sum', got {params.concentration!r}")
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -82,9 +87,13 @@ class EulerianGrid(Plugin):
         weight = state.h * state.ice_density
         mass = cell_sums(floe, cell, area, weight, n_cells)
         with np.errstate(invalid="ignore", divide="ignore"):
+            if self.params.concentration == "union":
+                concentration = (self.coverage(px, py, state.offsets), "1",
+                                 "sea-ice concentration (area covered by the union of floes)")
+            else:
+                concentration = (ice / self.cell_area, "1", "sum of floe areas / cell area (overlaps count twice)")
             out = {
-                "concentration": (self.coverage(px, py, state.offsets), "1",
-                                  "sea-ice concentration (area covered by the union of floes)"),
+                "concentration": concentration,
                 "thickness": (np.where(ice > 0, volume / ice, np.nan), "m", "mean floe thickness over ice"),
                 "mass": (mass / self.cell_area, "kg m-2", "ice mass per unit area"),
                 "u": (np.where(mass > 0, cell_sums(floe, cell, area, weight * state.u, n_cells) / mass, np.nan),

@@ -372,3 +372,6 @@ def test_grid_concentration_is_union_coverage(periodic):
     expected = _brute_force_coverage(polys, (0, 4000, 0, 4000), 2, 2, periodic)
     assert np.allclose(conc, expected, rtol=1e-9, atol=1e-12)
     assert conc[0, 0] == pytest.approx(1.0, abs=1e-12) and conc.max() <= 1.0 + 1e-12
+    # concentration: sum is the old, fast field: floe areas, counted twice where they overlap.
+    grid.params.concentration = "sum"
+    assert grid.fields(sim.state)["concentration"][0][0, 0] > 1.9

@@ -2,3 +2,4 @@
 plugin: eulerian_grid
 nx: 10
 ny: 10
+concentration: union   # union: area covered, in [0, 1] (shapely, output steps); sum: floe areas (fast, > 1 where floes overlap)
