@@ -133,6 +133,11 @@ class OutputWriter:
         self._extra_attrs: dict[str, dict] = {}
         self._group_dims: dict[str, tuple] = {}
 
+    @property
+    def times_taken(self) -> int:
+        """Output times recorded so far, written or still buffered."""
+        return self._times_written + len(self._pending)
+
     # ------------------------------------------------------ continuation
     def position(self) -> dict:
         """Where the store stands (after a flush): what a checkpoint keeps to continue it."""

@@ -256,12 +256,10 @@ class Simulation:
 
             bar = tqdm(total=steps, unit="step", dynamic_ncols=True, file=sys.stderr)
         start = wallclock.perf_counter()
-        every = self.core.output.every
         checkpoint_every = self.core.run.checkpoint_every
         try:
-            if self.writer is not None and (self.clock.iteration == 0 or self._last_record_iteration is None) \
-                    and self.writer._times_written + len(self.writer._pending) == 0:
-                self.write_output()
+            if self.writer is not None and self.writer.times_taken == 0:
+                self.write_output()  # the first state of a store (t = 0, or a restored run's new store)
             first = self.clock.iteration + 1
             for k in range(steps):
                 try:
@@ -320,12 +318,16 @@ class Simulation:
                                                          "last_record_iteration": self._last_record_iteration},
         }
         tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            pickle.dump(header, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "wb") as fh:
+                pickle.dump(header, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)  # a SIGKILL leaves it; the previous checkpoint is intact either way
+            raise
 
     @classmethod
     def restore(cls, path, *, overrides=None, output: bool = True, output_path=None,
@@ -399,6 +401,9 @@ def _read_checkpoint(path: Path):
     try:
         with open(path, "rb") as fh:
             header = pickle.load(fh)
+            if isinstance(header, dict) and "format" not in header and "floesim_version" in header:
+                raise ConfigError(f"{path}: a checkpoint of floesim {header['floesim_version']} in the format "
+                                  f"before {CHECKPOINT_FORMAT!r}; it cannot be continued by floesim {__version__}")
             if not isinstance(header, dict) or header.get("format") != CHECKPOINT_FORMAT:
                 raise ConfigError(f"{path}: not a floesim checkpoint (expected format {CHECKPOINT_FORMAT!r})")
             if header.get("floesim_version") != __version__:
