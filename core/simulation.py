@@ -62,6 +62,9 @@ class Simulation:
         self.config = cfg
         self.core: CoreConfig = check_core(cfg)
         run = self.core.run
+        if run.resume:
+            raise ConfigError(f"run.resume: {run.resume!r} is continued by floesim.Simulation.restore(path) "
+                              f"(or the floesim command), not by Simulation(cfg)")
         self.clock = Clock(dt=run.dt)
         self.domain = Domain.from_config(self.core.domain)
         self.seed = run.seed

@@ -132,6 +132,12 @@ def test_checkpoint_of_another_version_is_refused(tmp_path):
         pickle.dump(payload, fh)
     with pytest.raises(ConfigError, match=r"written by floesim 0\.0\.1, this is floesim " + floesim.__version__):
         floesim.Simulation.restore(tmp_path / "old.ckpt", output=False)
+    with open(tmp_path / "older.ckpt", "wb") as fh:  # the format before the header: one pickle
+        pickle.dump({"floesim_version": floesim.__version__, **payload}, fh)
+    with pytest.raises(ConfigError, match="older.ckpt: a checkpoint of floesim .* in the format before"):
+        floesim.Simulation.restore(tmp_path / "older.ckpt", output=False)
+    with pytest.raises(ConfigError, match="run.resume: .* is continued by floesim.Simulation.restore"):
+        floesim.Simulation(floesim.compose([f"run.resume={tmp_path / 'c.ckpt'}"]), output=False)
     (tmp_path / "junk.ckpt").write_bytes(b"not a pickle")
     with pytest.raises(ConfigError, match="junk.ckpt: .*checkpoint"):
         floesim.Simulation.restore(tmp_path / "junk.ckpt", output=False)
