@@ -5,7 +5,7 @@ regular ``nx × ny`` grid over the initial domain by exact polygon ∩ cell
 areas (:mod:`floesim.rasterize`, periodic sides wrapped), giving per cell:
 
 ==================  =======  =============================================
-``concentration``   1        area of the union of the floes / cell area, in [0, 1]
+``concentration``   1        area of the union of the floes / cell area, in [0, 1] (to 1e-15)
 ``thickness``       m        ice volume / ice area (mean over the ice)
 ``u``, ``v``        m s-1    mass-weighted ice velocity
 ``mass``            kg m-2   ice mass per unit area
@@ -151,7 +151,8 @@ class EulerianGrid(Plugin):
         starts = np.searchsorted(cell, np.arange(cells.size + 1))
         for k in np.flatnonzero(np.diff(starts)):  # a loop over cells, at output steps only
             out[k] = shapely.area(shapely.union_all(clipped[starts[k]:starts[k + 1]], grid_size=COVERAGE_PRECISION))
-        return out / self.cell_area
+        # Divided by each box's own (shapely) area, so a fully covered cell gives exactly 1.
+        return out / shapely.area(cells)
 
     @floesim.hookimpl
     def floesim_diagnostics(self, state, clock):
