@@ -5,7 +5,7 @@ regular ``nx × ny`` grid over the initial domain by exact polygon ∩ cell
 areas (:mod:`floesim.rasterize`, periodic sides wrapped), giving per cell:
 
 ==================  =======  =============================================
-``concentration``   1        ice area / cell area
+``concentration``   1        area of the union of the floes / cell area, in [0, 1] (to 1e-15)
 ``thickness``       m        ice volume / ice area (mean over the ice)
 ``u``, ``v``        m s-1    mass-weighted ice velocity
 ``mass``            kg m-2   ice mass per unit area
@@ -15,6 +15,16 @@ areas (:mod:`floesim.rasterize`, periodic sides wrapped), giving per cell:
 written to the output group ``/grid`` with dims ``(time, y, x)`` and cell
 centre coordinates ``x``, ``y``.  Cells without ice hold NaN for
 thickness, velocity and stress.
+
+Floes in contact overlap a little, so the sum of floe areas in a cell can
+exceed the cell (1.03 in the compression scene).  ``concentration`` is the
+area the ice *covers*: the union of the floes (periodic ghosts included)
+within each cell, by shapely (output steps only; 0.1–0.25 s per record at
+300 floes and ~0.3 s at 1 000 on a loaded 2-core machine, against ~0.03 s
+for the other fields).  ``concentration: sum`` reports the sum of floe areas
+instead: fast, but above 1 where floes overlap.  Thickness, mass, velocity and stress stay sums
+over floes (overlapping ice counted in each floe), so ``mass`` integrates
+to the total mass exactly.
 """
 
 from __future__ import annotations
@@ -22,11 +32,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 from floesim.rasterize import cell_sums, polygon_cell_overlaps
+
+
+# Snap grid of the overlay: None is GEOS's floating overlay (it falls back to snapping
+# by itself when noding fails); a fixed grid was 2x slower for the same result (1e-10).
+COVERAGE_PRECISION = None
 
 
 class EulerianGrid(Plugin):
@@ -36,11 +52,14 @@ class EulerianGrid(Plugin):
     class Params:
         nx: int = 10
         ny: int = 10
+        concentration: str = "union"  # union: covered area, in [0, 1]; sum: floe areas (fast, > 1 where floes overlap)
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
         if params.nx < 1 or params.ny < 1:
             raise ConfigError(f"nx, ny: must be >= 1, got {params.nx} x {params.ny}")
+        if params.concentration not in ("union", "sum"):
+            raise ConfigError(f"concentration: must be 'union' or 'sum', got {params.concentration!r}")
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -68,8 +87,13 @@ class EulerianGrid(Plugin):
         weight = state.h * state.ice_density
         mass = cell_sums(floe, cell, area, weight, n_cells)
         with np.errstate(invalid="ignore", divide="ignore"):
+            if self.params.concentration == "union":
+                concentration = (self.coverage(px, py, state.offsets), "1",
+                                 "sea-ice concentration (area covered by the union of floes)")
+            else:
+                concentration = (ice / self.cell_area, "1", "sum of floe areas / cell area (overlaps count twice)")
             out = {
-                "concentration": (ice / self.cell_area, "1", "sea-ice concentration"),
+                "concentration": concentration,
                 "thickness": (np.where(ice > 0, volume / ice, np.nan), "m", "mean floe thickness over ice"),
                 "mass": (mass / self.cell_area, "kg m-2", "ice mass per unit area"),
                 "u": (np.where(mass > 0, cell_sums(floe, cell, area, weight * state.u, n_cells) / mass, np.nan),
@@ -84,6 +108,51 @@ class EulerianGrid(Plugin):
                     out[name] = (np.where(volume > 0, s / volume, np.nan), "Pa", f"volume-weighted floe {name}")
         return {name: (values.reshape(shape), {"units": units, "long_name": long_name})
                 for name, (values, units, long_name) in out.items()}
+
+    def coverage(self, px, py, offsets) -> np.ndarray:
+        """Fraction of each cell (flat, row-major ``(ny, nx)``) covered by the union of the floes.
+
+        Floes (and ghost copies of those reaching across periodic sides) are clipped to
+        the cells they meet, and the pieces of each cell are merged: one small union per
+        cell is about twice as fast as one union of the whole field.
+        """
+        x0, x1, y0, y1, nx, ny = self.grid
+        n = offsets.size - 1
+        out = np.zeros(nx * ny)
+        if n == 0:
+            return out
+        counts = np.diff(offsets)
+        closed = np.insert(np.arange(px.size), offsets[1:], offsets[:-1])
+        ring_offsets = np.concatenate(([0], np.cumsum(counts + 1)))
+        coords = np.column_stack((px[closed], py[closed]))
+        polys = shapely.from_ragged_array(shapely.GeometryType.POLYGON, coords, (ring_offsets, np.arange(n + 1)))
+        pieces = [polys]
+        bounds = shapely.bounds(polys)
+        width, height = x1 - x0, y1 - y0
+        sx = (-width, 0.0, width) if self.periodic[0] else (0.0,)
+        sy = (-height, 0.0, height) if self.periodic[1] else (0.0,)
+        for dx in sx:
+            for dy in sy:
+                if dx == 0.0 and dy == 0.0:
+                    continue
+                # Ghost copies of floes reaching across a periodic side, moved back into the domain.
+                hit = ((bounds[:, 2] + dx > x0) & (bounds[:, 0] + dx < x1)
+                       & (bounds[:, 3] + dy > y0) & (bounds[:, 1] + dy < y1))
+                if hit.any():
+                    pieces.append(shapely.transform(polys[hit], lambda c, dx=dx, dy=dy: c + (dx, dy)))
+        pieces = np.concatenate(pieces)
+        ex = np.linspace(x0, x1, nx + 1)
+        ey = np.linspace(y0, y1, ny + 1)
+        cells = shapely.box(*np.meshgrid(ex[:-1], ey[:-1]), *np.meshgrid(ex[1:], ey[1:])).ravel()
+        cell, piece = shapely.STRtree(pieces).query(cells, predicate="intersects")
+        order = np.argsort(cell, kind="stable")
+        cell, clipped = cell[order], shapely.intersection(pieces[piece[order]], cells[cell[order]],
+                                                          grid_size=COVERAGE_PRECISION)
+        starts = np.searchsorted(cell, np.arange(cells.size + 1))
+        for k in np.flatnonzero(np.diff(starts)):  # a loop over cells, at output steps only
+            out[k] = shapely.area(shapely.union_all(clipped[starts[k]:starts[k + 1]], grid_size=COVERAGE_PRECISION))
+        # Divided by each box's own (shapely) area, so a fully covered cell gives exactly 1.
+        return out / shapely.area(cells)
 
     @floesim.hookimpl
     def floesim_diagnostics(self, state, clock):
