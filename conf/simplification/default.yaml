@@ -1,0 +1,6 @@
+# Dynamic simplification of floe boundaries (paper 5.2; every 20 steps as in Table 3).
+plugin: simplification
+every: 20
+max_vertices: 30        # floes with more vertices are simplified to at most this many
+tolerance: 0.0          # m; > 0 also simplifies any floe that can lose vertices within this distance
+area_preserving: true   # offset the edges so the area is unchanged (else only the thickness fix)

@@ -1,0 +1,225 @@
+"""Dynamic simplification of floe boundaries (paper 5.2).
+
+Floes with more than ``max_vertices`` vertices — and, when ``tolerance`` > 0,
+floes with a new shape that can lose vertices within ``tolerance`` metres —
+are simplified by greedy top-down Douglas–Peucker
+(:func:`floesim.simplify.douglas_peucker_rings`): vertices are kept in order
+of deviation until the ring has ``max_vertices`` vertices or no dropped
+vertex lies farther than ``tolerance`` from the simplified boundary.  So
+``max_vertices`` is a hard bound (the cost knob) and ``tolerance`` the
+accuracy at which simplification may stop early; when the bound wins, the
+deviation exceeds ``tolerance`` and is reported (``simplification_max_hausdorff``).
+
+``area_preserving: true`` (default) then offsets the simplified ring's
+edges by one distance δ solved exactly from the area
+(:func:`floesim.simplify.restore_area`), so the area is unchanged to
+round-off.  The restored ring is used only if it is a valid polygon and,
+when the plain ring met ``tolerance``, its discrete Hausdorff distance to
+the original still does; otherwise the plain Douglas–Peucker ring is used.
+A plain ring that is not a valid polygon (possible for concave floes) is
+refused: the floe keeps its shape, the refusal is counted and the shape is
+not retried.
+
+Conservation: the thickness becomes ``h' = m / (ρ A')`` so the mass is
+unchanged, and the floe is reshaped with ``motion="conserve"``: the
+centroid moves to the simplified polygon's centroid (by at most the
+deviation), ``U' = U`` (the mass is the same) and the spin takes up the
+change of orbital angular momentum, ``ω' = (I ω + m (c − c') × U) / I'``, so
+momentum and angular momentum (spin + orbital about any fixed point) are
+unchanged to round-off.  Plugin fields keep their values.
+
+Only the floes that need it are touched: with ``tolerance`` = 0 only floes
+over the bound are examined; with ``tolerance`` > 0 a floe whose shape was
+examined and needed nothing (or was refused) is remembered by its
+``shape_key`` and not examined again until its shape changes.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+import floesim
+from floesim.errors import ConfigError
+from floesim.geometry import polygon_properties, to_world
+from floesim.plugin import Plugin
+from floesim.ragged import offsets_from_counts, replace_slices, take_slices
+from floesim.simplify import douglas_peucker_rings, restore_area
+
+log = logging.getLogger("floesim.simplification")
+
+
+def _shapely_rings(px, py, offsets):
+    """Shapely polygons of flat rings (one per slice of ``offsets``)."""
+    counts = np.diff(offsets)
+    ring_of = np.repeat(np.arange(counts.size), counts)
+    return shapely.polygons(shapely.linearrings(np.column_stack((px, py)), indices=ring_of))
+
+
+@dataclass
+class SimplifiedRings:
+    """Outcome of :func:`simplify_rings` for the rings given (body frame, m)."""
+
+    changed: np.ndarray  # bool per ring: a simpler valid ring was found
+    refused: np.ndarray  # bool per ring: the simplified ring was not a valid polygon
+    x: np.ndarray  # vertices of the new rings of the changed rings, flat
+    y: np.ndarray
+    offsets: np.ndarray  # per changed ring
+    area_before_fix: np.ndarray  # m², area of each new ring (changed rings)
+    hausdorff: np.ndarray  # m, discrete Hausdorff distance new ↔ original (changed rings)
+    area_restored: np.ndarray  # bool per changed ring: the area-preserving offset was used
+
+
+def _attempt(px, py, offsets, area, original, max_vertices, ring_tolerance, tolerance, area_preserving,
+             must_meet=None):
+    """Douglas–Peucker at ``ring_tolerance`` (per ring), then the area-preserving offset where acceptable.
+
+    A restored ring must stay within ``tolerance`` of the original where
+    ``must_meet`` (default: where the plain ring met it).
+    """
+    counts = np.diff(offsets)
+    keep, deviation = douglas_peucker_rings(px, py, offsets, int(max_vertices), ring_tolerance)
+    kept = np.add.reduceat(keep.astype(np.int64), offsets[:-1])
+    soff = offsets_from_counts(kept)
+    sx, sy = px[keep], py[keep]
+    valid = shapely.is_valid(_shapely_rings(sx, sy, soff))
+    out = {"shorter": kept < counts, "valid": valid, "x": sx, "y": sy, "offsets": soff,
+           "restored": np.zeros(counts.size, dtype=bool), "too_far": np.zeros(counts.size, dtype=bool),
+           "shift": np.zeros(counts.size)}
+    if not area_preserving:
+        return out
+    qx, qy, _, shift, ok = restore_area(sx, sy, soff, area, np.maximum(deviation, tolerance))
+    ok &= valid & out["shorter"]
+    if ok.any():
+        fixed = _shapely_rings(qx, qy, soff)
+        ok &= shapely.is_valid(fixed)
+        if must_meet is None:
+            must_meet = deviation <= tolerance
+        too_far = ok & must_meet & (shapely.hausdorff_distance(original, fixed) > tolerance)
+        ok &= ~too_far
+        use = np.repeat(ok, kept)
+        out.update(x=np.where(use, qx, sx), y=np.where(use, qy, sy), restored=ok, too_far=too_far, shift=shift)
+    return out
+
+
+def simplify_rings(px, py, offsets, area, *, max_vertices, tolerance, area_preserving=True) -> SimplifiedRings:
+    """Simplify CCW rings (flat layout) to at most ``max_vertices`` vertices or within ``tolerance`` m.
+
+    ``area`` (m²) is each ring's area, the target of the area-preserving
+    offset.  Where the restored ring would leave the tolerance, Douglas–
+    Peucker is run once more at ``tolerance`` minus the offset's largest
+    vertex shift, and that ring is taken if its restored form is acceptable.
+    Pure geometry: no state, usable from benchmarks and tests.
+    """
+    n = offsets.size - 1
+    original = _shapely_rings(px, py, offsets)
+    first = _attempt(px, py, offsets, area, original, max_vertices, np.full(n, float(tolerance)), tolerance,
+                     area_preserving)
+    fx, fy, foff, restored = first["x"], first["y"], first["offsets"], first["restored"]
+    retry = np.flatnonzero(first["too_far"] & (first["shift"] < tolerance))
+    if retry.size:
+        idx, off = take_slices(offsets, retry)
+        second = _attempt(px[idx], py[idx], off, area[retry], original[retry], max_vertices,
+                          tolerance - first["shift"][retry], tolerance, area_preserving,
+                          must_meet=np.ones(retry.size, dtype=bool))
+        win = np.flatnonzero(second["restored"])
+        if win.size:
+            sidx, soff = take_slices(second["offsets"], win)
+            index, foff = replace_slices(foff, retry[win], soff)
+            fx = np.concatenate((fx, second["x"][sidx]))[index]
+            fy = np.concatenate((fy, second["y"][sidx]))[index]
+            restored = restored.copy()
+            restored[retry[win]] = True
+    refused = first["shorter"] & ~first["valid"]
+    changed = first["shorter"] & first["valid"]
+    sel = np.flatnonzero(changed)
+    idx, off = take_slices(foff, sel)
+    fx, fy = fx[idx], fy[idx]
+    new_area = polygon_properties(fx, fy, off)[0]
+    return SimplifiedRings(changed, refused, fx, fy, off, new_area,
+                           shapely.hausdorff_distance(original[sel], _shapely_rings(fx, fy, off)), restored[sel])
+
+
+class Simplification(Plugin):
+    """Douglas–Peucker simplification of floes with too many vertices, mass and momenta conserved."""
+
+    @dataclass
+    class Params:
+        max_vertices: int = 30  # floes with more vertices are simplified to this many (or fewer)
+        tolerance: float = 0.0  # m; > 0: also simplify any floe that can lose vertices within this
+        area_preserving: bool = True  # restore the area by an edge offset before the thickness fix
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        if params.max_vertices < 3:
+            raise ConfigError(f"max_vertices: a polygon needs at least 3 vertices, got {params.max_vertices}")
+        if not params.tolerance >= 0:
+            raise ConfigError(f"tolerance: must be >= 0 m, got {params.tolerance}")
+        self._settled = np.zeros(0, dtype=np.int64)  # shape keys examined that need nothing
+        self.floes_simplified = 0
+        self.vertices_removed = 0
+        self.refused = 0
+        self.area_change = 0.0  # m², sum |A' - A| before the thickness fix
+        self.mass_moved = 0.0  # kg, rho h |A' - A|: mass the thickness fix redistributes
+        self.max_hausdorff = 0.0  # m
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        p = self.params
+        counts = np.diff(state.offsets)
+        need = counts > p.max_vertices
+        if p.tolerance > 0:
+            need |= (counts > 3) & ~np.isin(state.shape_key, self._settled)
+        rows = np.flatnonzero(need)
+        if rows.size:
+            self.simplify(state, rows)
+
+    def simplify(self, state, rows) -> np.ndarray:
+        """Simplify floes ``rows`` where possible; return the rows changed."""
+        p = self.params
+        idx, off = take_slices(state.offsets, rows)
+        res = simplify_rings(state.vx[idx], state.vy[idx], off, state.area[rows], max_vertices=p.max_vertices,
+                             tolerance=p.tolerance, area_preserving=p.area_preserving)
+        settled = state.shape_key[rows[~res.changed]]
+        # Forget the keys of floes that no longer exist, so the memory stays bounded.
+        alive = self._settled[np.isin(self._settled, state.shape_key)]
+        self._settled = np.union1d(alive, settled)
+        if res.refused.any():
+            self.refused += int(res.refused.sum())
+            log.debug("simplification refused (invalid polygon) for floes %s", state.id[rows[res.refused]].tolist())
+        changed = rows[res.changed]
+        if changed.size == 0:
+            return changed
+        # New rings are body-frame about the old centroid: to the world frame at the floe's angle.
+        wx, wy = np.empty_like(res.x), np.empty_like(res.y)
+        to_world(res.x, res.y, res.offsets, state.x[changed], state.y[changed], state.alpha[changed], wx, wy)
+        rings = [np.column_stack((wx[s:e], wy[s:e])) for s, e in zip(res.offsets[:-1], res.offsets[1:])]
+        dA = res.area_before_fix - state.area[changed]
+        new_h = state.mass[changed] / (state.ice_density * res.area_before_fix)
+        self.floes_simplified += changed.size
+        self.vertices_removed += int(np.diff(state.offsets)[changed].sum() - res.offsets[-1])
+        self.area_change += float(np.abs(dA).sum())
+        self.mass_moved += float((state.ice_density * state.h[changed] * np.abs(dA)).sum())
+        self.max_hausdorff = max(self.max_hausdorff, float(res.hausdorff.max()))
+        state.reshape(changed, rings, h=new_h, motion="conserve")
+        return changed
+
+    @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        k = self.key
+        return {
+            f"{k}_floes": (float(self.floes_simplified), {"units": "1", "long_name": "floes simplified"}),
+            f"{k}_vertices_removed": (float(self.vertices_removed), {"units": "1", "long_name": "vertices removed"}),
+            f"{k}_refused": (float(self.refused), {
+                "units": "1", "long_name": "simplifications refused (result not a valid polygon)"}),
+            f"{k}_area_change": (self.area_change, {
+                "units": "m2", "long_name": "sum of |area change| of simplified floes before the thickness fix"}),
+            f"{k}_mass": (self.mass_moved, {
+                "units": "kg", "long_name": "mass redistributed within floes by the thickness fix"}),
+            f"{k}_max_hausdorff": (self.max_hausdorff, {
+                "units": "m", "long_name": "largest Hausdorff distance simplified to original floe since start"}),
+        }
+

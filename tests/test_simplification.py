@@ -1,0 +1,167 @@
+"""Simplification (paper 5.2): vertex bound, Hausdorff tolerance, exact conservation, validity."""
+
+import numpy as np
+import pytest
+import shapely
+
+import floesim
+from conftest import square
+from floesim.geometry import polygon_properties
+from floesim.ragged import offsets_from_counts
+from floesim.simplify import douglas_peucker_rings, restore_area
+
+RHO = 920.0
+
+
+def rough_disc(n=400, radius=5000.0, bump=30.0, seed=0, centre=(12000.0, -7000.0)):
+    """A star-shaped floe of ``n`` vertices: a disc with random radial roughness of ``bump`` m."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    r = radius + bump * rng.uniform(-1, 1, n) + 4 * bump * np.sin(5 * t)
+    return np.column_stack((centre[0] + r * np.cos(t), centre[1] + r * np.sin(t)))
+
+
+def _sim(overrides, polygons, h=1.3, u=0.21, v=-0.13, omega=3e-5, alpha=0.7):
+    cfg = floesim.compose(["floes.count=0", "collision=none", "drag=none", "simplification=default",
+                           "domain.x0=-1e5", "domain.x1=1e5", "domain.y0=-1e5", "domain.y1=1e5", *overrides])
+    state = floesim.FloeState(cfg.ice.density)
+    state.add(polygons, h, u=u, v=v, omega=omega, alpha=alpha)
+    return floesim.Simulation(cfg, state=state, output=False)
+
+
+def _plugin(sim):
+    return next(p for p in sim.plugins if p.key == "simplification")
+
+
+def _budget(s):
+    return s.total_mass(), np.array(s.momentum()), s.angular_momentum(-3000.0, 4000.0)
+
+
+@pytest.mark.parametrize("tolerance,bound,restore", [(0.0, 60, True), (40.0, 80, True), (25.0, 1000, True),
+                                                     (0.0, 60, False), (25.0, 1000, False)])
+def test_400_vertex_floe(tolerance, bound, restore):
+    ring = rough_disc()
+    sim = _sim([f"simplification.max_vertices={bound}", f"simplification.tolerance={tolerance}",
+                f"simplification.area_preserving={restore}"], [ring, square(-30000, 0, 3000)])
+    s = sim.state
+    before = shapely.Polygon(s.polygon(0))
+    ids0, key_square = s.id.copy(), s.shape_key[1]
+    m0, p0, L0 = _budget(s)
+    spin = np.abs(s.inertia * s.omega).sum() + np.abs(s.mass * (s.x * s.v - s.y * s.u)).sum()
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    after = shapely.Polygon(s.polygon(0))
+    n_after = len(s.polygon(0))
+    assert n_after <= bound and n_after < 400
+    if tolerance == 0:
+        assert n_after == bound
+    else:
+        # Hausdorff distance (shapely, independent of our kernel) within the tolerance
+        assert shapely.hausdorff_distance(before, after) <= tolerance * (1 + 1e-12)
+    assert after.is_valid and after.area > 0
+    # Mass exact; momentum and angular momentum (about an arbitrary point) to round-off.
+    m1, p1, L1 = _budget(s)
+    assert abs(m1 - m0) <= 1e-14 * m0
+    assert np.allclose(p1, p0, rtol=1e-13, atol=0)
+    assert abs(L1 - L0) <= 1e-13 * spin
+    # The square (4 vertices, nothing to drop) is untouched; ids unchanged.
+    assert s.shape_key[1] == key_square and np.array_equal(s.id, ids0)
+    plug = _plugin(sim)
+    assert plug.floes_simplified == 1 and plug.vertices_removed == 400 - n_after
+    # Area before the thickness fix: exact with the area-preserving offset, ~1e-3 relative without.
+    rel = plug.area_change / before.area
+    assert (rel < 1e-12) if restore else (1e-5 < rel < 1e-2)
+    assert np.isclose(s.h[0], 1.3 * before.area / after.area, rtol=1e-13)
+
+
+def test_area_preserving_offset_is_exact_and_plain_dp_is_not():
+    ring = rough_disc(seed=3)
+    off = np.array([0, len(ring)])
+    px, py = ring[:, 0] - ring[:, 0].mean(), ring[:, 1] - ring[:, 1].mean()
+    keep, dev = douglas_peucker_rings(px, py, off, 40, np.zeros(1))
+    sx, sy = px[keep], py[keep]
+    soff = np.array([0, keep.sum()])
+    a_orig = polygon_properties(px, py, off)[0]
+    a_dp = polygon_properties(sx, sy, soff)[0]
+    assert abs(a_dp[0] - a_orig[0]) > 1e-4 * a_orig[0]  # plain DP changes the area noticeably
+    qx, qy, delta, shift, ok = restore_area(sx, sy, soff, a_orig, np.array([dev[0]]))
+    assert ok[0]
+    fixed = shapely.Polygon(np.column_stack((qx, qy)))
+    assert abs(fixed.area - a_orig[0]) < 1e-12 * a_orig[0]
+    assert fixed.is_valid and abs(delta[0]) < dev[0]
+    # delta is about the area gap over the perimeter
+    perim = shapely.Polygon(np.column_stack((sx, sy))).length
+    assert np.isclose(delta[0], (a_orig[0] - a_dp[0]) / perim, rtol=0.05)
+
+
+def test_dp_deviation_bounds_hausdorff_and_matches_shapely_for_tolerance():
+    """Our deviation bounds the Hausdorff distance; GEOS's DP at the same tolerance is comparable."""
+    rng = np.random.default_rng(5)
+    rings = [rough_disc(n=int(rng.integers(50, 300)), seed=k, centre=(0, 0)) for k in range(20)]
+    counts = np.array([len(r) for r in rings])
+    off = offsets_from_counts(counts)
+    px = np.concatenate([r[:, 0] for r in rings])
+    py = np.concatenate([r[:, 1] for r in rings])
+    keep, dev = douglas_peucker_rings(px, py, off, 10**6, np.full(len(rings), 20.0))
+    for k, r in enumerate(rings):
+        kept = r[keep[off[k]:off[k + 1]]]
+        hd = shapely.hausdorff_distance(shapely.Polygon(r), shapely.Polygon(kept))
+        assert hd <= dev[k] + 1e-9 and dev[k] <= 20.0
+        geos = shapely.simplify(shapely.Polygon(r), 20.0, preserve_topology=False)
+        # Same tolerance, similar vertex counts (different anchors): within 30 %.
+        assert abs(len(kept) - (len(geos.exterior.coords) - 1)) <= 0.3 * len(kept) + 2
+
+
+def test_only_floes_over_the_bound_are_touched_and_settled_shapes_are_remembered():
+    rings = [rough_disc(n=n, seed=n, centre=(20000.0 * k - 40000, 0)) for k, n in enumerate((20, 45, 80))]
+    sim = _sim(["simplification.max_vertices=30"], rings)
+    s = sim.state
+    keys = s.shape_key.copy()
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    assert (s.shape_key != keys).tolist() == [False, True, True]
+    assert np.diff(s.offsets).tolist() == [20, 30, 30]
+    # tolerance mode: a shape examined once is not examined again until it changes
+    sim2 = _sim(["simplification.max_vertices=1000", "simplification.tolerance=1.0"], rings)
+    plug = _plugin(sim2)
+    calls = []
+    original = plug.simplify
+    plug.simplify = lambda st, rows: calls.append(rows.copy()) or original(st, rows)
+    sim2.pm.hook.floesim_process(state=sim2.state, clock=sim2.clock)
+    sim2.pm.hook.floesim_process(state=sim2.state, clock=sim2.clock)
+    assert len(calls[0]) == 3 and len(calls) == 1 or len(calls[1]) < 3
+
+
+def test_invalid_simplification_is_refused():
+    """A comb whose teeth DP would cross: the result must stay valid or the floe keep its shape."""
+    xs = []
+    for k in range(40):
+        x = 100.0 * k
+        xs += [(x, 0.0), (x + 45.0, 3000.0), (x + 55.0, 3000.0)]
+    comb = np.array(xs + [(4000.0, -500.0), (0.0, -500.0)])
+    assert shapely.Polygon(comb).is_valid
+    sim = _sim(["simplification.max_vertices=8"], [comb], alpha=0.0)
+    s = sim.state
+    m0, p0, L0 = _budget(s)
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    assert shapely.Polygon(s.polygon(0)).is_valid
+    plug = _plugin(sim)
+    assert plug.floes_simplified + plug.refused == 1
+    m1, p1, L1 = _budget(s)
+    assert abs(m1 - m0) <= 1e-14 * m0 and np.allclose(p1, p0, rtol=1e-13)
+
+
+def test_config_errors(compose):
+    with pytest.raises(floesim.ConfigError, match="simplification.max_vertices"):
+        floesim.Simulation(compose(["simplification=default", "simplification.max_vertices=2", "floes.count=0"]),
+                           output=False)
+
+
+def test_runs_in_a_scene_with_summary(tmp_path):
+    cfg = floesim.compose(["simplification=default", "simplification.every=2", "simplification.max_vertices=5",
+                           "floes.count=30", "run.steps=4", "output.every=2", f"output.path={tmp_path / 'o.zarr'}"])
+    sim = floesim.Simulation(cfg)
+    m0 = sim.state.total_mass()
+    sim.run()
+    assert abs(sim.state.total_mass() - m0) < 1e-12 * m0
+    summary = floesim.open_output(tmp_path / "o.zarr")["summary"]
+    assert summary["simplification_floes"].values[-1] > 0
+    assert np.all(np.diff(summary["simplification_vertices_removed"].values) >= 0)
