@@ -1,0 +1,304 @@
+"""Corner grinding (paper 4.1.3): sharp corners of floes in contact break off.
+
+Per call (``every``, paper: 10 steps), with the contacts the collision
+plugin found on that step:
+
+1. each floe in contact is examined with probability
+   ``min(1, examine_scale · Σ_k A_k / A)`` (``A_k`` its overlap regions,
+   ``A`` its area).  The paper says "proportional to overlap area / floe
+   area" without a constant; ``examine_scale`` (default 1) is it.
+2. In an examined floe, a convex corner (interior angle α < 180°) with
+   adjacent edges ``l1``, ``l2`` is eligible when a contact point (an
+   overlap region's centroid, where the contact force acts) lies within
+   ``l = min(l1, l2)`` of it; it breaks with probability
+   ``1 − α / A_norm``, ``A_norm = 360° − 180°/N`` (N the floe's vertex
+   count).  Reflex corners (α > 180°) cannot lose a triangle of the floe
+   and never break.
+3. A broken corner loses the isosceles triangle with apex angle α at the
+   corner and legs ``fraction · l`` (paper: l/5) along its two edges: the
+   parent gains one vertex per broken corner (the corner is replaced by the
+   two base points) and loses the triangle's area.  Several corners of a
+   floe may break in one call (legs ≤ l/5 never meet on an edge).  A
+   remainder that would not be a valid polygon (a concave floe whose other
+   boundary reaches into the triangle) keeps all its corners this call.
+
+Each triangle becomes a floe of the parent's thickness (``parents=[[id]]``,
+process ``corner_grinding``) moving as part of the rigid parent,
+``U_k = U + ω ẑ × (c_k − X)``, ``ω_k = ω``, and the parent is reshaped with
+``motion="rigid"``: mass, momentum, angular momentum (and the kinetic energy
+of rigid motion) are conserved to round-off.  Fragments below the minimum
+floe area are created as floes too: the ``small_floes`` process decides
+what becomes dissolved ice — nothing is deleted here.
+
+The contacts come from the collision plugin (its ``contacts`` attribute,
+read only).  This plugin copies them on its due steps, during the force
+phase right after collision computed them, as floe ids, shape keys and
+contact points in each floe's body frame — so floes removed, added or
+reshaped between the force phase and the process phase (open sides,
+fracture) are matched by id and skipped if their shape changed.  Random
+numbers come from the plugin's own stream (``simulation.rng_for(key)``).
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import shapely
+
+import floesim
+from floesim.clock import IterationInterval
+from floesim.errors import ConfigError
+from floesim.geometry import polygon_properties, to_world
+from floesim.plugin import Plugin
+from floesim.ragged import offsets_from_counts, take_slices
+
+# The collision plugin each grinding plugin reads, kept outside the instance
+# __dict__ so that a checkpoint (which pickles plugin __dict__s) does not
+# replace the live collision plugin by a stale copy on restore.
+_COLLISION = weakref.WeakKeyDictionary()
+
+
+@numba.njit(cache=True)
+def breaking_corners(px, py, offsets, contact_start, cx, cy, draws, fraction):
+    """Which corners of the rings break, and their leg lengths.
+
+    Rings (body frame, CCW) ``k`` have contact points
+    ``cx/cy[contact_start[k]:contact_start[k+1]]`` (same frame) and one
+    uniform random number per vertex in ``draws``.  Returns ``broken``
+    (bool per vertex) and ``leg`` (m per vertex, ``fraction · min(l1, l2)``).
+    """
+    broken = np.zeros(px.shape[0], dtype=np.bool_)
+    leg = np.zeros(px.shape[0])
+    for k in range(offsets.shape[0] - 1):
+        s = offsets[k]
+        n = offsets[k + 1] - s
+        a_norm = 360.0 - 180.0 / n
+        for v in range(n):
+            b = s + v
+            a = s + (v - 1) % n
+            c = s + (v + 1) % n
+            ax = px[a] - px[b]
+            ay = py[a] - py[b]
+            qx = px[c] - px[b]
+            qy = py[c] - py[b]
+            # Interior angle of a CCW ring at b: from edge b->c counter-clockwise to edge b->a.
+            alpha = math.degrees(math.atan2(qx * ay - qy * ax, qx * ax + qy * ay))
+            if alpha <= 0.0 or alpha >= 180.0:
+                continue
+            ell = min(math.sqrt(ax * ax + ay * ay), math.sqrt(qx * qx + qy * qy))
+            near = False
+            for t in range(contact_start[k], contact_start[k + 1]):
+                if (cx[t] - px[b]) ** 2 + (cy[t] - py[b]) ** 2 <= ell * ell:
+                    near = True
+                    break
+            if near and draws[b] < 1.0 - alpha / a_norm:
+                broken[b] = True
+                leg[b] = fraction * ell
+    return broken, leg
+
+
+@numba.njit(cache=True)
+def cut_corners(px, py, offsets, broken, leg):
+    """Remainder rings (one per ring) and the triangles cut at ``broken`` corners.
+
+    Returns ``rx, ry, roffsets`` (each broken corner replaced by its two base
+    points, CCW), ``tx, ty`` (3 vertices per triangle: base point on the
+    incoming edge, corner, base point on the outgoing edge; CCW) and
+    ``tri_ring`` (the ring each triangle came from).
+    """
+    nring = offsets.shape[0] - 1
+    nb = 0
+    for b in range(px.shape[0]):
+        if broken[b]:
+            nb += 1
+    rx = np.empty(px.shape[0] + nb)
+    ry = np.empty(px.shape[0] + nb)
+    roff = np.zeros(nring + 1, dtype=np.int64)
+    tx = np.empty(3 * nb)
+    ty = np.empty(3 * nb)
+    tri_ring = np.empty(nb, dtype=np.int64)
+    w = 0
+    t = 0
+    for k in range(nring):
+        s = offsets[k]
+        n = offsets[k + 1] - s
+        for v in range(n):
+            b = s + v
+            if not broken[b]:
+                rx[w] = px[b]
+                ry[w] = py[b]
+                w += 1
+                continue
+            a = s + (v - 1) % n
+            c = s + (v + 1) % n
+            la = math.sqrt((px[a] - px[b]) ** 2 + (py[a] - py[b]) ** 2)
+            lc = math.sqrt((px[c] - px[b]) ** 2 + (py[c] - py[b]) ** 2)
+            p1x = px[b] + leg[b] * (px[a] - px[b]) / la
+            p1y = py[b] + leg[b] * (py[a] - py[b]) / la
+            p2x = px[b] + leg[b] * (px[c] - px[b]) / lc
+            p2y = py[b] + leg[b] * (py[c] - py[b]) / lc
+            rx[w] = p1x
+            ry[w] = p1y
+            rx[w + 1] = p2x
+            ry[w + 1] = p2y
+            w += 2
+            tx[3 * t] = p1x
+            ty[3 * t] = p1y
+            tx[3 * t + 1] = px[b]
+            ty[3 * t + 1] = py[b]
+            tx[3 * t + 2] = p2x
+            ty[3 * t + 2] = p2y
+            tri_ring[t] = k
+            t += 1
+        roff[k + 1] = w
+    return rx, ry, roff, tx, ty, tri_ring
+
+
+class CornerGrinding(Plugin):
+    """Sharp corners of floes in contact break off as new floes (paper 4.1.3)."""
+
+    @dataclass
+    class Params:
+        fraction: float = 0.2  # leg of the broken triangle as a fraction of l = min(l1, l2) (paper: 1/5)
+        examine_scale: float = 1.0  # P(examine floe) = min(1, examine_scale * overlap area / floe area)
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        if not 0 < params.fraction < 0.5:
+            raise ConfigError(f"fraction: must be in (0, 0.5) so two legs never meet on an edge, "
+                              f"got {params.fraction}")
+        if not params.examine_scale > 0:
+            raise ConfigError(f"examine_scale: must be positive, got {params.examine_scale}")
+        self._snapshot = None
+        self.fragments = 0
+        self.mass_moved = 0.0  # kg, cumulative
+        self.last_call_mass = 0.0  # kg moved by the latest call
+        self.calls = 0
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        keys = [p.key for p in simulation.plugins]
+        collision = next((p for p in simulation.plugins if p.key == "collision"), None)
+        if collision is None or not hasattr(collision, "contacts"):
+            raise ConfigError(f"{self.key}: corner grinding needs the contacts of the collision process; "
+                              f"turn it on (collision=default) and keep it in the pipeline, or set {self.key}=none")
+        schedule = simulation.schedules["collision"]
+        if not (isinstance(schedule, IterationInterval) and schedule.n == 1):
+            raise ConfigError(f"{self.key}: needs collision on every step (collision.every: 1), got {schedule!r}")
+        if keys.index("collision") > keys.index(self.key):
+            raise ConfigError(f"pipeline: {self.key} must come after collision (it reads that step's contacts)")
+        _COLLISION[self] = collision
+        self.rng = simulation.rng_for(self.key)
+
+    # ----------------------------------------------------------- contacts
+    @floesim.hookimpl
+    def floesim_add_forces(self, state, clock):
+        """Copy this step's contacts (adds no force): ids, shape keys, body-frame contact points."""
+        contacts = _COLLISION[self].contacts
+        self._snapshot = None
+        if contacts is None or contacts["regions"].n_regions == 0:
+            return
+        reg = contacts["regions"]
+        p = reg.pair
+        i, j = contacts["pair_i"][p], contacts["pair_j"][p]
+        # Region coordinates are those of floe i; floe j's copy there is shifted by (shift_x, shift_y).
+        on_j = j < state.n
+        rows = np.concatenate((i, j[on_j]))
+        px = np.concatenate((reg.cx, reg.cx[on_j] - contacts["shift_x"][p][on_j]))
+        py = np.concatenate((reg.cy, reg.cy[on_j] - contacts["shift_y"][p][on_j]))
+        area = np.concatenate((reg.area, reg.area[on_j]))
+        dx, dy = px - state.x[rows], py - state.y[rows]
+        ca, sa = np.cos(state.alpha[rows]), np.sin(state.alpha[rows])
+        self._snapshot = {"id": state.id[rows], "shape_key": state.shape_key[rows],
+                          "bx": ca * dx + sa * dy, "by": -sa * dx + ca * dy, "area": area}
+
+    def _current_contacts(self, state):
+        """Rows (now) of the snapshot's floes, skipping floes gone or reshaped since."""
+        snap = self._snapshot
+        order = np.argsort(state.id)
+        pos = np.minimum(np.searchsorted(state.id[order], snap["id"]), state.n - 1)
+        rows = order[pos]
+        ok = (state.id[rows] == snap["id"]) & (state.shape_key[rows] == snap["shape_key"])
+        return rows[ok], snap["bx"][ok], snap["by"][ok], snap["area"][ok]
+
+    # ------------------------------------------------------------ process
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        self.calls += 1
+        self.last_call_mass = 0.0
+        if self._snapshot is None or state.n == 0:
+            return
+        rows, bx, by, area = self._current_contacts(state)
+        self._snapshot = None
+        floes, inverse = np.unique(rows, return_inverse=True)
+        overlap = np.bincount(inverse, weights=area, minlength=floes.size)
+        p_examine = np.minimum(1.0, self.params.examine_scale * overlap / state.area[floes])
+        examined = self.rng.random(floes.size) < p_examine
+        if not examined.any():
+            return
+        pick = examined[inverse]
+        order = np.argsort(inverse[pick], kind="stable")
+        which = np.flatnonzero(examined)
+        contact_start = offsets_from_counts(np.bincount(inverse[pick], minlength=floes.size)[which])
+        self.grind(state, floes[which], contact_start, bx[pick][order], by[pick][order], clock.time)
+
+    def grind(self, state, rows, contact_start, cx, cy, time):
+        """Break corners of floes ``rows`` given their contact points (body frame, CSR by row).
+
+        Returns the ids of the fragments created.
+        """
+        idx, off = take_slices(state.offsets, rows)
+        px, py = state.vx[idx], state.vy[idx]
+        draws = self.rng.random(px.size)
+        broken, leg = breaking_corners(px, py, off, contact_start, cx, cy, draws, self.params.fraction)
+        if not broken.any():
+            return np.zeros(0, dtype=np.int64)
+        rx, ry, roff, tx, ty, tri_ring = cut_corners(px, py, off, broken, leg)
+        hit = np.bincount(tri_ring, minlength=rows.size) > 0
+        counts = np.diff(roff)
+        ring_of = np.repeat(np.arange(rows.size), counts)
+        remainder = shapely.polygons(shapely.linearrings(np.column_stack((rx, ry)), indices=ring_of))
+        good = hit & shapely.is_valid(remainder)
+        tri_good = good[tri_ring]
+        if not tri_good.any():
+            return np.zeros(0, dtype=np.int64)
+        keep_ring = np.flatnonzero(good)
+        ridx, roff2 = take_slices(roff, keep_ring)
+        prow = rows[keep_ring]
+        wx, wy = np.empty(ridx.size), np.empty(ridx.size)
+        to_world(rx[ridx], ry[ridx], roff2, state.x[prow], state.y[prow], state.alpha[prow], wx, wy)
+        remainders = [np.column_stack((wx[s:e], wy[s:e])) for s, e in zip(roff2[:-1], roff2[1:])]
+        # Fragments: world frame, velocity of the parent's rigid motion at their centroids.
+        trow = rows[tri_ring[tri_good]]
+        tvx = tx.reshape(-1, 3)[tri_good].ravel()
+        tvy = ty.reshape(-1, 3)[tri_good].ravel()
+        toff = offsets_from_counts(np.full(trow.size, 3))
+        fx, fy = np.empty(tvx.size), np.empty(tvy.size)
+        to_world(tvx, tvy, toff, state.x[trow], state.y[trow], state.alpha[trow], fx, fy)
+        _, tcx, tcy, _ = polygon_properties(fx, fy, toff)
+        X, Y, U, V, W = state.x[trow], state.y[trow], state.u[trow], state.v[trow], state.omega[trow]
+        pieces = [np.column_stack((fx[3 * k:3 * k + 3], fy[3 * k:3 * k + 3])) for k in range(trow.size)]
+        ids = state.add(pieces, state.h[trow], u=U - W * (tcy - Y), v=V + W * (tcx - X), omega=W,
+                        alpha=state.alpha[trow], time=time, parents=[[int(i)] for i in state.id[trow]],
+                        process=self.key)
+        state.reshape(prow, remainders, motion="rigid")
+        moved = float(state.mass[state.n - ids.size:].sum())
+        self.fragments += int(ids.size)
+        self.mass_moved += moved
+        self.last_call_mass += moved
+        return ids
+
+    @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        k = self.key
+        return {
+            f"{k}_mass": (self.mass_moved, {"units": "kg", "long_name": "mass of corners broken off (cumulative)"}),
+            f"{k}_last_call_mass": (self.last_call_mass, {
+                "units": "kg", "long_name": "mass of corners broken off by the latest call (not cumulative)"}),
+            f"{k}_fragments": (float(self.fragments), {"units": "1", "long_name": "corner fragments created"}),
+            f"{k}_calls": (float(self.calls), {"units": "1", "long_name": "corner grinding calls"}),
+        }
