@@ -212,3 +212,59 @@ def restore_area(px, py, offsets, target_area, max_shift):
         delta[p] = d
         ok[p] = True
     return qx, qy, delta, moved, ok
+
+
+@numba.njit(cache=True)
+def _segment_distance(x, y, ax, ay, bx, by):
+    dx = bx - ax
+    dy = by - ay
+    ll = dx * dx + dy * dy
+    t = ((x - ax) * dx + (y - ay) * dy) / ll if ll > 0.0 else 0.0
+    t = min(1.0, max(0.0, t))
+    rx = x - ax - t * dx
+    ry = y - ay - t * dy
+    return math.sqrt(rx * rx + ry * ry)
+
+
+@numba.njit(cache=True)
+def hausdorff_bound(px, py, offsets, keep, qx, qy):
+    """Upper bound (m per ring) of the Hausdorff distance between each ring and its simplification.
+
+    The simplified ring has the vertices ``keep`` of the original (``qx, qy``
+    their possibly offset positions, flat in ring order; vertex 0 of every
+    ring is kept, as :func:`douglas_peucker_rings` does).  The bound is the
+    largest of: the distance of each dropped vertex to its chord ``q_s q_e``
+    (the kept vertices around it), and the shift ``|q_s − p_s|`` of each kept
+    vertex.  It bounds the continuous distance both ways: the original chain
+    between ``p_s`` and ``p_e`` is a path whose points all lie within the
+    vertex bound of the chord (distance to a segment is convex along an
+    edge), and whose projection covers the chord except for end pieces
+    within the shift of ``p_s``, ``p_e``.
+    """
+    npoly = offsets.shape[0] - 1
+    out = np.zeros(npoly)
+    w = 0
+    for p in range(npoly):
+        base = offsets[p]
+        n = offsets[p + 1] - base
+        first = w
+        m = 0
+        for k in range(n):
+            if keep[base + k]:
+                m += 1
+        worst = 0.0
+        j = -1  # index (within the ring's kept list) of the last kept vertex
+        for k in range(n):
+            i = base + k
+            if keep[i]:
+                j += 1
+                d = math.sqrt((qx[first + j] - px[i]) ** 2 + (qy[first + j] - py[i]) ** 2)
+            else:
+                a = first + j
+                b = first + (j + 1) % m
+                d = _segment_distance(px[i], py[i], qx[a], qy[a], qx[b], qy[b])
+            if d > worst:
+                worst = d
+        out[p] = worst
+        w += m
+    return out

@@ -14,8 +14,11 @@ deviation exceeds ``tolerance`` and is reported (``simplification_max_hausdorff`
 edges by one distance δ solved exactly from the area
 (:func:`floesim.simplify.restore_area`), so the area is unchanged to
 round-off.  The restored ring is used only if it is a valid polygon and,
-when the plain ring met ``tolerance``, its discrete Hausdorff distance to
-the original still does; otherwise the plain Douglas–Peucker ring is used.
+when the plain ring met ``tolerance``, its Hausdorff distance to the
+original still does (checked with a rigorous upper bound,
+:func:`floesim.simplify.hausdorff_bound`, O(n)); otherwise Douglas–Peucker
+is rerun once at ``tolerance`` minus the offset's vertex shift, and failing
+that the plain ring is used.
 A plain ring that is not a valid polygon (possible for concave floes) is
 refused: the floe keeps its shape, the refusal is counted and the shape is
 not retried.
@@ -47,7 +50,7 @@ from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties, to_world
 from floesim.plugin import Plugin
 from floesim.ragged import offsets_from_counts, replace_slices, take_slices
-from floesim.simplify import douglas_peucker_rings, restore_area
+from floesim.simplify import douglas_peucker_rings, hausdorff_bound, restore_area
 
 log = logging.getLogger("floesim.simplification")
 
@@ -69,11 +72,11 @@ class SimplifiedRings:
     y: np.ndarray
     offsets: np.ndarray  # per changed ring
     area_before_fix: np.ndarray  # m², area of each new ring (changed rings)
-    hausdorff: np.ndarray  # m, discrete Hausdorff distance new ↔ original (changed rings)
+    hausdorff: np.ndarray  # m, upper bound of the Hausdorff distance new ↔ original (changed rings)
     area_restored: np.ndarray  # bool per changed ring: the area-preserving offset was used
 
 
-def _attempt(px, py, offsets, area, original, max_vertices, ring_tolerance, tolerance, area_preserving,
+def _attempt(px, py, offsets, area, max_vertices, ring_tolerance, tolerance, area_preserving,
              must_meet=None):
     """Douglas–Peucker at ``ring_tolerance`` (per ring), then the area-preserving offset where acceptable.
 
@@ -88,7 +91,7 @@ def _attempt(px, py, offsets, area, original, max_vertices, ring_tolerance, tole
     valid = shapely.is_valid(_shapely_rings(sx, sy, soff))
     out = {"shorter": kept < counts, "valid": valid, "x": sx, "y": sy, "offsets": soff,
            "restored": np.zeros(counts.size, dtype=bool), "too_far": np.zeros(counts.size, dtype=bool),
-           "shift": np.zeros(counts.size)}
+           "shift": np.zeros(counts.size), "distance": deviation}
     if not area_preserving:
         return out
     qx, qy, _, shift, ok = restore_area(sx, sy, soff, area, np.maximum(deviation, tolerance))
@@ -98,10 +101,12 @@ def _attempt(px, py, offsets, area, original, max_vertices, ring_tolerance, tole
         ok &= shapely.is_valid(fixed)
         if must_meet is None:
             must_meet = deviation <= tolerance
-        too_far = ok & must_meet & (shapely.hausdorff_distance(original, fixed) > tolerance)
+        bound = hausdorff_bound(px, py, offsets, keep, qx, qy)
+        too_far = ok & must_meet & (bound > tolerance)
         ok &= ~too_far
         use = np.repeat(ok, kept)
-        out.update(x=np.where(use, qx, sx), y=np.where(use, qy, sy), restored=ok, too_far=too_far, shift=shift)
+        out.update(x=np.where(use, qx, sx), y=np.where(use, qy, sy), restored=ok, too_far=too_far, shift=shift,
+                   distance=np.where(ok, bound, deviation))
     return out
 
 
@@ -115,14 +120,14 @@ def simplify_rings(px, py, offsets, area, *, max_vertices, tolerance, area_prese
     Pure geometry: no state, usable from benchmarks and tests.
     """
     n = offsets.size - 1
-    original = _shapely_rings(px, py, offsets)
-    first = _attempt(px, py, offsets, area, original, max_vertices, np.full(n, float(tolerance)), tolerance,
+    first = _attempt(px, py, offsets, area, max_vertices, np.full(n, float(tolerance)), tolerance,
                      area_preserving)
-    fx, fy, foff, restored = first["x"], first["y"], first["offsets"], first["restored"]
+    fx, fy, foff = first["x"], first["y"], first["offsets"]
+    restored, distance = first["restored"].copy(), first["distance"].copy()
     retry = np.flatnonzero(first["too_far"] & (first["shift"] < tolerance))
     if retry.size:
         idx, off = take_slices(offsets, retry)
-        second = _attempt(px[idx], py[idx], off, area[retry], original[retry], max_vertices,
+        second = _attempt(px[idx], py[idx], off, area[retry], max_vertices,
                           tolerance - first["shift"][retry], tolerance, area_preserving,
                           must_meet=np.ones(retry.size, dtype=bool))
         win = np.flatnonzero(second["restored"])
@@ -131,16 +136,15 @@ def simplify_rings(px, py, offsets, area, *, max_vertices, tolerance, area_prese
             index, foff = replace_slices(foff, retry[win], soff)
             fx = np.concatenate((fx, second["x"][sidx]))[index]
             fy = np.concatenate((fy, second["y"][sidx]))[index]
-            restored = restored.copy()
             restored[retry[win]] = True
+            distance[retry[win]] = second["distance"][win]
     refused = first["shorter"] & ~first["valid"]
     changed = first["shorter"] & first["valid"]
     sel = np.flatnonzero(changed)
     idx, off = take_slices(foff, sel)
     fx, fy = fx[idx], fy[idx]
     new_area = polygon_properties(fx, fy, off)[0]
-    return SimplifiedRings(changed, refused, fx, fy, off, new_area,
-                           shapely.hausdorff_distance(original[sel], _shapely_rings(fx, fy, off)), restored[sel])
+    return SimplifiedRings(changed, refused, fx, fy, off, new_area, distance[sel], restored[sel])
 
 
 class Simplification(Plugin):
@@ -220,6 +224,6 @@ class Simplification(Plugin):
             f"{k}_mass": (self.mass_moved, {
                 "units": "kg", "long_name": "mass redistributed within floes by the thickness fix"}),
             f"{k}_max_hausdorff": (self.max_hausdorff, {
-                "units": "m", "long_name": "largest Hausdorff distance simplified to original floe since start"}),
+                "units": "m", "long_name": "largest Hausdorff distance (upper bound) simplified to original floe since start"}),
         }
 

@@ -165,3 +165,20 @@ def test_runs_in_a_scene_with_summary(tmp_path):
     summary = floesim.open_output(tmp_path / "o.zarr")["summary"]
     assert summary["simplification_floes"].values[-1] > 0
     assert np.all(np.diff(summary["simplification_vertices_removed"].values) >= 0)
+
+
+def test_hausdorff_bound_is_an_upper_bound_and_tight():
+    """Our O(n) bound vs shapely's densified Hausdorff distance, plain and area-restored rings."""
+    from floesim.plugins.simplification import simplify_rings
+
+    rng = np.random.default_rng(11)
+    for k in range(15):
+        ring = rough_disc(n=int(rng.integers(80, 400)), bump=float(rng.uniform(5, 60)), seed=k, centre=(0, 0))
+        off = np.array([0, len(ring)])
+        poly = shapely.Polygon(ring)
+        for restore in (False, True):
+            res = simplify_rings(ring[:, 0].copy(), ring[:, 1].copy(), off, np.array([poly.area]),
+                                 max_vertices=int(rng.integers(12, 60)), tolerance=0.0, area_preserving=restore)
+            new = shapely.Polygon(np.column_stack((res.x, res.y)))
+            exact = shapely.hausdorff_distance(poly, new, densify=0.02)
+            assert exact <= res.hausdorff[0] * (1 + 1e-9) and res.hausdorff[0] <= 1.5 * exact
