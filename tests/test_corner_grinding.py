@@ -200,3 +200,24 @@ def test_checkpoint_restore_reads_the_live_collision(tmp_path):
     again.step()
     plug.floesim_add_forces(state=again.state, clock=again.clock)
     assert len(plug._snapshot["id"]) >= live.contacts["regions"].n_regions > 0
+
+
+def test_contact_points_lie_in_their_floes_across_periodic_sides():
+    """Contact points copied in each floe's body frame (ghost shift undone) lie inside that floe."""
+    cfg = floesim.compose(["corner_grinding=default", "corner_grinding.every=1", "floes.count=0", "drag=none"])
+    assert cfg.domain.east.type == "periodic"
+    x0, x1 = cfg.domain.x0, cfg.domain.x1
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(x1 - 400.0, 0.0, 1000.0), square(x0 + 450.0, 200.0, 1000.0)], 1.0, alpha=[0.3, -0.2])
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    sim.pm.hook.floesim_add_forces(state=sim.state, clock=sim.clock)
+    snap = _plugin(sim)._snapshot
+    c = next(p for p in sim.plugins if p.key == "collision").contacts
+    assert np.any(c["shift_x"][c["regions"].pair] != 0)
+    s = sim.state
+    rows = s.row_of(snap["id"])
+    assert set(rows.tolist()) == {0, 1}
+    polys = [shapely.Polygon(np.column_stack((s.vx[s.offsets[r]:s.offsets[r + 1]],
+                                              s.vy[s.offsets[r]:s.offsets[r + 1]]))) for r in rows]
+    d = shapely.distance(polys, shapely.points(snap["bx"], snap["by"]))
+    assert np.all(d < 1e-6)
