@@ -174,10 +174,10 @@ class Simplification(Plugin):
     def floesim_process(self, state, clock):
         p = self.params
         counts = np.diff(state.offsets)
-        need = counts > p.max_vertices
-        if p.tolerance > 0:
-            need |= (counts > 3) & ~np.isin(state.shape_key, self._settled)
+        need = (counts > 3) if p.tolerance > 0 else (counts > p.max_vertices)
         rows = np.flatnonzero(need)
+        # Shapes already examined (needing nothing, or refused) are not examined again.
+        rows = rows[~np.isin(state.shape_key[rows], self._settled)]
         if rows.size:
             self.simplify(state, rows)
 

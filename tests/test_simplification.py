@@ -131,22 +131,26 @@ def test_only_floes_over_the_bound_are_touched_and_settled_shapes_are_remembered
 
 
 def test_invalid_simplification_is_refused():
-    """A comb whose teeth DP would cross: the result must stay valid or the floe keep its shape."""
-    xs = []
-    for k in range(40):
-        x = 100.0 * k
-        xs += [(x, 0.0), (x + 45.0, 3000.0), (x + 55.0, 3000.0)]
-    comb = np.array(xs + [(4000.0, -500.0), (0.0, -500.0)])
-    assert shapely.Polygon(comb).is_valid
-    sim = _sim(["simplification.max_vertices=8"], [comb], alpha=0.0)
+    """A thin C-shaped floe: 8 Douglas-Peucker vertices would cross its arms, so it is refused, untouched."""
+    t = np.radians(np.linspace(0, 350, 100))
+    c_shape = np.vstack((np.column_stack((1100 * np.cos(t), 1100 * np.sin(t))),
+                         np.column_stack((1000 * np.cos(t[::-1]), 1000 * np.sin(t[::-1])))))
+    assert shapely.Polygon(c_shape).is_valid
+    sim = _sim(["simplification.max_vertices=8"], [c_shape, rough_disc(n=50, centre=(30000.0, 0.0))])
     s = sim.state
+    before = s.polygon(0).copy()
     m0, p0, L0 = _budget(s)
     sim.pm.hook.floesim_process(state=s, clock=sim.clock)
-    assert shapely.Polygon(s.polygon(0)).is_valid
     plug = _plugin(sim)
-    assert plug.floes_simplified + plug.refused == 1
+    assert plug.refused == 1 and plug.floes_simplified == 1  # the C refused, the disc simplified
+    assert np.array_equal(s.polygon(0), before) and len(s.polygon(1)) == 8
     m1, p1, L1 = _budget(s)
     assert abs(m1 - m0) <= 1e-14 * m0 and np.allclose(p1, p0, rtol=1e-13)
+    # A refused shape is not examined again.
+    keys = s.shape_key.copy()
+    plug.simplify = None
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    assert np.array_equal(s.shape_key, keys)
 
 
 def test_config_errors(compose):
