@@ -22,6 +22,14 @@ plugin found on that step:
    remainder that would not be a valid polygon (a concave floe whose other
    boundary reaches into the triangle) keeps all its corners this call.
 
+Floes smaller than ``min_area`` (m²; the default config takes
+``small_floes.min_area`` when that process is on, else 0) are not examined.
+This matters: a fragment is born inside the overlap region that broke it,
+so its overlap / area is large and, examined again at the next call, it
+breaks again — without a floor (or ``small_floes`` dissolving fragments
+in the same step) fragments multiply geometrically in a packed field (1 000
+floes → 10⁶ fragments in 11 consecutive calls, measured).
+
 Each triangle becomes a floe of the parent's thickness (``parents=[[id]]``,
 process ``corner_grinding``) moving as part of the rigid parent,
 ``U_k = U + ω ẑ × (c_k − X)``, ``ω_k = ω``, and the parent is reshaped with
@@ -165,6 +173,7 @@ class CornerGrinding(Plugin):
     class Params:
         fraction: float = 0.2  # leg of the broken triangle as a fraction of l = min(l1, l2) (paper: 1/5)
         examine_scale: float = 1.0  # P(examine floe) = min(1, examine_scale * overlap area / floe area)
+        min_area: float = 0.0  # m²; smaller floes are not examined (default config: small_floes.min_area)
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
@@ -173,6 +182,8 @@ class CornerGrinding(Plugin):
                               f"got {params.fraction}")
         if not params.examine_scale > 0:
             raise ConfigError(f"examine_scale: must be positive, got {params.examine_scale}")
+        if not params.min_area >= 0:
+            raise ConfigError(f"min_area: must be >= 0 m², got {params.min_area}")
         self._snapshot = None
         self.fragments = 0
         self.mass_moved = 0.0  # kg, cumulative
@@ -237,6 +248,7 @@ class CornerGrinding(Plugin):
         floes, inverse = np.unique(rows, return_inverse=True)
         overlap = np.bincount(inverse, weights=area, minlength=floes.size)
         p_examine = np.minimum(1.0, self.params.examine_scale * overlap / state.area[floes])
+        p_examine[state.area[floes] < self.params.min_area] = 0.0
         examined = self.rng.random(floes.size) < p_examine
         if not examined.any():
             return

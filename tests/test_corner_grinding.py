@@ -221,3 +221,19 @@ def test_contact_points_lie_in_their_floes_across_periodic_sides():
                                               s.vy[s.offsets[r]:s.offsets[r + 1]]))) for r in rows]
     d = shapely.distance(polys, shapely.points(snap["bx"], snap["by"]))
     assert np.all(d < 1e-6)
+
+
+def test_floes_below_min_area_are_not_examined():
+    """Fragments are born in an overlap and would break again: floes under min_area are not examined."""
+    parents = {}
+    for floor in (0.0, 0.5 * SIDE**2):
+        sim = _corner_sim(["corner_grinding.examine_scale=1e6", f"corner_grinding.min_area={floor}"])
+        plug = _plugin(sim)
+        for seed in range(4):  # consecutive calls, fresh contacts each time (fragments overlap the walls too)
+            plug.rng = np.random.default_rng(seed)
+            _contacts_now(sim)
+            plug.floesim_process(state=sim.state, clock=sim.clock)
+        parents[floor] = set(sim.state.lineage.parent)
+        assert sim.state.n > 1
+    assert parents[0.0] != {0}  # without a floor, fragments break again (a cascade)
+    assert parents[0.5 * SIDE**2] == {0}  # with it, only the big floe loses corners
