@@ -1,92 +1,267 @@
-"""Corner grinding: the corner rule, exact conservation, a square pressed into a wall corner."""
+"""Corner grinding (paper 4.1.3): eligibility, break probability, geometry vs shapely, exact conservation."""
+
+import copy
 
 import numpy as np
+import pytest
 import shapely
 
 import floesim
-from floesim.plugins.corner_grinding import CornerGrinding, break_probability
+from conftest import square
+from floesim.ragged import offsets_from_counts
+from floesim.plugins.corner_grinding import breaking_corners
 
-RHO = 920.0
-
-
-class Certain:
-    """A stand-in random generator: every draw is 0, so every chance > 0 happens."""
-
-    def random(self, n):
-        return np.zeros(n)
+SIDE = 1000.0
+PRESS = 10.0  # m the square reaches into each wall
 
 
-def diamond(x, y, r):
-    return np.array([[x, y - r], [x + r, y], [x, y + r], [x - r, y]])
+def _corner_sim(overrides=(), alpha=0.0, u=0.05, v=0.03, omega=2e-5):
+    """A 1 km square pressed PRESS m into the north-east corner of a walled 10 km box."""
+    cfg = floesim.compose(["floes.count=0", "drag=none", "corner_grinding=default", "corner_grinding.every=1",
+                           "domain.x0=-5000", "domain.x1=5000", "domain.y0=-5000", "domain.y1=5000",
+                           "domain.east.type=wall", "domain.west.type=wall", "domain.north.type=wall",
+                           "domain.south.type=wall", *overrides])
+    state = floesim.FloeState(cfg.ice.density)
+    c = 5000.0 + PRESS - SIDE / 2
+    state.add([square(c, c, SIDE)], 1.5, u=u, v=v, omega=omega, alpha=alpha)
+    return floesim.Simulation(cfg, state=state, output=False)
 
 
-def _plugin(leg_fraction=0.2):
-    return CornerGrinding(CornerGrinding.Params(leg_fraction=leg_fraction), key="corner_grinding")
+def _plugin(sim):
+    return next(p for p in sim.plugins if p.key == "corner_grinding")
 
 
-def test_corner_breaks_as_the_rule_says_and_conserves():
-    state = floesim.FloeState(RHO)
-    state.add([diamond(1000.0, 2000.0, 1000.0)], 1.5, u=0.1, v=-0.2, omega=3e-4, alpha=0.0)
-    parent = shapely.Polygon(state.polygon(0))
-    before = (state.total_mass(), *state.momentum(), state.angular_momentum(), state.kinetic_energy())
-    ids = _plugin().grind(state, [0], np.array([0]), np.array([-200.0]), np.array([2000.0]), Certain(), 30.0)
-    assert ids.size == 1 and state.n == 2
-    edge = np.sqrt(2) * 1000.0
-    leg = edge / 5
-    assert np.diff(state.offsets).tolist() == [5, 3]
-    assert np.isclose(state.area[1], 0.5 * leg**2, rtol=1e-12)  # right-angled corner: L² / 2
-    assert np.isclose(state.area[0], parent.area - 0.5 * leg**2, rtol=1e-12)
-    tri = shapely.Polygon(state.polygon(1))
-    assert tri.symmetric_difference(shapely.Polygon([(0, 2000), (leg / np.sqrt(2), 2000 - leg / np.sqrt(2)),
-                                                     (leg / np.sqrt(2), 2000 + leg / np.sqrt(2))])).area < 1e-6
-    assert shapely.union_all([tri, shapely.Polygon(state.polygon(0))]).symmetric_difference(parent).area < 1e-6
-    after = (state.total_mass(), *state.momentum(), state.angular_momentum(), state.kinetic_energy())
-    for b, a in zip(before, after):
-        assert abs(a - b) <= 1e-12 * abs(b)
-    assert state.lineage.parents_of(int(ids[0])) == [0] and state.lineage.process == ["corner_grinding"]
+def _contacts_now(sim):
+    """Run the force phase (collision finds the wall contacts, grinding copies them)."""
+    sim.pm.hook.floesim_add_forces(state=sim.state, clock=sim.clock)
+    return _plugin(sim)._snapshot
 
 
-def test_far_contacts_and_reflex_corners_do_not_break():
-    state = floesim.FloeState(RHO)
-    chevron = np.array([[0, 0], [4000, 0], [4000, 4000], [2000, 800], [0, 4000]], float)  # reflex at (2000, 800)
-    state.add([chevron], 1.0)
-    plug = _plugin()
-    # Contacts at every corner: the four convex corners break, the reflex one stays a vertex.
-    ids = plug.grind(state, [0], np.zeros(5, dtype=int), chevron[:, 0], chevron[:, 1], Certain())
-    assert ids.size == 4 and np.diff(state.offsets)[0] == 9
-    assert np.min(np.hypot(*(state.polygon(0) - [2000, 800]).T)) < 1e-9
-    # The west corner of a diamond (l = edge = 1414 m): a contact 0.99 l away breaks it, 1.01 l does not.
-    state = floesim.FloeState(RHO)
-    state.add([diamond(1000.0, 2000.0, 1000.0)], 1.0)
-    l = np.sqrt(2) * 1000.0
-    assert plug.grind(state, [0], np.array([0]), np.array([-1.01 * l]), np.array([2000.0]), Certain()).size == 0
-    assert plug.grind(state, [0], np.array([0]), np.array([-0.99 * l]), np.array([2000.0]), Certain()).size == 1
+def _budget(s):
+    return s.total_mass(), np.array(s.momentum()), s.angular_momentum(1234.0, -987.0), s.kinetic_energy()
 
 
-def test_break_frequency_matches_one_minus_alpha_over_a_norm():
-    n = 4000
-    state = floesim.FloeState(RHO)
-    state.add([diamond(3000.0 * k, 0.0, 1000.0) for k in range(n)], 1.0)
-    x_tip = 3000.0 * np.arange(n) + 1000.0
-    ids = _plugin().grind(state, np.arange(n), np.arange(n), x_tip + 10, np.zeros(n), np.random.default_rng(3))
-    p = break_probability(90.0, 4)
-    assert np.isclose(p, 1 - 90 / 315)
-    assert abs(ids.size / n - p) < 4 * np.sqrt(p * (1 - p) / n)
+def _expected_remainder(corners_broken, leg):
+    """The square minus the isosceles triangles at the given world corners (shapely reference)."""
+    c = 5000.0 + PRESS - SIDE / 2
+    sq = shapely.Polygon(square(c, c, SIDE))
+    cuts = []
+    for cx, cy in corners_broken:
+        sx, sy = np.sign(c - cx), np.sign(c - cy)  # towards the square's interior
+        cuts.append(shapely.Polygon([(cx, cy), (cx + sx * leg, cy), (cx, cy + sy * leg)]))
+    return sq.difference(shapely.union_all(cuts)) if cuts else sq
 
 
-def test_square_pressed_into_wall_corner(tmp_path):
-    """A square driven by wind into the south-west corner grinds; the mass budget closes."""
+def test_square_in_wall_corner_geometry_and_conservation():
+    """Every outcome of many trials: vertex count, area, shape vs shapely; conservation to 1e-12."""
+    sim = _corner_sim(["corner_grinding.examine_scale=1e6"])
+    snap = _contacts_now(sim)
+    # Two wall regions (east, north) of 10 m x 1 km each: their centroids are within l = 1 km of
+    # the NE, SE and NW corners, not of the SW corner.
+    assert len(snap["id"]) == 2
+    plug = _plugin(sim)
+    s0 = copy.deepcopy(sim.state)
+    corners = square(5000.0 + PRESS - SIDE / 2, 5000.0 + PRESS - SIDE / 2, SIDE)  # SW SE NE NW
+    broke = np.zeros(4)
+    trials = 2000
+    leg = 0.2 * SIDE
+    for seed in range(trials):
+        s = copy.deepcopy(s0)
+        plug._snapshot = snap
+        plug.rng = np.random.default_rng(seed)
+        m0, p0, L0, E0 = _budget(s)
+        plug.floesim_process(state=s, clock=sim.clock)
+        if s.n == 1:
+            continue
+        # Which corners went: the fragments' corner vertices.
+        frag = [shapely.Polygon(s.polygon(r)) for r in range(1, s.n)]
+        gone = [k for k, c in enumerate(corners) if any(f.distance(shapely.Point(c)) < 1e-6 for f in frag)]
+        broke[gone] += 1
+        rem = shapely.Polygon(s.polygon(0))
+        expected = _expected_remainder([corners[k] for k in gone], leg)
+        assert len(s.polygon(0)) == 4 + len(gone) and s.n == 1 + len(gone)
+        assert abs(rem.area - (SIDE**2 - len(gone) * 0.5 * leg**2)) < 1e-9 * SIDE**2
+        assert rem.symmetric_difference(expected).area < 1e-9 * SIDE**2
+        assert all(abs(f.area - 0.5 * leg**2) < 1e-9 * leg**2 for f in frag)
+        m1, p1, L1, E1 = _budget(s)
+        assert abs(m1 - m0) <= 1e-12 * m0
+        assert np.all(np.abs(p1 - p0) <= 1e-12 * np.abs(p0))
+        assert abs(L1 - L0) <= 1e-12 * abs(L0) and abs(E1 - E0) <= 1e-12 * E0
+        assert s.lineage.process[-1] == "corner_grinding" and set(s.lineage.parent) == {0}
+        assert np.isclose(plug.last_call_mass, s.mass[1:].sum(), rtol=1e-14)
+    # SW is never eligible; the others break with probability 1 - 90/(360 - 180/4) = 5/7.
+    p = 1 - 90 / 315
+    assert broke[0] == 0
+    sigma = np.sqrt(p * (1 - p) / trials)
+    assert np.all(np.abs(broke[1:] / trials - p) < 4 * sigma), broke / trials
+
+
+def test_examination_probability_is_overlap_over_area():
+    sim = _corner_sim()
+    snap = _contacts_now(sim)
+    plug = _plugin(sim)
+    ratio = snap["area"].sum() / sim.state.area[0]
+    assert np.isclose(ratio, 2 * PRESS * SIDE / SIDE**2, rtol=1e-6)
+    s0 = copy.deepcopy(sim.state)
+    trials, ground = 3000, 0
+    for seed in range(trials):
+        s = copy.deepcopy(s0)
+        plug._snapshot = snap
+        plug.rng = np.random.default_rng(seed)
+        plug.floesim_process(state=s, clock=sim.clock)
+        ground += s.n > 1
+    # P(any fragment) = P(examined) * (1 - (2/7)^3)
+    p = ratio * (1 - (2 / 7) ** 3)
+    assert abs(ground / trials - p) < 4 * np.sqrt(p * (1 - p) / trials)
+
+
+def test_break_probability_threshold_per_corner():
+    """Draws just below 1 - alpha/A_norm break the corner, just above do not (a triangle and a pentagon)."""
+    tri = np.array([[0.0, 0.0], [1000.0, 0.0], [300.0, 400.0]])
+    pent = np.array([[0.0, 0.0], [1000.0, 0.0], [1200.0, 700.0], [500.0, 1100.0], [-200.0, 600.0]])
+    rings = [tri, pent]
+    off = offsets_from_counts([3, 5])
+    px = np.concatenate([r[:, 0] for r in rings])
+    py = np.concatenate([r[:, 1] for r in rings])
+    thresholds = []
+    for r in rings:
+        n = len(r)
+        for k in range(n):
+            a, b, c = r[k - 1], r[k], r[(k + 1) % n]
+            ang = np.degrees(np.arccos(np.dot(a - b, c - b) / np.linalg.norm(a - b) / np.linalg.norm(c - b)))
+            thresholds.append(1 - ang / (360 - 180 / n))
+    thresholds = np.array(thresholds)
+    # One contact point at every vertex: all corners eligible.
+    cstart = offsets_from_counts([3, 5])
+    for eps, expect in ((-1e-9, True), (1e-9, False)):
+        broken, leg = breaking_corners(px, py, off, cstart, px.copy(), py.copy(), thresholds + eps, 0.2)
+        assert np.all(broken == expect)
+    broken, leg = breaking_corners(px, py, off, cstart, px.copy(), py.copy(), np.zeros(8), 0.2)
+    ell = [min(np.linalg.norm(r[k - 1] - r[k]), np.linalg.norm(r[(k + 1) % len(r)] - r[k]))
+           for r in rings for k in range(len(r))]
+    assert np.allclose(leg, 0.2 * np.array(ell), rtol=1e-14)
+    # A contact farther than l from every corner: nothing eligible.
+    far = np.full(8, 1e5)
+    broken, _ = breaking_corners(px, py, off, cstart, far, far, np.zeros(8), 0.2)
+    assert not broken.any()
+    # The eligibility edge: a contact 0.99 l from the triangle's first corner makes it eligible, 1.01 l does not.
+    ell0 = ell[0]
+    direction = (tri[1] - tri[0]) / np.linalg.norm(tri[1] - tri[0])
+    for scale, expect in ((0.99, True), (1.01, False)):
+        point = tri[0] - scale * ell0 * direction  # outside the floe, along the first edge's line
+        broken, _ = breaking_corners(px[:3], py[:3], off[:2], np.array([0, 1]), point[:1], point[1:],
+                                     np.zeros(3), 0.2)
+        assert broken[0] == expect
+
+
+def test_reflex_corners_never_break():
+    ell_shape = np.array([[0, 0], [2000, 0], [2000, 1000], [1000, 1000], [1000, 2000], [0, 2000]], dtype=float)
+    off = np.array([0, 6])
+    cs = np.array([0, 6])
+    broken, _ = breaking_corners(ell_shape[:, 0], ell_shape[:, 1], off, cs, ell_shape[:, 0].copy(),
+                                 ell_shape[:, 1].copy(), np.zeros(6), 0.2)
+    assert broken.tolist() == [True, True, True, False, True, True]
+
+
+def test_mass_budget_closes_in_a_run(tmp_path):
+    """A packed field under compression with grinding every 5 steps: the mass budget closes, fragments counted.
+
+    E is lowered to 1e6 Pa: corner fragments (~0.1 km² here) need a contact step
+    ``~0.3 sqrt(rho A / E)``, below the scene's 2.5 s at E = 1e8 Pa (the scene's
+    small_floes process would remove them).
+    """
+    cfg = floesim.compose(["scene=compression", "corner_grinding=default", "corner_grinding.every=5",
+                           "corner_grinding.examine_scale=50", "run.steps=60", "output.every=10",
+                           "floes.count=40", "collision.E=1e6", f"output.path={tmp_path / 'o.zarr'}"])
+    sim = floesim.Simulation(cfg)
+    m0 = sim.state.total_mass()
+    sim.run()
+    summ = floesim.open_output(tmp_path / "o.zarr")["summary"]
+    # The scene also fractures and dissolves small floes (min_area 4 km², also grinding's floor).
+    total = (summ["total_mass"] + summ["dissolved_mass"] + summ["exported_mass"]).values
+    assert np.all(np.abs(total - m0) <= 1e-12 * m0)
+    plug = _plugin(sim)
+    frag_ids = [c for c, pr in zip(sim.state.lineage.child, sim.state.lineage.process) if pr == "corner_grinding"]
+    assert plug.count == len(frag_ids) > 0 and plug.examined > 0
+    assert summ["corner_grinding_count"].values[-1] == plug.count
+    assert np.isclose(summ["corner_grinding_mass"].values[-1], plug.mass_moved, rtol=1e-15)
+
+
+def test_needs_collision(compose):
+    with pytest.raises(floesim.ConfigError, match="corner_grinding: corner grinding needs the contacts"):
+        floesim.Simulation(compose(["corner_grinding=default", "collision=none", "floes.count=0"]), output=False)
+    with pytest.raises(floesim.ConfigError, match="corner_grinding.leg_fraction"):
+        floesim.Simulation(compose(["corner_grinding=default", "corner_grinding.leg_fraction=0.6", "floes.count=0"]),
+                           output=False)
+
+
+def test_checkpoint_restore_reads_the_live_collision(tmp_path):
+    """After a restore the plugin must read the restored run's contacts, not a pickled copy."""
+    sim = _corner_sim(["corner_grinding.examine_scale=1e6", "corner_grinding.every=2", "run.dt=0.05"])
+    sim.run(2)
+    assert sim.state.n > 1
+    sim.checkpoint(tmp_path / "c.pkl")
+    again = floesim.Simulation.restore(tmp_path / "c.pkl", output=False)
+    plug = _plugin(again)
+    live = next(p for p in again.plugins if p.key == "collision")
+    from floesim.plugins.corner_grinding import _COLLISION
+    assert _COLLISION[plug] is live
+    again.step()
+    plug.floesim_add_forces(state=again.state, clock=again.clock)
+    assert len(plug._snapshot["id"]) >= live.contacts["regions"].n_regions > 0
+
+
+def test_contact_points_lie_in_their_floes_across_periodic_sides():
+    """Contact points copied in each floe's body frame (ghost shift undone) lie inside that floe."""
+    cfg = floesim.compose(["corner_grinding=default", "corner_grinding.every=1", "floes.count=0", "drag=none"])
+    assert cfg.domain.east.type == "periodic"
+    x0, x1 = cfg.domain.x0, cfg.domain.x1
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(x1 - 400.0, 0.0, 1000.0), square(x0 + 450.0, 200.0, 1000.0)], 1.0, alpha=[0.3, -0.2])
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    sim.pm.hook.floesim_add_forces(state=sim.state, clock=sim.clock)
+    snap = _plugin(sim)._snapshot
+    c = next(p for p in sim.plugins if p.key == "collision").contacts
+    assert np.any(c["shift_x"][c["regions"].pair] != 0)
+    s = sim.state
+    rows = s.row_of(snap["id"])
+    assert set(rows.tolist()) == {0, 1}
+    polys = [shapely.Polygon(np.column_stack((s.vx[s.offsets[r]:s.offsets[r + 1]],
+                                              s.vy[s.offsets[r]:s.offsets[r + 1]]))) for r in rows]
+    d = shapely.distance(polys, shapely.points(snap["bx"], snap["by"]))
+    assert np.all(d < 1e-6)
+
+
+def test_floes_below_min_area_are_not_examined():
+    """Fragments are born in an overlap and would break again: floes under min_area are not examined."""
+    parents = {}
+    for floor in (0.0, 0.5 * SIDE**2):
+        sim = _corner_sim(["corner_grinding.examine_scale=1e6", f"corner_grinding.min_area={floor}"])
+        plug = _plugin(sim)
+        for seed in range(4):  # consecutive calls, fresh contacts each time (fragments overlap the walls too)
+            plug.rng = np.random.default_rng(seed)
+            _contacts_now(sim)
+            plug.floesim_process(state=sim.state, clock=sim.clock)
+        parents[floor] = set(sim.state.lineage.parent)
+        assert sim.state.n > 1
+    assert parents[0.0] != {0}  # without a floor, fragments break again (a cascade)
+    assert parents[0.5 * SIDE**2] == {0}  # with it, only the big floe loses corners
+
+
+def test_square_driven_into_wall_corner_with_small_floes():
+    """A diamond blown into the south-west wall corner grinds in a full run; the mass budget closes every step."""
     cfg = floesim.compose(["floes.count=0", "domain.x0=0", "domain.x1=20000", "domain.y0=0", "domain.y1=20000",
                            "domain.east.type=wall", "domain.west.type=wall", "domain.north.type=wall",
                            "domain.south.type=wall", "atmos=uniform", "atmos.u=-15", "atmos.v=-15",
                            "ocean=uniform", "ocean.u=0", "ocean.v=0",
                            "corner_grinding=default", "corner_grinding.every=5", "small_floes=default",
                            "small_floes.min_area=1e4", "small_floes.advect=none", "run.dt=5", "collision.E=1e5"])
-    state = floesim.FloeState(RHO)
-    state.add([diamond(1500.0, 1500.0, 1400.0)], 0.5, alpha=0.3)
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([np.array([[1500.0, 100.0], [2900.0, 1500.0], [1500.0, 2900.0], [100.0, 1500.0]])], 0.5, alpha=0.3)
     sim = floesim.Simulation(cfg, state=state, output=False)
-    grind = next(p for p in sim.plugins if p.key == "corner_grinding")
+    grind = _plugin(sim)
     small = next(p for p in sim.plugins if p.key == "small_floes")
+    assert grind.params.min_area == 1e4  # defaults to small_floes.min_area
     m0 = state.total_mass()
     for _ in range(3000):
         sim.step()

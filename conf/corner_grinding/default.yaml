@@ -1,6 +1,8 @@
-# Corner grinding (paper 4.1.3): convex corners near a contact break off as isosceles
-# triangles (apex angle alpha, legs leg_fraction * min(l1, l2)) with probability
-# 1 - alpha / (360 - 180 / N); floes examined with probability overlap area / floe area.
+# Corner grinding (paper 4.1.3; every 10 steps as in Table 3).  Needs collision (its contacts).
 plugin: corner_grinding
-every: 10            # steps (paper, winter: 10)
-leg_fraction: 0.2    # paper: l / 5
+every: 10
+leg_fraction: 0.2    # legs of the broken isosceles triangle, as a fraction of l = min(l1, l2) (paper: 1/5)
+examine_scale: 1.0   # P(a floe in contact is examined) = min(1, examine_scale * overlap area / floe area)
+# m2; smaller floes are not examined (fragments are born inside overlaps and would break again
+# and again): the small_floes minimum area when that process is on, else 0.
+min_area: ${oc.select:small_floes.min_area,0.0}
