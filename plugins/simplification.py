@@ -1,182 +1,245 @@
-"""Polygon simplification of floes with too many vertices (paper 5.2).
+"""Dynamic simplification of floe boundaries (paper 5.2).
 
-Floes with more than ``max_vertices`` vertices are simplified by
-Douglas–Peucker on the closed ring, run once per floe to give every vertex
-its *significance* ``s``: the DP tolerance above which it would be dropped
-(``s = min(d, s_parent)``, ``d`` its distance to the chord of the section in
-which it is the farthest vertex; the ring is cut at vertex 0 and the vertex
-farthest from it, which are always kept).  Dropping the vertices with
-``s <= t`` is exactly DP at tolerance ``t``, and keeps every point of the old
-ring within ``t`` of the new one and vice versa (Hausdorff distance ``<= t``).
+Floes with more than ``max_vertices`` vertices — and, when ``tolerance`` > 0,
+floes with a new shape that can lose vertices within ``tolerance`` metres —
+are simplified by greedy top-down Douglas–Peucker
+(:func:`floesim.simplify.douglas_peucker_rings`): vertices are kept in order
+of deviation until the ring has ``max_vertices`` vertices or no dropped
+vertex lies farther than ``tolerance`` from the simplified boundary.  So
+``max_vertices`` is a hard bound (the cost knob) and ``tolerance`` the
+accuracy at which simplification may stop early; when the bound wins, the
+deviation exceeds ``tolerance`` and is reported (``simplification_max_hausdorff``).
+``max_hausdorff`` (m, optional) reverses that priority: a floe is never
+simplified farther than it from its shape, keeping more than
+``max_vertices`` vertices if it must (counted in ``simplification_over_bound``).
 
-Per floe the tolerance is the smallest that meets the bound, ``t`` = the
-``(max_vertices + 1)``-th largest significance, unless that exceeds
-``tolerance`` (m): then ``t = tolerance`` and the floe keeps more vertices
-than the bound (counted as ``simplification_over_bound``).  Accuracy wins
-over the vertex budget.  A result that is not a valid polygon (DP can make a
-ring cross itself) leaves the floe unchanged (``simplification_skipped``).
+``area_preserving: true`` (default) then offsets the simplified ring's
+edges by one distance δ solved exactly from the area
+(:func:`floesim.simplify.restore_area`), so the area is unchanged to
+round-off.  The restored ring is used only if it is a valid polygon and,
+when the plain ring met ``tolerance``, its Hausdorff distance to the
+original still does (checked with a rigorous upper bound,
+:func:`floesim.simplify.hausdorff_bound`, O(n)); otherwise Douglas–Peucker
+is rerun once at ``tolerance`` minus the offset's vertex shift, and failing
+that the plain ring is used.
+A plain ring that is not a valid polygon (possible for concave floes) is
+refused: the floe keeps its shape, the refusal is counted and the shape is
+not retried.
 
-Conservation: the thickness is rescaled ``h' = h A / A'`` so the mass is
-unchanged; :meth:`FloeState.reshape` with ``motion="conserve"`` then keeps
-momentum and angular momentum exactly (the centroid moves by a little; the
-spin absorbs the change of orbital angular momentum, see its docstring).
+Conservation: the thickness becomes ``h' = m / (ρ A')`` so the mass is
+unchanged, and the floe is reshaped with ``motion="conserve"``: the
+centroid moves to the simplified polygon's centroid (by at most the
+deviation), ``U' = U`` (the mass is the same) and the spin takes up the
+change of orbital angular momentum, ``ω' = (I ω + m (c − c') × U) / I'``, so
+momentum and angular momentum (spin + orbital about any fixed point) are
+unchanged to round-off.  Plugin fields keep their values.
+
+Only the floes that need it are touched: with ``tolerance`` = 0 only floes
+over the bound are examined; with ``tolerance`` > 0 a floe whose shape was
+examined and needed nothing (or was refused) is remembered by its
+``shape_key`` and not examined again until its shape changes.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
+from typing import Optional
 
-import numba
 import numpy as np
+import shapely
 
 import floesim
 from floesim.errors import ConfigError
+from floesim.geometry import polygon_properties, to_world
 from floesim.plugin import Plugin
-from floesim.ragged import take_slices
+from floesim.ragged import offsets_from_counts, replace_slices, take_slices
+from floesim.simplify import douglas_peucker_rings, hausdorff_bound, restore_area
+
+log = logging.getLogger("floesim.simplification")
 
 
-@numba.njit(cache=True)
-def _segment_distance(px, py, ax, ay, bx, by):
-    dx = bx - ax
-    dy = by - ay
-    length2 = dx * dx + dy * dy
-    t = 0.0
-    if length2 > 0.0:
-        t = ((px - ax) * dx + (py - ay) * dy) / length2
-        t = min(1.0, max(0.0, t))
-    ex = ax + t * dx - px
-    ey = ay + t * dy - py
-    return np.sqrt(ex * ex + ey * ey)
+def _shapely_rings(px, py, offsets):
+    """Shapely polygons of flat rings (one per slice of ``offsets``)."""
+    counts = np.diff(offsets)
+    ring_of = np.repeat(np.arange(counts.size), counts)
+    return shapely.polygons(shapely.linearrings(np.column_stack((px, py)), indices=ring_of))
 
 
-@numba.njit(cache=True)
-def ring_significance(px, py, offsets):
-    """Douglas–Peucker significance (m) of every vertex of every closed ring (anchors: ``inf``)."""
-    out = np.zeros(px.shape[0])
-    for f in range(offsets.shape[0] - 1):
-        s = offsets[f]
-        m = offsets[f + 1] - s
-        if m < 3:
-            for k in range(m):
-                out[s + k] = np.inf
-            continue
-        far = 0
-        best = -1.0
-        for k in range(1, m):
-            d = (px[s + k] - px[s]) ** 2 + (py[s + k] - py[s]) ** 2
-            if d > best:
-                best = d
-                far = k
-        out[s] = np.inf
-        out[s + far] = np.inf
-        # Sections (i, j) on the unrolled ring 0..m (index m is vertex 0 again).
-        stack_i = np.empty(2 * m + 2, dtype=np.int64)
-        stack_j = np.empty(2 * m + 2, dtype=np.int64)
-        stack_s = np.empty(2 * m + 2)
-        top = 0
-        stack_i[0], stack_j[0], stack_s[0] = 0, far, np.inf
-        stack_i[1], stack_j[1], stack_s[1] = far, m, np.inf
-        top = 2
-        while top > 0:
-            top -= 1
-            i, j, parent = stack_i[top], stack_j[top], stack_s[top]
-            if j - i < 2:
-                continue
-            ai, bj = s + i % m, s + j % m
-            k_best = i + 1
-            d_best = -1.0
-            for k in range(i + 1, j):
-                d = _segment_distance(px[s + k], py[s + k], px[ai], py[ai], px[bj], py[bj])
-                if d > d_best:
-                    d_best = d
-                    k_best = k
-            sig = min(d_best, parent)
-            out[s + k_best] = sig
-            stack_i[top], stack_j[top], stack_s[top] = i, k_best, sig
-            stack_i[top + 1], stack_j[top + 1], stack_s[top + 1] = k_best, j, sig
-            top += 2
+@dataclass
+class SimplifiedRings:
+    """Outcome of :func:`simplify_rings` for the rings given (body frame, m)."""
+
+    changed: np.ndarray  # bool per ring: a simpler valid ring was found
+    refused: np.ndarray  # bool per ring: the simplified ring was not a valid polygon
+    x: np.ndarray  # vertices of the new rings of the changed rings, flat
+    y: np.ndarray
+    offsets: np.ndarray  # per changed ring
+    area_before_fix: np.ndarray  # m², area of each new ring (changed rings)
+    hausdorff: np.ndarray  # m, upper bound of the Hausdorff distance new ↔ original (changed rings)
+    area_restored: np.ndarray  # bool per changed ring: the area-preserving offset was used
+
+
+def _attempt(px, py, offsets, area, max_vertices, ring_tolerance, tolerance, area_preserving,
+             must_meet=None, cap=np.inf):
+    """Douglas–Peucker at ``ring_tolerance`` (per ring), then the area-preserving offset where acceptable.
+
+    A restored ring must stay within ``tolerance`` of the original where
+    ``must_meet`` (default: where the plain ring met it), and always within ``cap``.
+    """
+    counts = np.diff(offsets)
+    keep, deviation = douglas_peucker_rings(px, py, offsets, int(max_vertices), ring_tolerance, float(cap))
+    kept = np.add.reduceat(keep.astype(np.int64), offsets[:-1])
+    soff = offsets_from_counts(kept)
+    sx, sy = px[keep], py[keep]
+    valid = shapely.is_valid(_shapely_rings(sx, sy, soff))
+    out = {"shorter": kept < counts, "valid": valid, "x": sx, "y": sy, "offsets": soff,
+           "restored": np.zeros(counts.size, dtype=bool), "too_far": np.zeros(counts.size, dtype=bool),
+           "shift": np.zeros(counts.size), "distance": deviation}
+    if not area_preserving:
+        return out
+    qx, qy, _, shift, ok = restore_area(sx, sy, soff, area, np.maximum(deviation, tolerance))
+    ok &= valid & out["shorter"]
+    if ok.any():
+        fixed = _shapely_rings(qx, qy, soff)
+        ok &= shapely.is_valid(fixed)
+        if must_meet is None:
+            must_meet = deviation <= tolerance
+        bound = hausdorff_bound(px, py, offsets, keep, qx, qy)
+        too_far = ok & ((must_meet & (bound > tolerance)) | (bound > cap))
+        ok &= ~too_far
+        use = np.repeat(ok, kept)
+        out.update(x=np.where(use, qx, sx), y=np.where(use, qy, sy), restored=ok, too_far=too_far, shift=shift,
+                   distance=np.where(ok, bound, deviation))
     return out
 
 
-def simplify_rings(px, py, offsets, max_vertices: int, tolerance: float):
-    """Keep-mask of vertices and the per-ring tolerance used (see the module docstring)."""
-    sig = ring_significance(px, py, offsets)
-    counts = np.diff(offsets)
-    ring = np.repeat(np.arange(counts.size), counts)
-    order = np.lexsort((-sig, ring))  # by ring, most significant first
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size) - np.repeat(offsets[:-1], counts)
-    # The (max_vertices + 1)-th largest significance of each ring (0 if it has no more vertices).
-    cut = np.zeros(counts.size)
-    over = counts > max_vertices
-    pick = order[(rank[order] == max_vertices)]
-    cut[ring[pick]] = sig[pick]
-    used = np.where(over, np.minimum(cut, tolerance), 0.0)
-    keep = sig > used[ring]
-    return keep, used
+def simplify_rings(px, py, offsets, area, *, max_vertices, tolerance, area_preserving=True,
+                   max_hausdorff=np.inf) -> SimplifiedRings:
+    """Simplify CCW rings (flat layout) to at most ``max_vertices`` vertices or within ``tolerance`` m.
+
+    ``max_hausdorff`` (m) caps the deviation: rings keep more vertices than
+    ``max_vertices`` rather than deviate more.
+
+    ``area`` (m²) is each ring's area, the target of the area-preserving
+    offset.  Where the restored ring would leave the tolerance, Douglas–
+    Peucker is run once more at ``tolerance`` minus the offset's largest
+    vertex shift, and that ring is taken if its restored form is acceptable.
+    Pure geometry: no state, usable from benchmarks and tests.
+    """
+    n = offsets.size - 1
+    first = _attempt(px, py, offsets, area, max_vertices, np.full(n, float(tolerance)), tolerance,
+                     area_preserving, cap=max_hausdorff)
+    fx, fy, foff = first["x"], first["y"], first["offsets"]
+    restored, distance = first["restored"].copy(), first["distance"].copy()
+    retry = np.flatnonzero(first["too_far"] & (first["shift"] < tolerance))
+    if retry.size:
+        idx, off = take_slices(offsets, retry)
+        second = _attempt(px[idx], py[idx], off, area[retry], max_vertices,
+                          tolerance - first["shift"][retry], tolerance, area_preserving,
+                          must_meet=np.ones(retry.size, dtype=bool), cap=max_hausdorff)
+        win = np.flatnonzero(second["restored"])
+        if win.size:
+            sidx, soff = take_slices(second["offsets"], win)
+            index, foff = replace_slices(foff, retry[win], soff)
+            fx = np.concatenate((fx, second["x"][sidx]))[index]
+            fy = np.concatenate((fy, second["y"][sidx]))[index]
+            restored[retry[win]] = True
+            distance[retry[win]] = second["distance"][win]
+    refused = first["shorter"] & ~first["valid"]
+    changed = first["shorter"] & first["valid"]
+    sel = np.flatnonzero(changed)
+    idx, off = take_slices(foff, sel)
+    fx, fy = fx[idx], fy[idx]
+    new_area = polygon_properties(fx, fy, off)[0]
+    return SimplifiedRings(changed, refused, fx, fy, off, new_area, distance[sel], restored[sel])
 
 
 class Simplification(Plugin):
-    """Douglas–Peucker simplification with a thickness fix (mass, momentum, angular momentum exact)."""
+    """Douglas–Peucker simplification of floes with too many vertices, mass and momenta conserved."""
 
     @dataclass
     class Params:
-        max_vertices: int = 30
-        tolerance: float = 200.0  # m, largest Hausdorff distance allowed
+        max_vertices: int = 30  # floes with more vertices are simplified to this many (or fewer)
+        tolerance: float = 0.0  # m; > 0: also simplify any floe that can lose vertices within this
+        area_preserving: bool = True  # restore the area by an edge offset before the thickness fix
+        max_hausdorff: Optional[float] = None  # m; a cap: keep more than max_vertices rather than deviate more
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
-        if params.max_vertices < 4:
-            raise ConfigError(f"max_vertices: must be >= 4, got {params.max_vertices}")
-        if not params.tolerance > 0:
-            raise ConfigError(f"tolerance: must be positive (m), got {params.tolerance}")
-        self.count = 0
-        self.removed = 0
-        self.over_bound = 0
-        self.skipped = 0
-        self.area_change = 0.0
+        if params.max_vertices < 3:
+            raise ConfigError(f"max_vertices: a polygon needs at least 3 vertices, got {params.max_vertices}")
+        if not params.tolerance >= 0:
+            raise ConfigError(f"tolerance: must be >= 0 m, got {params.tolerance}")
+        if params.max_hausdorff is not None and not params.max_hausdorff > 0:
+            raise ConfigError(f"max_hausdorff: must be > 0 m or null, got {params.max_hausdorff}")
+        self.cap = np.inf if params.max_hausdorff is None else float(params.max_hausdorff)
+        self._settled = np.zeros(0, dtype=np.int64)  # shape keys examined that need nothing
+        self.count = 0  # floes simplified
+        self.over_bound = 0  # simplified floes left above max_vertices by max_hausdorff
+        self.vertices_removed = 0
+        self.refused = 0
+        self.area_change = 0.0  # m², sum |A' - A| before the thickness fix
+        self.mass_moved = 0.0  # kg, rho h |A' - A|: mass the thickness fix redistributes
+        self.max_hausdorff = 0.0  # m
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
-        rows = np.flatnonzero(np.diff(state.offsets) > self.params.max_vertices)
+        p = self.params
+        counts = np.diff(state.offsets)
+        need = (counts > 3) if p.tolerance > 0 else (counts > p.max_vertices)
+        rows = np.flatnonzero(need)
+        # Shapes already examined (needing nothing, or refused) are not examined again.
+        rows = rows[~np.isin(state.shape_key[rows], self._settled)]
         if rows.size:
             self.simplify(state, rows)
 
-    def simplify(self, state, rows):
-        """Simplify floes ``rows``; return the rows actually changed."""
-        import shapely
-
-        rows = np.asarray(rows, dtype=np.int64)
-        px, py = state.world_vertices()
-        index, offsets = take_slices(state.offsets, rows)
-        sx, sy = px[index], py[index]
-        keep, _ = simplify_rings(sx, sy, offsets, self.params.max_vertices, self.params.tolerance)
-        ring = np.repeat(np.arange(rows.size), np.diff(offsets))
-        kept = np.bincount(ring[keep], minlength=rows.size)
-        polys = shapely.polygons(shapely.linearrings(np.column_stack((sx[keep], sy[keep])), indices=ring[keep]))
-        ok = (kept >= 3) & shapely.is_valid(polys) & (kept < np.diff(offsets))
-        self.skipped += int(np.sum((kept < np.diff(offsets)) & ~ok))
-        self.over_bound += int(np.sum(ok & (kept > self.params.max_vertices)))
-        if not ok.any():
-            return rows[:0]
-        changed, polys = rows[ok], polys[ok]
-        new_area = shapely.area(polys)
-        self.area_change += float(np.abs(new_area - state.area[changed]).sum())
-        h = state.h[changed] * state.area[changed] / new_area
-        state.reshape(changed, list(polys), h=h, motion="conserve")
+    def simplify(self, state, rows) -> np.ndarray:
+        """Simplify floes ``rows`` where possible; return the rows changed."""
+        p = self.params
+        idx, off = take_slices(state.offsets, rows)
+        res = simplify_rings(state.vx[idx], state.vy[idx], off, state.area[rows], max_vertices=p.max_vertices,
+                             tolerance=p.tolerance, area_preserving=p.area_preserving, max_hausdorff=self.cap)
+        settled = state.shape_key[rows[~res.changed]]
+        # Forget the keys of floes that no longer exist, so the memory stays bounded.
+        alive = self._settled[np.isin(self._settled, state.shape_key)]
+        self._settled = np.union1d(alive, settled)
+        if res.refused.any():
+            self.refused += int(res.refused.sum())
+            log.debug("simplification refused (invalid polygon) for floes %s", state.id[rows[res.refused]].tolist())
+        changed = rows[res.changed]
+        if changed.size == 0:
+            return changed
+        # New rings are body-frame about the old centroid: to the world frame at the floe's angle.
+        wx, wy = np.empty_like(res.x), np.empty_like(res.y)
+        to_world(res.x, res.y, res.offsets, state.x[changed], state.y[changed], state.alpha[changed], wx, wy)
+        rings = [np.column_stack((wx[s:e], wy[s:e])) for s, e in zip(res.offsets[:-1], res.offsets[1:])]
+        dA = res.area_before_fix - state.area[changed]
+        new_h = state.mass[changed] / (state.ice_density * res.area_before_fix)
         self.count += changed.size
-        self.removed += int((np.diff(offsets) - kept)[ok].sum())
+        self.over_bound += int(np.sum(np.diff(res.offsets) > p.max_vertices))
+        self.vertices_removed += int(np.diff(state.offsets)[changed].sum() - res.offsets[-1])
+        self.area_change += float(np.abs(dA).sum())
+        self.mass_moved += float((state.ice_density * state.h[changed] * np.abs(dA)).sum())
+        self.max_hausdorff = max(self.max_hausdorff, float(res.hausdorff.max()))
+        state.reshape(changed, rings, h=new_h, motion="conserve")
         return changed
 
     @floesim.hookimpl
     def floesim_summary(self, state, clock):
         k = self.key
         return {
-            f"{k}_count": (self.count, {"units": "1", "long_name": "floe simplifications (cumulative)"}),
-            f"{k}_vertices_removed": (self.removed, {"units": "1", "long_name": "vertices removed (cumulative)"}),
-            f"{k}_area_change": (self.area_change, {"units": "m2", "long_name": "sum of |area change| before the "
-                                                                               "thickness fix (cumulative)"}),
-            f"{k}_over_bound": (self.over_bound, {"units": "1", "long_name": "simplified floes left above "
-                                                                            "max_vertices by the tolerance"}),
-            f"{k}_skipped": (self.skipped, {"units": "1", "long_name": "simplifications skipped (invalid ring)"}),
+            f"{k}_count": (float(self.count), {"units": "1", "long_name": "floes simplified"}),
+            f"{k}_vertices_removed": (float(self.vertices_removed), {"units": "1", "long_name": "vertices removed"}),
+            f"{k}_refused": (float(self.refused), {
+                "units": "1", "long_name": "simplifications refused (result not a valid polygon)"}),
+            f"{k}_area_change": (self.area_change, {
+                "units": "m2", "long_name": "sum of |area change| of simplified floes before the thickness fix"}),
+            f"{k}_mass": (self.mass_moved, {
+                "units": "kg", "long_name": "mass redistributed within floes by the thickness fix"}),
+            f"{k}_over_bound": (float(self.over_bound), {
+                "units": "1", "long_name": "simplified floes left above max_vertices by max_hausdorff"}),
+            f"{k}_max_hausdorff": (self.max_hausdorff, {
+                "units": "m", "long_name": "largest Hausdorff distance (upper bound) simplified to original floe since start"}),
         }
+
