@@ -223,62 +223,83 @@ class GriddedField(VelocityField):
     time_name: str = "time"
 
     def load(self, domain, key):
-        import xarray as xr
-
-        try:
-            ds = xr.open_zarr(self.path) if str(self.path).rstrip("/").endswith(".zarr") else xr.open_dataset(self.path)
-        except (FileNotFoundError, OSError, ValueError) as err:
-            raise ConfigError(f"{key}.path: cannot open {self.path!r} ({err})") from None
-        for name in (self.u_name, self.v_name, self.x_name, self.y_name):
-            if name not in ds.variables:
-                raise ConfigError(f"{key}: variable {name!r} not in {self.path}")
-        gx = np.asarray(ds[self.x_name], dtype=float)
-        gy = np.asarray(ds[self.y_name], dtype=float)
-        for name, g in ((self.x_name, gx), (self.y_name, gy)):
-            d = np.diff(g)
-            if g.size < 2 or not np.allclose(d, d[0], rtol=1e-9):
-                raise ConfigError(f"{key}: coordinate {name!r} in {self.path} must be regular and increasing")
-        if gx[0] > domain.x0 or gx[-1] < domain.x1 or gy[0] > domain.y0 or gy[-1] < domain.y1:
-            raise ConfigError(f"{key}.path: grid of {self.path} does not cover the domain")
-        dims = (self.time_name, self.y_name, self.x_name) if self.time_name in ds[self.u_name].dims else (self.y_name, self.x_name)
-        self._u = np.ascontiguousarray(ds[self.u_name].transpose(*dims).values, dtype=float)
-        self._v = np.ascontiguousarray(ds[self.v_name].transpose(*dims).values, dtype=float)
-        if len(dims) == 2:
-            self._u, self._v = self._u[None], self._v[None]
-            self._t = np.zeros(1)
-        else:
-            self._t = np.asarray(ds[self.time_name], dtype=float)
-        if not (np.all(np.isfinite(self._u)) and np.all(np.isfinite(self._v))):
-            raise ConfigError(f"{key}.path: {self.path} has non-finite velocities")
-        self._grid = (gx[0], gx[1] - gx[0], gx.size, gy[0], gy[1] - gy[0], gy.size)
+        self._grid, self._t, (self._u, self._v) = read_grid(
+            self.path, (self.u_name, self.v_name), self.x_name, self.y_name, self.time_name, domain, key)
 
     def _fields_at(self, t):
-        k, w = self._time_weights(t)
-        if w == 0.0:
-            return self._u[k], self._v[k]
-        return (1 - w) * self._u[k] + w * self._u[k + 1], (1 - w) * self._v[k] + w * self._v[k + 1]
+        return grid_at_time(self._t, (self._u, self._v), t, self.path)
 
     def velocity(self, x, y, t):
         fu, fv = self._fields_at(t)
-        u = np.empty_like(x)
-        v = np.empty_like(x)
-        _bilinear(*self._grid, fu, x, y, u)
-        _bilinear(*self._grid, fv, x, y, v)
-        return u, v
+        return bilinear(self._grid, fu, x, y), bilinear(self._grid, fv, x, y)
 
     def kernel_args(self, t):
         fu, fv = self._fields_at(t)
         return GRID, np.array(self._grid, dtype=float), np.ascontiguousarray(fu), np.ascontiguousarray(fv)
 
-    def _time_weights(self, t):
-        times = self._t
-        if times.size == 1:
-            return 0, 0.0
-        if t < times[0] or t > times[-1]:
-            raise ConfigError(f"gridded forcing {self.path}: model time {t:g} s outside the file's "
-                              f"{times[0]:g}..{times[-1]:g} s")
-        k = min(int(np.searchsorted(times, t, side="right")) - 1, times.size - 2)
-        return k, (t - times[k]) / (times[k + 1] - times[k])
+
+def read_grid(path, names, x_name, y_name, time_name, domain, key):
+    """Read variables ``names`` on a regular ``(time,) y, x`` grid from a NetCDF or Zarr file.
+
+    Returns ``(grid, times, arrays)``: ``grid = (x0, dx, nx, y0, dy, ny)`` (m), the
+    file's times (s; ``[0]`` without a time dimension) and one ``(nt, ny, nx)``
+    float array per name.  The grid must cover the domain and hold finite
+    values; every error names ``key`` and the file.
+    """
+    import xarray as xr
+
+    try:
+        ds = xr.open_zarr(path) if str(path).rstrip("/").endswith(".zarr") else xr.open_dataset(path)
+    except (FileNotFoundError, OSError, ValueError) as err:
+        raise ConfigError(f"{key}.path: cannot open {path!r} ({err})") from None
+    for name in (*names, x_name, y_name):
+        if name not in ds.variables:
+            raise ConfigError(f"{key}: variable {name!r} not in {path}")
+    gx = np.asarray(ds[x_name], dtype=float)
+    gy = np.asarray(ds[y_name], dtype=float)
+    for name, g in ((x_name, gx), (y_name, gy)):
+        d = np.diff(g)
+        if g.size < 2 or not np.allclose(d, d[0], rtol=1e-9) or d[0] <= 0:
+            raise ConfigError(f"{key}: coordinate {name!r} in {path} must be regular and increasing")
+    if gx[0] > domain.x0 or gx[-1] < domain.x1 or gy[0] > domain.y0 or gy[-1] < domain.y1:
+        raise ConfigError(f"{key}.path: grid of {path} does not cover the domain")
+    arrays = []
+    timed = time_name in ds[names[0]].dims
+    for name in names:
+        dims = (time_name, y_name, x_name) if timed else (y_name, x_name)
+        a = np.ascontiguousarray(ds[name].transpose(*dims).values, dtype=float)
+        if not np.all(np.isfinite(a)):
+            raise ConfigError(f"{key}.path: {path} has non-finite values of {name!r}")
+        arrays.append(a if timed else a[None])
+    times = np.asarray(ds[time_name], dtype=float) if timed else np.zeros(1)
+    return (gx[0], gx[1] - gx[0], gx.size, gy[0], gy[1] - gy[0], gy.size), times, tuple(arrays)
+
+
+def grid_at_time(times, arrays, t, path):
+    """The ``(ny, nx)`` fields of ``arrays`` linearly interpolated to time ``t`` (s)."""
+    k, w = _time_weights(times, t, path)
+    if w == 0.0:
+        return tuple(a[k] for a in arrays)
+    return tuple((1 - w) * a[k] + w * a[k + 1] for a in arrays)
+
+
+def bilinear(grid, field, x, y):
+    """``field`` (``(ny, nx)`` on ``grid = (x0, dx, nx, y0, dy, ny)``) at points ``x, y`` (m)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    out = np.empty_like(x)
+    _bilinear(*grid, np.ascontiguousarray(field), x, y, out)
+    return out
+
+
+def _time_weights(times, t, path):
+    if times.size == 1:
+        return 0, 0.0
+    if t < times[0] or t > times[-1]:
+        raise ConfigError(f"gridded forcing {path}: model time {t:g} s outside the file's "
+                          f"{times[0]:g}..{times[-1]:g} s")
+    k = min(int(np.searchsorted(times, t, side="right")) - 1, times.size - 2)
+    return k, (t - times[k]) / (times[k + 1] - times[k])
 
 
 FIELD_KINDS = {
@@ -312,4 +333,4 @@ def build_field(node, key: str, domain) -> VelocityField | None:
     return field
 
 
-__all__ = ["VelocityField", "build_field", "FIELD_KINDS"] + [f.__name__ for f in FIELD_KINDS.values()]
+__all__ = ["VelocityField", "build_field", "read_grid", "grid_at_time", "bilinear", "FIELD_KINDS"] + [f.__name__ for f in FIELD_KINDS.values()]

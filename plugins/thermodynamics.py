@@ -1,0 +1,162 @@
+"""Thermodynamic thickness change: Semtner zero-layer growth and melt (paper 4.4).
+
+Per call, over the time ``Δt`` since the previous call (the first call: since
+the start of the run), each floe with its forcing at its centroid:
+
+* freezing (``T_air < T_ocean``): conductive growth through a linear
+  temperature profile, ``dh/dt = k (T_ocean − T_air) / (ρ_ice L h)``,
+  integrated exactly: ``h'² = h² + 2 k ΔT Δt / (ρ_ice L)``.  A floe therefore
+  follows Stefan's law ``h(t)² = h0² + 2 k ΔT t / (ρ_ice L)`` to round-off
+  whatever the call interval (``every``);
+* otherwise: melt by the prescribed heat flux ``F`` (W m⁻², positive = melt),
+  ``h' = h − F Δt / (ρ_ice L)``, and, with ``lateral_melt_rate`` ``w`` (m/s),
+  the polygon shrinks by ``w Δt`` normal to its edges (mitred negative
+  buffer); a polygon the shrink splits becomes several floes (each with the
+  parent's rigid-body velocity at its centroid and its spin).  The heat flux
+  acts only while the air is not freezing.
+
+Forcing (``T_air``, ``heat_flux``, ``lateral_melt_rate``) is uniform,
+a function of time or gridded (:mod:`floesim.plugins.scalar_forcing`), and is
+evaluated at the middle of the call interval: exact for constant forcing,
+second order in the interval otherwise.
+
+A floe whose thickness falls to ``h_min`` or below, or whose polygon melts
+away, is removed: it melted, so its mass is part of the thermodynamic mass
+change (not dissolved ice).  Mass and moment of inertia follow the thickness;
+velocity and spin are held, so momentum changes with the mass.  The signed
+cumulative mass change is ``/summary/thermo_mass_change`` (kg), so
+``total_mass + exported_mass (+ dissolved) − thermo_mass_change`` is constant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+
+import floesim
+from floesim.errors import ConfigError
+from floesim.plugin import Plugin
+
+from .floe_edits import reshape_floes, scale_thickness
+from .scalar_forcing import ConstantScalar, build_scalar
+
+
+def stefan_thickness(h, delta_t_air, dt, k, ice_density, latent_heat):
+    """Thickness (m) after ``dt`` (s) of Semtner zero-layer growth from ``h`` (m) under
+    ``delta_t_air = T_ocean − T_air`` (K, > 0): ``sqrt(h² + 2 k ΔT dt / (ρ L))``."""
+    return np.sqrt(h * h + 2.0 * k * delta_t_air * dt / (ice_density * latent_heat))
+
+
+class SemtnerThermodynamics(Plugin):
+    """Zero-layer growth, flux melt, optional lateral melt; ``thermo=semtner``."""
+
+    @dataclass
+    class Params:
+        T_air: Any = -20.0  # °C: number, expression of t, {times, values} or {path, variable}
+        T_ocean: float = -1.8  # °C, the ice–ocean interface (freezing point)
+        k: float = 2.14  # W m-1 K-1, ice conductivity
+        L: float = 2.93e5  # J kg-1, latent heat of freezing
+        heat_flux: Any = 0.0  # W m-2 into the ice when not freezing (positive = melt)
+        h_min: float = 0.05  # m; thinner floes have melted
+        lateral_melt_rate: Any = 0.0  # m s-1, edge retreat when not freezing
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        p = params
+        for name in ("k", "L"):
+            if not getattr(p, name) > 0:
+                raise ConfigError(f"{name}: must be positive, got {getattr(p, name)}")
+        if not (math.isfinite(p.T_ocean) and p.h_min >= 0):
+            raise ConfigError(f"h_min: must be >= 0 (and T_ocean finite), got h_min={p.h_min}, T_ocean={p.T_ocean}")
+        self.mass_change = 0.0
+        self.melted_floes = 0
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        p, d = self.params, simulation.domain
+        self.air_temperature = build_scalar(p.T_air, f"{self.key}.T_air", d)
+        self.heat_flux = build_scalar(p.heat_flux, f"{self.key}.heat_flux", d)
+        self.lateral_melt_rate = build_scalar(p.lateral_melt_rate, f"{self.key}.lateral_melt_rate", d)
+        rate = self.lateral_melt_rate
+        self.lateral = not (isinstance(rate, ConstantScalar) and rate.value(0.0) == 0.0)
+        self.last_time = simulation.clock.time
+
+    # ------------------------------------------------------------ queries
+    def freezing(self, x, y, t):
+        """Whether the air is freezing (``T_air < T_ocean``) at points ``x, y`` (m), time ``t`` (s)."""
+        return self.air_temperature.at(x, y, t) < self.params.T_ocean
+
+    # ------------------------------------------------------------ process
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        dt = clock.time - self.last_time
+        self.last_time = clock.time
+        if state.n == 0 or dt <= 0:
+            return
+        p = self.params
+        t_mid = clock.time - 0.5 * dt
+        mass_before = state.total_mass()
+        delta_t_air = p.T_ocean - self.air_temperature.at(state.x, state.y, t_mid)
+        growing = delta_t_air > 0
+        h_new = state.h.copy()
+        h_new[growing] = stefan_thickness(state.h[growing], delta_t_air[growing], dt, p.k,
+                                          state.ice_density, p.L)
+        melting = ~growing
+        if melting.any():
+            flux = self.heat_flux.at(state.x[melting], state.y[melting], t_mid)
+            h_new[melting] -= flux * dt / (state.ice_density * p.L)
+        gone = h_new <= p.h_min
+        alive = np.flatnonzero(~gone)
+        scale_thickness(state, alive, h_new[alive])
+        if self.lateral and melting.any():
+            melted_away = self._lateral_melt(state, melting & ~gone, dt, t_mid, clock.time)
+            # Parts of split floes were appended after the existing rows.
+            gone = np.pad(gone, (0, state.n - gone.size)) | melted_away
+        if gone.any():
+            self.melted_floes += int(gone.sum())
+            state.remove(gone)
+        self.mass_change += state.total_mass() - mass_before
+
+    def _lateral_melt(self, state, rows_mask, dt, t_mid, time):
+        """Shrink the polygons of ``rows_mask`` by ``w dt``; return the mask of floes melted away."""
+        rows = np.flatnonzero(rows_mask)
+        retreat = self.lateral_melt_rate.at(state.x[rows], state.y[rows], t_mid) * dt
+        act = retreat > 0
+        rows, retreat = rows[act], retreat[act]
+        gone = np.zeros(state.n, dtype=bool)
+        if rows.size == 0:
+            return gone
+        polys = np.array(state.polygons(), dtype=object)[rows]
+        shrunk = shapely.buffer(polys, -retreat, join_style="mitre")
+        parts, index = shapely.get_parts(shrunk, return_index=True)
+        keep = shapely.area(parts) > 0
+        parts, index = parts[keep], index[keep]
+        gone[rows[np.setdiff1d(np.arange(rows.size), index)]] = True
+        # The largest part keeps the floe; further parts become new floes.
+        order = np.lexsort((-shapely.area(parts), index))
+        parts, index = parts[order], index[order]
+        first = np.r_[True, index[1:] != index[:-1]]
+        reshape_floes(state, rows[index[first]], parts[first])
+        if (~first).any():
+            extra_rows = rows[index[~first]]
+            cen = shapely.get_coordinates(shapely.centroid(parts[~first]))
+            u = state.u[extra_rows] - state.omega[extra_rows] * (cen[:, 1] - state.y[extra_rows])
+            v = state.v[extra_rows] + state.omega[extra_rows] * (cen[:, 0] - state.x[extra_rows])
+            state.add(list(parts[~first]), state.h[extra_rows], u=u, v=v, omega=state.omega[extra_rows],
+                      time=time, parents=[[i] for i in state.id[extra_rows]], alpha=state.alpha[extra_rows])
+            gone = np.concatenate((gone, np.zeros(state.n - gone.size, dtype=bool)))
+        return gone
+
+    # --------------------------------------------------------------- output
+    @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        return {
+            "thermo_mass_change": (self.mass_change, {
+                "units": "kg", "long_name": "cumulative thermodynamic ice mass change (growth - melt)"}),
+            "thermo_melted_floes": (float(self.melted_floes), {
+                "units": "1", "long_name": "cumulative count of floes melted away"}),
+        }
