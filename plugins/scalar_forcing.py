@@ -88,6 +88,12 @@ class ExpressionScalar(ScalarForcing):
     def __repr__(self):
         return repr(self.text)
 
+    def __getstate__(self):  # code objects do not pickle (checkpoints): recompile on load
+        return {"text": self.text, "key": self.key}
+
+    def __setstate__(self, d):
+        self.__init__(d["text"], d["key"])
+
 
 class TableScalar(ScalarForcing):
     def __init__(self, times, values, key: str):
