@@ -1,0 +1,8 @@
+# Ridging and rafting (paper 4.3, eq. 12; Table 3): the overlap of two floes is moved onto
+# the winner's thickness; P_raft when both are at most h_c thick, else P_ridge.
+plugin: ridging
+every: 10           # steps (the paper gives no interval for ridging)
+P_ridge: 0.1
+P_raft: 0.1
+h_c: 0.25            # m
+min_area: 0.0        # m2: loser parts smaller than this dissolve (0: keep every part)

@@ -1,0 +1,226 @@
+"""Ridging and rafting: overlapping ice piles onto one of the two floes (paper 4.3, eq. 12).
+
+Per call, each overlapping pair ``(i, j)`` is an event with probability
+``P_raft`` if both floes are at most ``h_c`` thick, otherwise ``P_ridge``
+(the paper: ridging happens when at least one floe exceeds ``h_c``).  Each
+floe takes part in at most one event per call (pairs in random order; the
+plugin's own random stream, ``simulation.rng_for("ridging")``).
+
+Winner (PHYSICS.md): if exactly one floe exceeds ``h_c``, the thin floe
+loses; otherwise (both thick, and likewise both thin) mass moves from ``i``
+to ``j`` with probability ``1 / (1 + h_i / h_j)`` (the thicker floe tends to win).
+
+The event: the loser's polygon becomes ``loser − winner`` (snap-rounded
+overlay, valid); the removed area ``A_r`` (its area before minus after) and
+its volume ``h_loser A_r`` go onto the winner, spread over the winner's area:
+``h_w' = h_w + h_loser A_r / A_w``, so mass is exact.  If the difference
+splits the loser, the largest part keeps its id and the others become new
+floes (lineage parent: the loser); parts below ``min_area`` leave as
+dissolved ice (``/summary/ridging_dissolved_mass``; TODO: into the
+dissolved-ice grid field once the ``small_floes`` machinery lands); a loser
+lying wholly inside the winner moves all its mass.
+
+Momentum rule: every part of the loser keeps the loser's rigid-body motion
+(``U + ω ẑ × (X_part − X)``, ``ω``), so the removed ice carries exactly its
+own rigid-body momentum ``m_r V_r`` (``V_r`` the loser's velocity at the
+removed ice's centroid ``c_r``) and angular momentum, which go to the
+winner::
+
+    U_w' = (m_w U_w + m_r V_r) / (m_w + m_r)
+    ω_w' = [I_w ω_w + m_r (c_r − X_w) × U_l + ω_l ρ h_l (J_r + A_r (c_r − X_w)·(c_r − X_l))] / I_w'
+
+with ``J_r`` the polar moment of the removed ice about ``c_r`` and
+``I_w' = I_w h_w'/h_w``.  Linear momentum and spin + orbital angular
+momentum are then exact; the removed ice's moments are the loser's minus
+its parts' (so the bookkeeping closes exactly).  The mass moved is
+``/summary/ridging_moved_mass`` (kg, cumulative).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+import floesim
+from floesim.errors import ConfigError
+from floesim.overlap import _shapely_polygons
+from floesim.plugin import Plugin
+
+from .floe_contacts import greedy_matching, overlapping_pairs
+from .floe_edits import inherit_fields, polygon_moments, reshape_floes
+from .packing import GRID_SIZE
+from .welding import cross
+
+
+class RidgingRafting(Plugin):
+    """Move overlapping ice onto the winning floe's thickness; ``ridging=default``."""
+
+    @dataclass
+    class Params:
+        P_ridge: float = 0.1  # 1: chance per call of a pair with a floe thicker than h_c
+        P_raft: float = 0.1  # 1: chance per call of a pair of floes both at most h_c thick
+        h_c: float = 0.25  # m, critical thickness
+        min_area: float = 0.0  # m2: loser parts smaller than this dissolve
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        p = params
+        for name in ("P_ridge", "P_raft"):
+            value = getattr(p, name)
+            if not 0 <= value <= 1:
+                raise ConfigError(f"{name}: a probability in [0, 1], got {value}")
+        if not (p.h_c >= 0 and math.isfinite(p.h_c)):
+            raise ConfigError(f"h_c: must be >= 0, got {p.h_c}")
+        if not p.min_area >= 0:
+            raise ConfigError(f"min_area: must be >= 0, got {p.min_area}")
+        self.events = 0
+        self.moved_mass = 0.0
+        self.dissolved_mass = 0.0
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        self.domain = simulation.domain
+        self.rng = simulation.rng_for(self.key)
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        pi, pj, sx, sy, _ = overlapping_pairs(state, self.domain)
+        if pi.size == 0:
+            return
+        p = self.params
+        thick_i, thick_j = state.h[pi] > p.h_c, state.h[pj] > p.h_c
+        chance = np.where(thick_i | thick_j, p.P_ridge, p.P_raft)
+        cand = np.flatnonzero(self.rng.random(pi.size) < chance)
+        if cand.size == 0:
+            return
+        order = cand[self.rng.permutation(cand.size)]
+        take = np.flatnonzero(greedy_matching(order, pi, pj, state.n))
+        pi, pj, sx, sy = pi[take], pj[take], sx[take], sy[take]
+        thick_i, thick_j = thick_i[take], thick_j[take]
+        # Mass moves i -> j with probability 1 / (1 + h_i / h_j) when both are on the same side of h_c.
+        to_j = self.rng.random(pi.size) < 1.0 / (1.0 + state.h[pi] / state.h[pj])
+        to_j = np.where(thick_i != thick_j, thick_j, to_j)
+        loser = np.where(to_j, pi, pj)
+        winner = np.where(to_j, pj, pi)
+        # Winner's image as seen from the loser: j is the copy shifted by +s.
+        sign = np.where(to_j, 1.0, -1.0)
+        self.transfer(state, loser, winner, sign * sx, sign * sy, clock.time)
+
+    def transfer(self, state, loser, winner, dx, dy, time):
+        """Move the overlap of each ``loser`` with ``winner`` (translated by ``dx, dy``) onto the winner."""
+        rho = state.ice_density
+        px, py = state.world_vertices()
+        polys = _shapely_polygons(px, py, state.offsets)
+        counts = shapely.get_num_coordinates(polys[winner])
+        win_poly = shapely.transform(polys[winner], lambda c: c + np.repeat(np.column_stack((dx, dy)), counts, 0))
+        rest = shapely.difference(polys[loser], win_poly, grid_size=GRID_SIZE)
+        parts, event = shapely.get_parts(rest, return_index=True)
+        poly_part = (shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)
+        parts, event = parts[poly_part], event[poly_part]
+        p_area = shapely.area(parts)
+        # Events whose difference removed nothing (round-off contacts) are skipped whole.
+        removed_area = state.area[loser] - np.bincount(event, weights=p_area, minlength=loser.size)
+        real = removed_area > 0
+        if not real.any():
+            return
+        index = np.cumsum(real) - 1
+        loser, winner, dx, dy, removed_area = loser[real], winner[real], dx[real], dy[real], removed_area[real]
+        parts, event = parts[real[event]], index[event[real[event]]]
+        p_area, p_cx, p_cy, p_polar = polygon_moments(parts) if parts.size else (np.zeros(0),) * 4
+        big = p_area >= self.params.min_area
+        h_l = state.h[loser]
+        # Removed ice = loser minus its kept parts: area, first and second moments by difference.
+        kept_area = np.bincount(event[big], weights=p_area[big], minlength=loser.size)
+        kept_mx = np.bincount(event[big], weights=(p_area * p_cx)[big], minlength=loser.size)
+        kept_my = np.bincount(event[big], weights=(p_area * p_cy)[big], minlength=loser.size)
+        removed_area = state.area[loser] - kept_area
+        cx_r = (state.area[loser] * state.x[loser] - kept_mx) / removed_area
+        cy_r = (state.area[loser] * state.y[loser] - kept_my) / removed_area
+        # Polar moment of the removed ice about its centroid (loser's about c_r minus parts' about c_r).
+        J_l = state.inertia[loser] / (rho * h_l)
+        about_c = J_l + state.area[loser] * ((state.x[loser] - cx_r) ** 2 + (state.y[loser] - cy_r) ** 2)
+        ev_big = event[big]
+        parts_about_c = np.bincount(ev_big, weights=p_polar[big] + p_area[big] * (
+            (p_cx[big] - cx_r[ev_big]) ** 2 + (p_cy[big] - cy_r[ev_big]) ** 2), minlength=loser.size)
+        J_r = about_c - parts_about_c
+        # Dissolved parts: the small pieces carry mass out of the floe arrays.
+        small = ~big
+        dissolved_area = np.bincount(event[small], weights=p_area[small], minlength=loser.size)
+        moved_area = removed_area - dissolved_area
+        # Dissolved pieces are part of the "removed" region above; take them out of the transfer.
+        # (Their momentum leaves with them, as dissolved ice has no velocity of its own here.)
+        if small.any():
+            cx_r, cy_r, J_r = self._drop_small(state, loser, parts[small], event[small], p_area[small], p_cx[small],
+                                               p_cy[small], p_polar[small], removed_area, cx_r, cy_r, J_r)
+        m_r = rho * h_l * moved_area
+        u_l, v_l, w_l = state.u[loser], state.v[loser], state.omega[loser]
+        vr_x = u_l - w_l * (cy_r - state.y[loser])
+        vr_y = v_l + w_l * (cx_r - state.x[loser])
+        xw, yw = state.x[winner] + dx, state.y[winner] + dy
+        spin_r = (m_r * cross(cx_r - xw, cy_r - yw, u_l, v_l)
+                  + w_l * rho * h_l * (J_r + moved_area * ((cx_r - xw) * (cx_r - state.x[loser])
+                                                            + (cy_r - yw) * (cy_r - state.y[loser]))))
+        ok = moved_area > 0
+        w, m_r, vr_x, vr_y, spin_r = winner[ok], m_r[ok], vr_x[ok], vr_y[ok], spin_r[ok]
+        m_w = state.mass[w]
+        h_new = state.h[w] + rho * h_l[ok] * moved_area[ok] / (rho * state.area[w])
+        inertia_new = state.inertia[w] * h_new / state.h[w]
+        state.omega[w] = (state.inertia[w] * state.omega[w] + spin_r) / inertia_new
+        state.u[w] = (m_w * state.u[w] + m_r * vr_x) / (m_w + m_r)
+        state.v[w] = (m_w * state.v[w] + m_r * vr_y) / (m_w + m_r)
+        state.h[w] = h_new
+        state.mass[w] = m_w + m_r
+        state.inertia[w] = inertia_new
+        self.moved_mass += float(m_r.sum())
+        self.events += int(ok.sum())
+        self._reshape_losers(state, loser, parts[big], event[big], p_area[big], time)
+
+    def _drop_small(self, state, loser, parts, event, area, cx, cy, polar, removed_area, cx_r, cy_r, J_r):
+        """Take dissolving pieces out of the removed region's moments; book their mass."""
+        rho = state.ice_density
+        n = loser.size
+        a_s = np.bincount(event, weights=area, minlength=n)
+        mx_s = np.bincount(event, weights=area * cx, minlength=n)
+        my_s = np.bincount(event, weights=area * cy, minlength=n)
+        self.dissolved_mass += float(np.sum(rho * state.h[loser] * a_s))
+        a_m = removed_area - a_s
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cx_m = np.where(a_m > 0, (removed_area * cx_r - mx_s) / a_m, cx_r)
+            cy_m = np.where(a_m > 0, (removed_area * cy_r - my_s) / a_m, cy_r)
+        # Polar moment about the new centroid: shift the removed region's to c_m, subtract the pieces'.
+        J_about = J_r + removed_area * ((cx_r - cx_m) ** 2 + (cy_r - cy_m) ** 2)
+        pieces = np.bincount(event, weights=polar + area * ((cx - cx_m[event]) ** 2 + (cy - cy_m[event]) ** 2),
+                             minlength=n)
+        return cx_m, cy_m, J_about - pieces
+
+    def _reshape_losers(self, state, loser, parts, event, area, time):
+        """Loser keeps its largest part in place; further parts become new floes; no part: removed."""
+        order = np.lexsort((-area, event))
+        parts, event = parts[order], event[order]
+        first = np.r_[True, event[1:] != event[:-1]] if event.size else np.zeros(0, dtype=bool)
+        gone = np.setdiff1d(np.arange(loser.size), event)
+        extra_rows = loser[event[~first]]
+        if extra_rows.size:
+            cen = shapely.get_coordinates(shapely.centroid(parts[~first]))
+            u = state.u[extra_rows] - state.omega[extra_rows] * (cen[:, 1] - state.y[extra_rows])
+            v = state.v[extra_rows] + state.omega[extra_rows] * (cen[:, 0] - state.x[extra_rows])
+            ids = state.add(list(parts[~first]), state.h[extra_rows], u=u, v=v, omega=state.omega[extra_rows],
+                            time=time, parents=[[k] for k in state.id[extra_rows]], alpha=state.alpha[extra_rows])
+            new_rows = np.arange(state.n - ids.size, state.n)
+            inherit_fields(state, new_rows, extra_rows, extra_rows, state.mass[extra_rows], state.mass[extra_rows])
+        reshape_floes(state, loser[event[first]], parts[first])
+        if gone.size:
+            state.remove(loser[gone])
+
+    @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        return {
+            "ridging_count": (float(self.events), {"units": "1", "long_name": "cumulative count of ridging/rafting events"}),
+            "ridging_moved_mass": (self.moved_mass, {"units": "kg",
+                                                     "long_name": "cumulative mass moved by ridging/rafting"}),
+            "ridging_dissolved_mass": (self.dissolved_mass, {
+                "units": "kg", "long_name": "cumulative mass of loser parts below min_area (dissolved)"}),
+        }
