@@ -56,8 +56,8 @@ from .thermodynamics import stefan_thickness
 VELOCITIES = ("ocean", "zero")
 # Overlay precision (m).  GEOS 3.14.1's floating overlay returns grossly wrong results for
 # some nearly-coincident adjacent polygons (libgeos/geos#1344): snap-rounded overlay on a
-# 1 µm grid is robust and moves vertices by at most 0.5 µm.
-GRID_SIZE = 1e-6
+# 1 nm grid is robust and moves vertices by at most 0.5 nm (areas change by ~1e-12).
+GRID_SIZE = 1e-9
 
 
 def world_polygons_with_images(state, domain):

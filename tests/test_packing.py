@@ -11,9 +11,9 @@ from floesim.plugins.packing import cut_holes, world_polygons_with_images
 RHO, K, L = 920.0, 2.14, 2.93e5
 QUIET = ["drag=none", "collision=none", "stress_history=none", "packing=default", "packing.every=1",
          "packing.floe_area=1e7", "run.dt=10"]
-# Snap-rounded overlay (1 µm): GEOS 3.14.1's floating overlay is wrong for some adjacent
+# Snap-rounded overlay (1 nm): GEOS 3.14.1's floating overlay is wrong for some adjacent
 # polygons (libgeos/geos#1344), which would report overlaps that are not there.
-GRID = 1e-6
+GRID = 1e-9
 PERIODIC = [f"domain.{s}.type=periodic" for s in ("north", "south", "east", "west")]
 
 
