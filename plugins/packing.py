@@ -27,9 +27,9 @@ Minimum area rule: a piece smaller than ``min_area`` is not created, and
 no mass is booked for it anywhere (the ice it would have been never
 existed: new ice is created, not moved, so dropping a piece cannot break the
 mass budget); its water stays open for the next call.  The mass created is
-``/summary/packing_mass_added`` (kg, cumulative), so
+``/summary/packing_mass`` (kg, cumulative), so
 ``total_mass + exported_mass (+ dissolved) − thermo_mass_change −
-packing_mass_added`` is constant.
+packing_mass`` is constant.
 
 Cost: an interval process (paper: every 5 500 steps); shapely 2 vectorized
 operations, a Python loop over grid cells (not floes).
@@ -51,6 +51,7 @@ from floesim.plugin import Plugin
 
 from .forcing_fields import build_field
 from .scalar_forcing import build_scalar
+from .shapes import floe_polygons, translated
 from .thermodynamics import stefan_thickness
 
 VELOCITIES = ("ocean", "zero")
@@ -63,8 +64,7 @@ GRID_SIZE = 1e-9
 def world_polygons_with_images(state, domain):
     """Shapely polygons of all floes in the world frame plus their periodic images
     that reach into the domain; returns ``(polygons, source_row)``."""
-    px, py = state.world_vertices()
-    polys = _shapely_polygons(px, py, state.offsets) if state.n else np.zeros(0, dtype=object)
+    polys = floe_polygons(state)
     rows = np.arange(state.n)
     shifts = [(0.0, 0.0)]
     xs = [0.0] + ([domain.width, -domain.width] if domain.periodic_x else [])
@@ -76,7 +76,7 @@ def world_polygons_with_images(state, domain):
         near = ((cx + state.rmax > domain.x0) & (cx - state.rmax < domain.x1)
                 & (cy + state.rmax > domain.y0) & (cy - state.rmax < domain.y1))
         if near.any():
-            out.append(shapely.transform(polys[near], lambda c, sx=sx, sy=sy: c + (sx, sy)))
+            out.append(translated(polys[near], sx, sy))
             src.append(rows[near])
     return np.concatenate(out), np.concatenate(src)
 
@@ -251,7 +251,7 @@ class Packing(Plugin):
         u = v = 0.0
         if self.ocean is not None:
             u, v = self.ocean.velocity(centroid[:, 0], centroid[:, 1], clock.time)
-        ids = state.add(list(polys), h, u=u, v=v, time=clock.time)
+        ids = state.add(list(polys), h, u=u, v=v, time=clock.time, process=self.key)
         rows = np.arange(state.n - ids.size, state.n)
         self.mass_added += float(state.mass[rows].sum())
         self.floes_added += int(ids.size)
@@ -260,7 +260,7 @@ class Packing(Plugin):
     @floesim.hookimpl
     def floesim_summary(self, state, clock):
         return {
-            "packing_mass_added": (self.mass_added, {"units": "kg", "long_name": "cumulative mass of new ice floes"}),
+            "packing_mass": (self.mass_added, {"units": "kg", "long_name": "cumulative mass of new ice floes"}),
             "packing_floes_added": (float(self.floes_added), {"units": "1",
                                                               "long_name": "cumulative count of new ice floes"}),
         }

@@ -15,7 +15,7 @@ overlay, valid); the removed area ``A_r`` (its area before minus after) and
 its volume ``h_loser A_r`` go onto the winner, spread over the winner's area:
 ``h_w' = h_w + h_loser A_r / A_w``, so mass is exact.  If the difference
 splits the loser, the largest part keeps its id and the others become new
-floes (lineage parent: the loser); parts below ``min_area`` leave as
+floes (lineage parent: the loser; plugin fields by ``on_split``); parts below ``min_area`` leave as
 dissolved ice (``/summary/ridging_dissolved_mass``; TODO: into the
 dissolved-ice grid field once the ``small_floes`` machinery lands); a loser
 lying wholly inside the winner moves all its mass.
@@ -33,7 +33,7 @@ with ``J_r`` the polar moment of the removed ice about ``c_r`` and
 ``I_w' = I_w h_w'/h_w``.  Linear momentum and spin + orbital angular
 momentum are then exact; the removed ice's moments are the loser's minus
 its parts' (so the bookkeeping closes exactly).  The mass moved is
-``/summary/ridging_moved_mass`` (kg, cumulative).
+``/summary/ridging_mass`` (kg, cumulative).
 """
 
 from __future__ import annotations
@@ -46,11 +46,10 @@ import shapely
 
 import floesim
 from floesim.errors import ConfigError
-from floesim.overlap import _shapely_polygons
 from floesim.plugin import Plugin
 
 from .floe_contacts import greedy_matching, overlapping_pairs
-from .floe_edits import inherit_fields, polygon_moments, reshape_floes
+from .shapes import floe_polygons, polygon_moments, translated
 from .packing import GRID_SIZE
 from .welding import cross
 
@@ -112,10 +111,8 @@ class RidgingRafting(Plugin):
     def transfer(self, state, loser, winner, dx, dy, time):
         """Move the overlap of each ``loser`` with ``winner`` (translated by ``dx, dy``) onto the winner."""
         rho = state.ice_density
-        px, py = state.world_vertices()
-        polys = _shapely_polygons(px, py, state.offsets)
-        counts = shapely.get_num_coordinates(polys[winner])
-        win_poly = shapely.transform(polys[winner], lambda c: c + np.repeat(np.column_stack((dx, dy)), counts, 0))
+        polys = floe_polygons(state)
+        win_poly = translated(polys[winner], dx, dy)
         rest = shapely.difference(polys[loser], win_poly, grid_size=GRID_SIZE)
         parts, event = shapely.get_parts(rest, return_index=True)
         poly_part = (shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)
@@ -168,11 +165,12 @@ class RidgingRafting(Plugin):
         m_w = state.mass[w]
         h_new = state.h[w] + rho * h_l[ok] * moved_area[ok] / (rho * state.area[w])
         inertia_new = state.inertia[w] * h_new / state.h[w]
-        state.omega[w] = (state.inertia[w] * state.omega[w] + spin_r) / inertia_new
-        state.u[w] = (m_w * state.u[w] + m_r * vr_x) / (m_w + m_r)
-        state.v[w] = (m_w * state.v[w] + m_r * vr_y) / (m_w + m_r)
-        state.h[w] = h_new
-        state.mass[w] = m_w + m_r
+        omega = (state.inertia[w] * state.omega[w] + spin_r) / inertia_new
+        u = (m_w * state.u[w] + m_r * vr_x) / (m_w + m_r)
+        v = (m_w * state.v[w] + m_r * vr_y) / (m_w + m_r)
+        state.reshape(w, h=h_new, motion="hold")
+        state.u[w], state.v[w], state.omega[w] = u, v, omega
+        state.mass[w] = m_w + m_r  # exactly (reshape's rho h A agrees to round-off)
         state.inertia[w] = inertia_new
         self.moved_mass += float(m_r.sum())
         self.events += int(ok.sum())
@@ -208,10 +206,9 @@ class RidgingRafting(Plugin):
             u = state.u[extra_rows] - state.omega[extra_rows] * (cen[:, 1] - state.y[extra_rows])
             v = state.v[extra_rows] + state.omega[extra_rows] * (cen[:, 0] - state.x[extra_rows])
             ids = state.add(list(parts[~first]), state.h[extra_rows], u=u, v=v, omega=state.omega[extra_rows],
-                            time=time, parents=[[k] for k in state.id[extra_rows]], alpha=state.alpha[extra_rows])
-            new_rows = np.arange(state.n - ids.size, state.n)
-            inherit_fields(state, new_rows, extra_rows, extra_rows, state.mass[extra_rows], state.mass[extra_rows])
-        reshape_floes(state, loser[event[first]], parts[first])
+                            time=time, parents=[[k] for k in state.id[extra_rows]], alpha=state.alpha[extra_rows],
+                            process=self.key)
+        state.reshape(loser[event[first]], list(parts[first]), motion="rigid")
         if gone.size:
             state.remove(loser[gone])
 
@@ -219,7 +216,7 @@ class RidgingRafting(Plugin):
     def floesim_summary(self, state, clock):
         return {
             "ridging_count": (float(self.events), {"units": "1", "long_name": "cumulative count of ridging/rafting events"}),
-            "ridging_moved_mass": (self.moved_mass, {"units": "kg",
+            "ridging_mass": (self.moved_mass, {"units": "kg",
                                                      "long_name": "cumulative mass moved by ridging/rafting"}),
             "ridging_dissolved_mass": (self.dissolved_mass, {
                 "units": "kg", "long_name": "cumulative mass of loser parts below min_area (dissolved)"}),

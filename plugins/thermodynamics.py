@@ -41,7 +41,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 
-from .floe_edits import reshape_floes, scale_thickness
+from .shapes import floe_polygons
 from .scalar_forcing import ConstantScalar, build_scalar
 
 
@@ -111,7 +111,7 @@ class SemtnerThermodynamics(Plugin):
             h_new[melting] -= flux * dt / (state.ice_density * p.L)
         gone = h_new <= p.h_min
         alive = np.flatnonzero(~gone)
-        scale_thickness(state, alive, h_new[alive])
+        state.reshape(alive, h=h_new[alive], motion="hold")
         if self.lateral and melting.any():
             melted_away = self._lateral_melt(state, melting & ~gone, dt, t_mid, clock.time)
             # Parts of split floes were appended after the existing rows.
@@ -130,7 +130,7 @@ class SemtnerThermodynamics(Plugin):
         gone = np.zeros(state.n, dtype=bool)
         if rows.size == 0:
             return gone
-        polys = np.array(state.polygons(), dtype=object)[rows]
+        polys = floe_polygons(state)[rows]
         shrunk = shapely.buffer(polys, -retreat, join_style="mitre")
         parts, index = shapely.get_parts(shrunk, return_index=True)
         keep = shapely.area(parts) > 0
@@ -140,14 +140,15 @@ class SemtnerThermodynamics(Plugin):
         order = np.lexsort((-shapely.area(parts), index))
         parts, index = parts[order], index[order]
         first = np.r_[True, index[1:] != index[:-1]]
-        reshape_floes(state, rows[index[first]], parts[first])
+        state.reshape(rows[index[first]], list(parts[first]), motion="rigid")
         if (~first).any():
             extra_rows = rows[index[~first]]
             cen = shapely.get_coordinates(shapely.centroid(parts[~first]))
             u = state.u[extra_rows] - state.omega[extra_rows] * (cen[:, 1] - state.y[extra_rows])
             v = state.v[extra_rows] + state.omega[extra_rows] * (cen[:, 0] - state.x[extra_rows])
             state.add(list(parts[~first]), state.h[extra_rows], u=u, v=v, omega=state.omega[extra_rows],
-                      time=time, parents=[[i] for i in state.id[extra_rows]], alpha=state.alpha[extra_rows])
+                      time=time, parents=[[i] for i in state.id[extra_rows]], alpha=state.alpha[extra_rows],
+                      process=self.key)
             gone = np.concatenate((gone, np.zeros(state.n - gone.size, dtype=bool)))
         return gone
 

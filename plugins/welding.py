@@ -25,8 +25,8 @@ the lineage) with
   thickness of the welded floe redistributes the mass, so the change is
   computed, not assumed negative): the cumulative change is
   ``/summary/welding_kinetic_energy_change`` (J);
-* plugin fields by the merge rule of :mod:`floesim.plugins.floe_edits`
-  (stresses mass-weighted, AB2 history restarted).
+* plugin fields by their ``FieldSpec.on_merge`` rule (stresses mass-weighted,
+  AB2 history restarted); lineage process ``welding``.
 
 Unions with holes (two C shapes closing a ring of water) are refused: no weld,
 counted in ``/summary/welding_refused_holes``.  Filling the hole would create
@@ -43,11 +43,10 @@ import shapely
 
 import floesim
 from floesim.errors import ConfigError
-from floesim.overlap import _shapely_polygons
 from floesim.plugin import Plugin
 
 from .floe_contacts import greedy_matching, overlapping_pairs
-from .floe_edits import inherit_fields, polygon_moments
+from .shapes import floe_polygons, polygon_moments, translated
 from .packing import GRID_SIZE
 
 WHEN = ("freezing", "always")
@@ -76,6 +75,7 @@ class Welding(Plugin):
         if not p.max_area > 0:
             raise ConfigError(f"max_area: must be positive, got {p.max_area}")
         self.welds = 0
+        self.welded_mass = 0.0
         self.refused_holes = 0
         self.kinetic_energy_change = 0.0
 
@@ -112,10 +112,8 @@ class Welding(Plugin):
 
     def weld(self, state, i, j, shift_x, shift_y, time):
         """Weld floe rows ``i`` with rows ``j`` (translated by the shifts); each row at most once."""
-        px, py = state.world_vertices()
-        polys = _shapely_polygons(px, py, state.offsets)
-        pj_shifted = shapely.transform(polys[j], lambda c: c + np.repeat(np.column_stack((shift_x, shift_y)),
-                                                                          shapely.get_num_coordinates(polys[j]), 0))
+        polys = floe_polygons(state)
+        pj_shifted = translated(polys[j], shift_x, shift_y)
         union = shapely.union(polys[i], pj_shifted, grid_size=GRID_SIZE)
         single = (shapely.get_type_id(union) == 3) & (shapely.get_num_interior_rings(union) == 0)
         self.refused_holes += int(((shapely.get_type_id(union) == 3) & ~single).sum())
@@ -138,21 +136,22 @@ class Welding(Plugin):
         energy_before = 0.5 * np.sum(m_i * (state.u[i] ** 2 + state.v[i] ** 2) + state.inertia[i] * state.omega[i] ** 2
                                      + m_j * (state.u[j] ** 2 + state.v[j] ** 2) + state.inertia[j] * state.omega[j] ** 2)
         ids = state.add(list(union), h, u=u, v=v, omega=omega, time=time,
-                        parents=[[a, b] for a, b in zip(state.id[i], state.id[j])])
+                        parents=[[a, b] for a, b in zip(state.id[i], state.id[j])], process=self.key)
         new_rows = np.arange(state.n - ids.size, state.n)
         # The polygon's own moments (state.add) and ours agree; keep the inertia used for omega.
         state.inertia[new_rows] = inertia
         state.mass[new_rows] = mass
-        inherit_fields(state, new_rows, i, j, m_i, m_j)
         energy_after = 0.5 * np.sum(mass * (u * u + v * v) + inertia * omega * omega)
         self.kinetic_energy_change += float(energy_after - energy_before)
         self.welds += int(i.size)
+        self.welded_mass += float(mass.sum())
         state.remove(np.concatenate((i, j)))
 
     @floesim.hookimpl
     def floesim_summary(self, state, clock):
         return {
             "welding_count": (float(self.welds), {"units": "1", "long_name": "cumulative count of welds"}),
+            "welding_mass": (self.welded_mass, {"units": "kg", "long_name": "cumulative mass of floes made by welding"}),
             "welding_refused_holes": (float(self.refused_holes), {
                 "units": "1", "long_name": "cumulative count of welds refused because the union had a hole"}),
             "welding_kinetic_energy_change": (self.kinetic_energy_change, {

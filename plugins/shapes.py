@@ -1,0 +1,53 @@
+"""Shapely polygons <-> floesim's flat vertex layout, for the interval processes.
+
+Floe edits themselves go through the core (:meth:`FloeState.add` with
+``parents=``, :meth:`FloeState.reshape`); this module only converts shapes
+and measures them with the same kernel the core uses
+(:func:`floesim.geometry.polygon_properties`), so a process's bookkeeping and
+the state's agree to the last bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+from floesim.geometry import polygon_properties
+from floesim.overlap import _shapely_polygons
+
+
+def floe_polygons(state):
+    """All floes as an array of shapely polygons in the world frame (vectorized)."""
+    if state.n == 0:
+        return np.zeros(0, dtype=object)
+    px, py = state.world_vertices()
+    return _shapely_polygons(px, py, state.offsets)
+
+
+def translated(polygons, dx, dy):
+    """Copies of ``polygons`` moved by per-polygon offsets ``dx, dy`` (m)."""
+    counts = shapely.get_num_coordinates(polygons)
+    shift = np.repeat(np.column_stack((np.broadcast_to(dx, counts.shape), np.broadcast_to(dy, counts.shape))),
+                      counts, axis=0)
+    return shapely.transform(polygons, lambda c: c + shift)
+
+
+def rings_of(polygons):
+    """Exterior rings of single shapely polygons as flat CCW ``(x, y, offsets)`` (not closed)."""
+    polygons = shapely.orient_polygons(np.asarray(polygons, dtype=object))
+    rings = shapely.get_exterior_ring(polygons)
+    counts = shapely.get_num_coordinates(rings) - 1
+    xy = shapely.get_coordinates(rings)
+    keep = np.ones(xy.shape[0], dtype=bool)
+    keep[np.cumsum(counts + 1) - 1] = False  # the closing vertex of each ring
+    xy = xy[keep]
+    offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    return np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), offsets
+
+
+def polygon_moments(polygons):
+    """Area (m²), centroid (m) and polar moment about the centroid (m⁴) of single polygons."""
+    if len(polygons) == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)
+    x, y, off = rings_of(polygons)
+    return polygon_properties(x, y, off)
