@@ -15,10 +15,12 @@ overlay, valid); the removed area ``A_r`` (its area before minus after) and
 its volume ``h_loser A_r`` go onto the winner, spread over the winner's area:
 ``h_w' = h_w + h_loser A_r / A_w``, so mass is exact.  If the difference
 splits the loser, the largest part keeps its id and the others become new
-floes (lineage parent: the loser; plugin fields by ``on_split``); parts below ``min_area`` leave as
-dissolved ice (``/summary/ridging_dissolved_mass``; TODO: into the
-dissolved-ice grid field once the ``small_floes`` machinery lands); a loser
-lying wholly inside the winner moves all its mass.
+floes (lineage parent: the loser; plugin fields by ``on_split``).  Parts
+below ``min_area`` are rubble on the ridge: they go onto the winner with
+the overlap (so mass and momentum stay exact and no ice leaves the floe
+arrays; with ``min_area: 0`` every part stays a floe and the ``small_floes``
+process, when on, dissolves the small ones by its own rule).  A loser lying
+wholly inside the winner moves all its mass.
 
 Momentum rule: every part of the loser keeps the loser's rigid-body motion
 (``U + ω ẑ × (X_part − X)``, ``ω``), so the removed ice carries exactly its
@@ -62,7 +64,7 @@ class RidgingRafting(Plugin):
         P_ridge: float = 0.1  # 1: chance per call of a pair with a floe thicker than h_c
         P_raft: float = 0.1  # 1: chance per call of a pair of floes both at most h_c thick
         h_c: float = 0.25  # m, critical thickness
-        min_area: float = 0.0  # m2: loser parts smaller than this dissolve
+        min_area: float = 0.0  # m2: loser parts smaller than this go onto the winner (rubble)
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
@@ -77,7 +79,6 @@ class RidgingRafting(Plugin):
             raise ConfigError(f"min_area: must be >= 0, got {p.min_area}")
         self.events = 0
         self.moved_mass = 0.0
-        self.dissolved_mass = 0.0
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -143,15 +144,8 @@ class RidgingRafting(Plugin):
         parts_about_c = np.bincount(ev_big, weights=p_polar[big] + p_area[big] * (
             (p_cx[big] - cx_r[ev_big]) ** 2 + (p_cy[big] - cy_r[ev_big]) ** 2), minlength=loser.size)
         J_r = about_c - parts_about_c
-        # Dissolved parts: the small pieces carry mass out of the floe arrays.
-        small = ~big
-        dissolved_area = np.bincount(event[small], weights=p_area[small], minlength=loser.size)
-        moved_area = removed_area - dissolved_area
-        # Dissolved pieces are part of the "removed" region above; take them out of the transfer.
-        # (Their momentum leaves with them, as dissolved ice has no velocity of its own here.)
-        if small.any():
-            cx_r, cy_r, J_r = self._drop_small(state, loser, parts[small], event[small], p_area[small], p_cx[small],
-                                               p_cy[small], p_polar[small], removed_area, cx_r, cy_r, J_r)
+        # Parts below min_area are rubble on the ridge: they go with the removed ice.
+        moved_area = removed_area
         m_r = rho * h_l * moved_area
         u_l, v_l, w_l = state.u[loser], state.v[loser], state.omega[loser]
         vr_x = u_l - w_l * (cy_r - state.y[loser])
@@ -175,24 +169,6 @@ class RidgingRafting(Plugin):
         self.moved_mass += float(m_r.sum())
         self.events += int(ok.sum())
         self._reshape_losers(state, loser, parts[big], event[big], p_area[big], time)
-
-    def _drop_small(self, state, loser, parts, event, area, cx, cy, polar, removed_area, cx_r, cy_r, J_r):
-        """Take dissolving pieces out of the removed region's moments; book their mass."""
-        rho = state.ice_density
-        n = loser.size
-        a_s = np.bincount(event, weights=area, minlength=n)
-        mx_s = np.bincount(event, weights=area * cx, minlength=n)
-        my_s = np.bincount(event, weights=area * cy, minlength=n)
-        self.dissolved_mass += float(np.sum(rho * state.h[loser] * a_s))
-        a_m = removed_area - a_s
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cx_m = np.where(a_m > 0, (removed_area * cx_r - mx_s) / a_m, cx_r)
-            cy_m = np.where(a_m > 0, (removed_area * cy_r - my_s) / a_m, cy_r)
-        # Polar moment about the new centroid: shift the removed region's to c_m, subtract the pieces'.
-        J_about = J_r + removed_area * ((cx_r - cx_m) ** 2 + (cy_r - cy_m) ** 2)
-        pieces = np.bincount(event, weights=polar + area * ((cx - cx_m[event]) ** 2 + (cy - cy_m[event]) ** 2),
-                             minlength=n)
-        return cx_m, cy_m, J_about - pieces
 
     def _reshape_losers(self, state, loser, parts, event, area, time):
         """Loser keeps its largest part in place; further parts become new floes; no part: removed."""
@@ -218,6 +194,4 @@ class RidgingRafting(Plugin):
             "ridging_count": (float(self.events), {"units": "1", "long_name": "cumulative count of ridging/rafting events"}),
             "ridging_mass": (self.moved_mass, {"units": "kg",
                                                      "long_name": "cumulative mass moved by ridging/rafting"}),
-            "ridging_dissolved_mass": (self.dissolved_mass, {
-                "units": "kg", "long_name": "cumulative mass of loser parts below min_area (dissolved)"}),
         }

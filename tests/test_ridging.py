@@ -73,14 +73,18 @@ def test_a_loser_inside_the_winner_moves_all_its_mass():
     assert_conserved(before, budgets(sim.state))
 
 
-def test_parts_below_min_area_dissolve_and_are_booked():
+def test_parts_below_min_area_go_onto_the_winner():
     bar = np.array([[-3000, -200], [600, -200], [600, 200], [-3000, 200]], dtype=float)
-    sim, ridge = ridging_sim([bar, square(0, 0, 1000)], ["ridging.min_area=1e5"], h=[0.2, 0.6])
-    m0 = sim.state.total_mass()
+    sim, ridge = ridging_sim([bar, square(0, 0, 1000)], ["ridging.min_area=1e5"], h=[0.2, 0.6], v=[0.1, 0.0],
+                             omega=[3e-4, 0.0])
+    before = budgets(sim.state)
     ridge.floesim_process(state=sim.state, clock=sim.clock)
-    assert sim.state.n == 2  # the 100 m x 400 m tip east of the plate dissolved
-    assert np.isclose(ridge.dissolved_mass, 920 * 0.2 * 100 * 400, rtol=1e-9)
-    assert abs(sim.state.total_mass() + ridge.dissolved_mass - m0) <= 1e-12 * m0
+    s = sim.state
+    assert s.n == 2  # the 100 m x 400 m tip east of the plate went with the overlap
+    plate = s.row_of(1)[0]
+    assert np.isclose(s.h[plate], 0.6 + 0.2 * (1000 + 100) * 400 / 1e6, rtol=1e-9)
+    assert np.isclose(s.area[s.row_of(0)[0]], 2500 * 400, rtol=1e-9)
+    assert_conserved(before, budgets(s))
 
 
 def test_winner_probability_follows_eq12():
@@ -111,4 +115,4 @@ def test_thickness_distribution_of_a_compressed_packed_box_widens():
     h = sim.state.h
     assert h.std() > 1e-3 and h.max() > 0.505 and h.min() >= 0.5
     assert h.std() > 0.2 * (np.average(h, weights=sim.state.area) - 0.5)
-    assert abs(sim.state.total_mass() + ridge.dissolved_mass - m0) <= 1e-12 * m0
+    assert abs(sim.state.total_mass() - m0) <= 1e-12 * m0
