@@ -40,12 +40,13 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, call_times, machine_description, machine_line, write_json  # noqa: E402
 
 
-def packed_simulation(n, seed=0, ocean="uniform"):
+def packed_simulation(n, seed=0, ocean="uniform", extra=()):
     side = np.sqrt(n / 0.9 * 4e6)
     currents = ["ocean=gyres"] if ocean == "gyres" else ["ocean=uniform", "ocean.u=0.1", "ocean.v=-0.05"]
     cfg = floesim.compose([
         "floes.count=0", "domain.x0=0", f"domain.x1={side}", "domain.y0=0", f"domain.y1={side}",
         *currents, "atmos=westerly", "run.dt=2", f"run.seed={seed}", "grid=none", "stress_history=exponential",
+        *extra,
     ])
     from floesim.domain import Domain
 

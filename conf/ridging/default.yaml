@@ -5,4 +5,4 @@ every: 10           # steps (the paper gives no interval for ridging)
 P_ridge: 0.1
 P_raft: 0.1
 h_c: 0.25            # m
-min_area: 0.0        # m2: loser parts smaller than this go onto the winner as rubble (0: keep every part)
+min_area: 1.0e5      # m2: loser parts smaller than this go onto the winner as rubble (slivers would need a tiny dt)
