@@ -8,7 +8,7 @@ clipped to the current domain):
    ``1 − open / cell area`` (exact);
 2. a cell below its ``target`` concentration (a scalar or an ``ny × nx``
    list of lists, row 0 the southern row) is filled: ``max(1, round(open /
-   floe_area))`` points are drawn uniformly in its open water (the plugin's
+   floe_area))`` points are drawn uniformly in its open water (by triangles) (the plugin's
    own random stream, ``simulation.rng_for("packing")``: the same seed gives
    the same floes), their Voronoi cells are clipped to the open water (so
    they overlap no floe, coast or each other), parts with holes are cut
@@ -208,18 +208,19 @@ class Packing(Plugin):
         return parts[chosen]
 
     def _points_in(self, water, n_points):
-        """``n_points`` uniform random points in a polygonal region (rejection from its bounding box)."""
-        x0, y0, x1, y1 = water.bounds
-        fraction = water.area / max((x1 - x0) * (y1 - y0), 1e-300)
-        shapely.prepare(water)
-        got = np.zeros((0, 2))
-        for _ in range(100):
-            m = int(np.ceil(1.5 * (n_points - got.shape[0]) / fraction)) + 8
-            xy = np.column_stack((self.rng.uniform(x0, x1, m), self.rng.uniform(y0, y1, m)))
-            got = np.concatenate((got, xy[shapely.contains_xy(water, xy[:, 0], xy[:, 1])]))
-            if got.shape[0] >= n_points:
-                return got[:n_points]
-        return got
+        """``n_points`` uniform random points in a polygonal region: a constrained Delaunay
+        triangulation, triangles drawn by area, uniform barycentric points (no rejection, so
+        thin open water between floes costs no more than a square of it)."""
+        tris = shapely.get_parts(shapely.constrained_delaunay_triangles(water))
+        area = shapely.area(tris)
+        if tris.size == 0 or not area.sum() > 0:
+            return np.zeros((0, 2))
+        corners = shapely.get_coordinates(shapely.get_exterior_ring(tris)).reshape(-1, 4, 2)[:, :3]
+        pick = self.rng.choice(tris.size, size=n_points, p=area / area.sum())
+        r1, r2 = self.rng.random(n_points), self.rng.random(n_points)
+        s = np.sqrt(r1)[:, None]
+        a, b, c = corners[pick, 0], corners[pick, 1], corners[pick, 2]
+        return (1 - s) * a + s * (1 - r2[:, None]) * b + s * r2[:, None] * c
 
     # ------------------------------------------------------------ process
     @floesim.hookimpl

@@ -24,9 +24,14 @@ def test_every_scene_runs(scene):
     assert sim.state.n > 0 and np.all(np.isfinite(sim.state.x))
 
 
+# Options that need another process to run (welding while freezing needs thermodynamics).
+COMPANIONS = {("welding", "default"): ["thermo=semtner"]}
+
+
 @pytest.mark.parametrize("group, option", OPTIONS)
 def test_every_group_option_runs(group, option):
-    sim = floesim.Simulation(floesim.compose([f"{group}={option}", "floes.count=20"]), output=False)
+    overrides = [f"{group}={option}", "floes.count=20", *COMPANIONS.get((group, option), [])]
+    sim = floesim.Simulation(floesim.compose(overrides), output=False)
     sim.run(3, progress=False)
     assert np.all(np.isfinite(sim.state.u))
 

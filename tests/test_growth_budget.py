@@ -45,3 +45,26 @@ def test_budget_closes_with_all_four_processes(tmp_path):
     budget = (s.total_mass + s.exported_mass - s.thermo_mass_change - s.packing_mass)
     assert float(s.packing_mass[-1]) > 0 and float(np.abs(s.thermo_mass_change).max()) > 0
     assert float(np.abs(budget - budget[0]).max()) <= 1e-12 * float(budget.max())
+
+
+def test_checkpoint_restart_with_growth_processes_is_bit_for_bit(tmp_path):
+    over = ["scene=compression", "floes.count=40", "floes.concentration=0.85", "thermo=semtner", "thermo.every=3",
+            "thermo.T_air='-10 - 5 * cos(t / 500)'", "packing=default", "packing.every=10", "packing.target=1.0",
+            "packing.h=0.3", "packing.nx=3", "packing.ny=3", "welding=default", "welding.every=4",
+            "welding.P_heat=300", "ridging=default", "ridging.every=3", "ridging.P_ridge=0.5",
+            "domain.north.velocity=1.0", "domain.south.velocity=1.0"]
+    straight = floesim.Simulation(floesim.compose(over), output=False)
+    straight.run(40, progress=False)
+    first = floesim.Simulation(floesim.compose(over), output=False)
+    first.run(23, progress=False)
+    first.checkpoint(tmp_path / "ckpt.pkl")
+    resumed = floesim.Simulation.restore(tmp_path / "ckpt.pkl", output=False)
+    resumed.run(17, progress=False)
+    assert np.array_equal(straight.state.id, resumed.state.id)
+    for name in ("x", "y", "u", "v", "omega", "h", "area"):
+        assert np.array_equal(straight.state[name], resumed.state[name]), name
+    counts = {p.key: (getattr(p, "welds", 0), getattr(p, "events", 0), getattr(p, "floes_added", 0))
+              for p in straight.plugins}
+    assert counts == {p.key: (getattr(p, "welds", 0), getattr(p, "events", 0), getattr(p, "floes_added", 0))
+                      for p in resumed.plugins}
+    assert counts["welding"][0] > 0 and counts["ridging"][1] > 0 and counts["packing"][2] > 0
