@@ -51,14 +51,10 @@ from floesim.plugin import Plugin
 
 from .forcing_fields import build_field
 from .scalar_forcing import build_scalar
-from .shapes import floe_polygons, translated
+from .shapes import GRID_SIZE, floe_polygons, translated
 from .thermodynamics import stefan_thickness
 
 VELOCITIES = ("ocean", "zero")
-# Overlay precision (m).  GEOS 3.14.1's floating overlay returns grossly wrong results for
-# some nearly-coincident adjacent polygons (libgeos/geos#1344): snap-rounded overlay on a
-# 1 nm grid is robust and moves vertices by at most 0.5 nm (areas change by ~1e-12).
-GRID_SIZE = 1e-9
 
 
 def world_polygons_with_images(state, domain):

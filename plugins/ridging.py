@@ -10,8 +10,8 @@ Winner (PHYSICS.md): if exactly one floe exceeds ``h_c``, the thin floe
 loses; otherwise (both thick, and likewise both thin) mass moves from ``i``
 to ``j`` with probability ``1 / (1 + h_i / h_j)`` (the thicker floe tends to win).
 
-The event: the loser's polygon becomes ``loser − winner`` (snap-rounded
-overlay, valid); the removed area ``A_r`` (its area before minus after) and
+The event: the loser's polygon becomes ``loser − winner`` (GEOS overlay,
+checked against the overlap kernel's area, snap-rounded where GEOS errs); the removed area ``A_r`` (its area before minus after) and
 its volume ``h_loser A_r`` go onto the winner, spread over the winner's area:
 ``h_w' = h_w + h_loser A_r / A_w``, so mass is exact.  If the difference
 splits the loser, the largest part keeps its id and the others become new
@@ -51,8 +51,7 @@ from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 
 from .floe_contacts import greedy_matching, overlapping_pairs
-from .shapes import floe_polygons, polygon_moments, translated
-from .packing import GRID_SIZE
+from .shapes import checked_overlay, floe_polygons, polygon_moments, translated
 from .welding import cross
 
 
@@ -87,7 +86,7 @@ class RidgingRafting(Plugin):
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
-        pi, pj, sx, sy, _ = overlapping_pairs(state, self.domain)
+        pi, pj, sx, sy, overlap = overlapping_pairs(state, self.domain)
         if pi.size == 0:
             return
         p = self.params
@@ -98,7 +97,7 @@ class RidgingRafting(Plugin):
             return
         order = cand[self.rng.permutation(cand.size)]
         take = np.flatnonzero(greedy_matching(order, pi, pj, state.n))
-        pi, pj, sx, sy = pi[take], pj[take], sx[take], sy[take]
+        pi, pj, sx, sy, overlap = pi[take], pj[take], sx[take], sy[take], overlap[take]
         thick_i, thick_j = thick_i[take], thick_j[take]
         # Mass moves i -> j with probability 1 / (1 + h_i / h_j) when both are on the same side of h_c.
         to_j = self.rng.random(pi.size) < 1.0 / (1.0 + state.h[pi] / state.h[pj])
@@ -107,14 +106,15 @@ class RidgingRafting(Plugin):
         winner = np.where(to_j, pj, pi)
         # Winner's image as seen from the loser: j is the copy shifted by +s.
         sign = np.where(to_j, 1.0, -1.0)
-        self.transfer(state, loser, winner, sign * sx, sign * sy, clock.time)
+        self.transfer(state, loser, winner, sign * sx, sign * sy, overlap, clock.time)
 
-    def transfer(self, state, loser, winner, dx, dy, time):
-        """Move the overlap of each ``loser`` with ``winner`` (translated by ``dx, dy``) onto the winner."""
+    def transfer(self, state, loser, winner, dx, dy, overlap, time):
+        """Move the overlap of each ``loser`` with ``winner`` (translated by ``dx, dy``; ``overlap``
+        the overlap areas, m²) onto the winner."""
         rho = state.ice_density
         polys = floe_polygons(state)
         win_poly = translated(polys[winner], dx, dy)
-        rest = shapely.difference(polys[loser], win_poly, grid_size=GRID_SIZE)
+        rest = checked_overlay(shapely.difference, polys[loser], win_poly, state.area[loser] - overlap)
         parts, event = shapely.get_parts(rest, return_index=True)
         poly_part = (shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)
         parts, event = parts[poly_part], event[poly_part]

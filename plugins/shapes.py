@@ -15,6 +15,12 @@ import shapely
 from floesim.geometry import polygon_properties
 from floesim.overlap import _shapely_polygons
 
+# Overlay precision (m) of the fallback.  GEOS 3.14.1's floating overlay returns grossly
+# wrong results for some adjacent polygons with nearly coincident vertices
+# (libgeos/geos#1344; seen on packing pieces): snap-rounded overlay on a 1 nm grid is
+# robust, moves vertices by at most 0.5 nm, and costs ~2.5x the floating overlay.
+GRID_SIZE = 1e-9
+
 
 def floe_polygons(state):
     """All floes as an array of shapely polygons in the world frame (vectorized)."""
@@ -51,3 +57,19 @@ def polygon_moments(polygons):
         return np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)
     x, y, off = rings_of(polygons)
     return polygon_properties(x, y, off)
+
+
+def checked_overlay(operation, a, b, expected_area, rel_tol=1e-6):
+    """``operation(a, b)`` (a vectorized shapely set operation), with every result whose
+    area misses ``expected_area`` (m², known independently, e.g. from the overlap kernel)
+    by more than ``rel_tol`` of the inputs' areas recomputed by snap-rounded overlay.
+
+    Fast floating overlay where GEOS gets it right, the robust one where it does not.
+    """
+    out = operation(a, b)
+    scale = shapely.area(a) + shapely.area(b)
+    bad = ~(np.abs(shapely.area(out) - expected_area) <= rel_tol * scale)
+    if bad.any():
+        out = out.copy()
+        out[bad] = operation(a[bad], b[bad], grid_size=GRID_SIZE)
+    return out

@@ -46,8 +46,7 @@ from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 
 from .floe_contacts import greedy_matching, overlapping_pairs
-from .shapes import floe_polygons, polygon_moments, translated
-from .packing import GRID_SIZE
+from .shapes import checked_overlay, floe_polygons, polygon_moments, translated
 
 WHEN = ("freezing", "always")
 
@@ -108,13 +107,14 @@ class Welding(Plugin):
             return
         order = cand[self.rng.permutation(cand.size)]
         take = np.flatnonzero(greedy_matching(order, pi, pj, state.n))
-        self.weld(state, pi[take], pj[take], sx[take], sy[take], clock.time)
+        self.weld(state, pi[take], pj[take], sx[take], sy[take], overlap[take], clock.time)
 
-    def weld(self, state, i, j, shift_x, shift_y, time):
-        """Weld floe rows ``i`` with rows ``j`` (translated by the shifts); each row at most once."""
+    def weld(self, state, i, j, shift_x, shift_y, overlap, time):
+        """Weld floe rows ``i`` with rows ``j`` (translated by the shifts; ``overlap`` their
+        overlap areas, m²); each row at most once."""
         polys = floe_polygons(state)
         pj_shifted = translated(polys[j], shift_x, shift_y)
-        union = shapely.union(polys[i], pj_shifted, grid_size=GRID_SIZE)
+        union = checked_overlay(shapely.union, polys[i], pj_shifted, state.area[i] + state.area[j] - overlap)
         single = (shapely.get_type_id(union) == 3) & (shapely.get_num_interior_rings(union) == 0)
         self.refused_holes += int(((shapely.get_type_id(union) == 3) & ~single).sum())
         i, j, union = i[single], j[single], union[single]

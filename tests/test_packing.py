@@ -133,3 +133,23 @@ def test_cut_holes_keeps_the_area_and_leaves_no_hole():
     assert all(len(p.interiors) == 0 and p.is_valid for p in parts)
     assert np.isclose(sum(p.area for p in parts), holed.area, rtol=1e-12)
     assert shapely.union_all(parts).symmetric_difference(holed).area < 1e-9
+
+
+def test_checked_overlay_recovers_from_the_geos_overlay_bug():
+    """Two adjacent packing pieces (shared edge, end vertices 2e-13 m apart) on which GEOS 3.14.1's
+    floating overlay returns a 29 km² intersection (libgeos/geos#1344); the checked overlay,
+    told the true overlap (0), falls back to snap-rounding and gets it right."""
+    from floesim.plugins.shapes import checked_overlay
+
+    a = shapely.from_wkt("POLYGON ((29964.862450112563 -4411.656401586127, 25000 -1041.2378876089224, "
+                         "25000 -10895.075511136747, 29716.572046592293 -11791.451538261457, 30446.64594240744 "
+                         "-10683.34037011044, 31822.474529376363 -7601.353792700723, 29964.862450112563 "
+                         "-4411.656401586127))")
+    b = shapely.from_wkt("POLYGON ((33483.731163069606 -3043.139765605857, 35267.22090314688 0, 25000 0, "
+                         "25000 -1041.2378876089222, 29964.862450112563 -4411.656401586127, 31832.105821226058 "
+                         "-3860.6575825041873, 33483.731163069606 -3043.139765605857))")
+    A, B = np.array([a]), np.array([b])
+    union = checked_overlay(shapely.union, A, B, np.array([a.area + b.area]))
+    assert abs(union[0].area - a.area - b.area) < 1e-12 * (a.area + b.area)
+    rest = checked_overlay(shapely.difference, A, B, np.array([a.area]))
+    assert abs(rest[0].area - a.area) < 1e-12 * a.area
