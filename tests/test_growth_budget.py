@@ -45,6 +45,9 @@ def test_budget_closes_with_all_four_processes(tmp_path):
     budget = (s.total_mass + s.exported_mass - s.thermo_mass_change - s.packing_mass)
     assert float(s.packing_mass[-1]) > 0 and float(np.abs(s.thermo_mass_change).max()) > 0
     assert float(np.abs(budget - budget[0]).max()) <= 1e-12 * float(budget.max())
+    lineage = floesim.open_output(sim.output_path)["lineage"].to_dataset()
+    assert {str(p) for p in lineage.process.values} <= {"welding", "ridging", "thermo"}
+    assert lineage.child.size > 0
 
 
 def test_checkpoint_restart_with_growth_processes_is_bit_for_bit(tmp_path):
