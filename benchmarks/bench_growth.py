@@ -16,7 +16,8 @@ settled for a few steps.
    the paper's winter intervals (Table 3: thermo every step, welding every
    25, ridging every 10 (no interval in the paper), packing every 5 500 —
    never due in a short run, so its per-call cost / 5 500 is added as its
-   amortized share) against the same scene with contacts alone.
+   amortized share) against the same scene with contacts alone; the two
+   runs' steps are interleaved in chunks so that load changes hit both.
 
 Timings on a shared machine are noisy (other jobs load the cores): compare
 runs made under the same load; the load average is in the JSON.  Single thread.
@@ -85,14 +86,22 @@ def per_call(n, repeats):
     return out
 
 
-def step_time(n, steps, extra):
-    sim = packed_simulation(n, extra=extra)
-    for _ in range(3):
-        sim.step()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    return (time.perf_counter() - t0) / steps
+def step_times(n, steps, variants, chunks=10):
+    """Mean step time (s) of each scene variant, the variants' steps interleaved in
+    ``chunks`` rounds so that a change of machine load hits them alike."""
+    sims = [packed_simulation(n, extra=extra) for extra in variants]
+    for sim in sims:
+        for _ in range(3):
+            sim.step()
+    total = np.zeros(len(sims))
+    per_chunk = max(1, steps // chunks)
+    for _ in range(chunks):
+        for k, sim in enumerate(sims):
+            t0 = time.perf_counter()
+            for _ in range(per_chunk):
+                sim.step()
+            total[k] += time.perf_counter() - t0
+    return total / (per_chunk * chunks)
 
 
 def main(argv=None):
@@ -110,8 +119,7 @@ def main(argv=None):
         print(f"| {r['floes']} | {1e3 * r['contacts_s']:.1f} ms | {1e3 * r['thermo_s']:.2f} ms | "
               f"{1e3 * r['packing_s']:.0f} ms (+{r['packing_floe_change']} floes) | {1e3 * r['welding_s']:.1f} ms "
               f"({r['welding_floe_change']:+d}) | {1e3 * r['ridging_s']:.1f} ms ({r['ridging_floe_change']:+d}) |")
-    base = step_time(1000, args.steps, [])
-    full = step_time(1000, args.steps, WINTER)
+    base, full = step_times(1000, args.steps, [[], WINTER])
     packing_share = next(r["packing_s"] for r in rows if r["floes"] == min(args.sizes)) / 5500
     ratio = (full + packing_share) / base
     print(f"\n1000 floes, mean step: contacts alone {1e3 * base:.2f} ms; all processes at winter intervals "
