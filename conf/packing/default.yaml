@@ -12,4 +12,4 @@ k: ${oc.select:thermo.k,2.14}        # W m-1 K-1
 L: ${oc.select:thermo.L,2.93e5}      # J kg-1
 velocity: ocean                     # ocean (local ocean velocity) | zero
 floe_area: 2.0e7                    # m2 of open water per Voronoi point (new-floe size)
-min_area: 2.0e6                     # m2: smaller pieces are not created (no mass booked)
+min_area: ${oc.select:small_floes.min_area,2.0e6}   # m2: smaller pieces are not created (no mass booked)
