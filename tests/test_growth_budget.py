@@ -2,6 +2,7 @@
 conserve linear momentum through contacts in a periodic box."""
 
 import numpy as np
+import pytest
 
 import floesim
 
@@ -33,20 +34,27 @@ def test_mechanical_processes_conserve_mass_and_momentum_through_contacts():
     assert np.all(np.abs(np.array(sim.state.momentum()) - p0) <= 1e-12 * scale)
 
 
-def test_budget_closes_with_all_four_processes(tmp_path):
-    cfg = floesim.compose(["floes.count=40", "floes.concentration=0.6", *PERIODIC, "thermo=semtner", "thermo.every=10",
-                           "thermo.T_air='-15 + 20 * sin(2 * pi * t / 4000)'", "thermo.heat_flux=200",
+@pytest.mark.parametrize("small_floes", ["none", "default"])
+def test_budget_closes_with_all_four_processes(tmp_path, small_floes):
+    """total + exported (+ dissolved) − thermo − packing is constant; with small_floes on, floes
+    below 100 km² (initial and ridged-down floes) become dissolved ice on the grid."""
+    small = ["small_floes.min_area=1e8", "packing.min_area=1e6"] if small_floes == "default" else []
+    cfg = floesim.compose([f"small_floes={small_floes}", *small, "floes.count=40", "floes.concentration=0.6",
+                           *PERIODIC, "thermo=semtner", "thermo.every=10", "thermo.T_air='-15 + 20 * sin(2 * pi * t / 4000)'", "thermo.heat_flux=200",
                            "packing=default", "packing.every=100", "packing.nx=4", "packing.ny=4",
-                           "packing.floe_area=5e7", "packing.h=0.4", "welding=default", "welding.every=25", "ridging=default",
-                           "ridging.min_area=1e5", f"output.path={tmp_path / 'b.zarr'}", "output.every=50"])
+                           "packing.floe_area=5e7", "packing.h=0.4", "welding=default", "welding.every=25",
+                           "ridging=default", "ridging.min_area=1e5", f"output.path={tmp_path / 'b.zarr'}", "output.every=50"])
     sim = floesim.Simulation(cfg)
     sim.run(400, progress=False)
     s = floesim.open_output(sim.output_path)["summary"].to_dataset()
-    budget = (s.total_mass + s.exported_mass - s.thermo_mass_change - s.packing_mass)
+    dissolved = s.dissolved_mass + s.dissolved_exported_mass if small_floes == "default" else 0.0
+    budget = (s.total_mass + s.exported_mass + dissolved - s.thermo_mass_change - s.packing_mass)
     assert float(s.packing_mass[-1]) > 0 and float(np.abs(s.thermo_mass_change).max()) > 0
     assert float(np.abs(budget - budget[0]).max()) <= 1e-12 * float(budget.max())
     lineage = floesim.open_output(sim.output_path)["lineage"].to_dataset()
     assert {str(p) for p in lineage.process.values} <= {"welding", "ridging", "thermo"}
+    if small_floes == "default":
+        assert float(s.small_floes_count[-1]) > 0
     assert lineage.child.size > 0
 
 
