@@ -77,26 +77,27 @@ def world_polygons_with_images(state, domain):
     return np.concatenate(out), np.concatenate(src)
 
 
-def cut_holes(polygons):
-    """Single polygons without holes covering exactly the given polygons: each polygon
-    with a hole is cut along the horizontal line through a point of its first hole
-    (both halves then hold a notch instead), repeated until no holes are left."""
+def cut_holes(polygons, max_rounds=32):
+    """Single polygons without holes covering the given polygons: each polygon with a hole is
+    cut along the horizontal line through the middle of its first hole's y-range (which
+    crosses the hole's interior, so both halves hold a notch instead), repeated until no
+    holes are left.  A polygon still holed after ``max_rounds`` cuts (a degenerate hole) is
+    dropped: new ice not created books no mass."""
     polygons = np.asarray(polygons, dtype=object)
     done = []
-    for _ in range(64):
+    for _ in range(max_rounds):
         holed = shapely.get_num_interior_rings(polygons) > 0
         done.append(polygons[~holed])
-        if not holed.any():
-            break
         polygons = polygons[holed]
-        y = shapely.get_coordinates(shapely.point_on_surface(shapely.get_interior_ring(polygons, 0)))[:, 1]
+        if polygons.size == 0:
+            break
+        _, hy0, _, hy1 = shapely.bounds(shapely.get_interior_ring(polygons, 0)).T
+        y = 0.5 * (hy0 + hy1)
         x0, y0, x1, y1 = shapely.bounds(polygons).T
         below = shapely.intersection(polygons, shapely.box(x0 - 1, y0 - 1, x1 + 1, y), grid_size=GRID_SIZE)
         above = shapely.intersection(polygons, shapely.box(x0 - 1, y, x1 + 1, y1 + 1), grid_size=GRID_SIZE)
         parts = shapely.get_parts(np.concatenate((below, above)))
         polygons = parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)]
-    else:
-        raise RuntimeError("packing: could not cut the holes out of a piece of open water")
     return np.concatenate(done)
 
 

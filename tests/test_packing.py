@@ -153,3 +153,23 @@ def test_checked_overlay_recovers_from_the_geos_overlay_bug():
     assert abs(union[0].area - a.area - b.area) < 1e-12 * (a.area + b.area)
     rest = checked_overlay(shapely.difference, A, B, np.array([a.area]))
     assert abs(rest[0].area - a.area) < 1e-12 * a.area
+
+
+def test_cut_holes_with_triangular_and_diamond_holes():
+    outer = shapely.box(0, 0, 100, 100)
+    holed = outer.difference(shapely.Polygon([(10, 10), (30, 10), (20, 40)]))
+    holed = holed.difference(shapely.Polygon([(60, 50), (70, 60), (60, 70), (50, 60)]))
+    parts = cut_holes([holed])
+    assert all(len(p.interiors) == 0 and p.is_valid for p in parts)
+    assert np.isclose(sum(p.area for p in parts), holed.area, rtol=1e-12)
+
+
+def test_packing_the_default_scene_leaves_no_overlap():
+    """Floes of the default scene (periodic, 0.9 concentration) inside Voronoi pieces give holed
+    open water; packing to 0.97 cuts them and overlaps nothing."""
+    sim = floesim.Simulation(floesim.compose([*QUIET, "floes.count=150", "packing.target=0.97", "packing.h=0.3"]),
+                             output=False)
+    n0 = sim.state.n
+    sim.step()
+    assert sim.state.n > n0
+    assert max_pairwise_overlap(sim) < 1e-6 * sim.state.area.min()
