@@ -23,6 +23,10 @@ clipped to the current domain):
    freezing no ice forms; velocity the local ocean velocity (``velocity:
    ocean``; the ``ocean`` config, zero for ``ocean=none``) or zero, no spin.
 
+Slivers (clipped along floe edges) would need a tiny contact time step:
+pieces with ``4 π A / P² < min_roundness`` (default 0.2, about a 13:1
+rectangle) are not created either.
+
 Minimum area rule: a piece smaller than ``min_area`` is not created, and
 no mass is booked for it anywhere (the ice it would have been never
 existed: new ice is created, not moved, so dropping a piece cannot break the
@@ -117,6 +121,7 @@ class Packing(Plugin):
         velocity: str = "ocean"  # ocean | zero
         floe_area: float = 2.0e7  # m2: open area per Voronoi point (sets the new floes' size)
         min_area: float = 2.0e6  # m2: smaller pieces are not created
+        min_roundness: float = 0.2  # 4 pi A / P^2 (1 disc, 0.785 square): slivers are not created
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
@@ -132,6 +137,8 @@ class Packing(Plugin):
                 raise ConfigError(f"{name}: must be positive, got {getattr(p, name)}")
         if not p.min_area >= 0:
             raise ConfigError(f"min_area: must be >= 0, got {p.min_area}")
+        if not 0 <= p.min_roundness < 1:
+            raise ConfigError(f"min_roundness: must be in [0, 1), got {p.min_roundness}")
         target = np.asarray(p.target, dtype=float)
         if target.ndim == 0:
             target = np.full((p.ny, p.nx), float(target))
@@ -191,7 +198,9 @@ class Packing(Plugin):
         parts = shapely.get_parts(pieces)
         parts = parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)]
         parts = cut_holes(parts)
-        parts = parts[shapely.area(parts) >= max(self.params.min_area, 0.0)]
+        area = shapely.area(parts)
+        roundness = 4 * np.pi * area / np.maximum(shapely.length(parts), 1e-300) ** 2
+        parts = parts[(area >= self.params.min_area) & (roundness >= self.params.min_roundness)]
         if parts.size == 0:
             return parts
         parts = parts[self.rng.permutation(parts.size)]

@@ -173,3 +173,18 @@ def test_packing_the_default_scene_leaves_no_overlap():
     sim.step()
     assert sim.state.n > n0
     assert max_pairwise_overlap(sim) < 1e-6 * sim.state.area.min()
+
+
+def test_slivers_of_open_water_get_no_floes():
+    """Two floes leave a 100 m wide strip of water across a 50 km cell: its Voronoi pieces are
+    2 km x 100 m slivers (4 pi A / P^2 ~ 0.15 < 0.2), which are not created."""
+    west = np.array([[-50_000, -50_000], [-50, -50_000], [-50, 50_000], [-50_000, 50_000]], dtype=float)
+    east = np.array([[50, -50_000], [50_000, -50_000], [50_000, 50_000], [50, 50_000]], dtype=float)
+    sim = packing_sim(["packing.nx=1", "packing.ny=1", "packing.target=1.0", "packing.h=0.3",
+                       "packing.min_area=1e5"], floes=[west, east])
+    sim.step()
+    assert sim.state.n == 2
+    sim = packing_sim(["packing.nx=1", "packing.ny=1", "packing.target=1.0", "packing.h=0.3", "packing.min_area=1e5",
+                       "packing.min_roundness=0"], floes=[west, east])
+    sim.step()
+    assert sim.state.n > 2

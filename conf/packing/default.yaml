@@ -13,3 +13,4 @@ L: ${oc.select:thermo.L,2.93e5}      # J kg-1
 velocity: ocean                     # ocean (local ocean velocity) | zero
 floe_area: 2.0e7                    # m2 of open water per Voronoi point (new-floe size)
 min_area: ${oc.select:small_floes.min_area,2.0e6}   # m2: smaller pieces are not created (no mass booked)
+min_roundness: 0.2                  # 4 pi A / P^2: slivers (a ~13:1 rectangle or thinner) are not created
