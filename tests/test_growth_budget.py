@@ -61,7 +61,7 @@ def test_budget_closes_with_all_four_processes(tmp_path, small_floes):
 def test_checkpoint_restart_with_growth_processes_is_bit_for_bit(tmp_path):
     over = ["scene=compression", "floes.count=40", "floes.concentration=0.85", "thermo=semtner", "thermo.every=3",
             "thermo.T_air='-10 - 5 * cos(t / 500)'", "packing=default", "packing.every=10", "packing.target=1.0",
-            "packing.h=0.3", "packing.nx=3", "packing.ny=3", "welding=default", "welding.every=4",
+            "packing.h=0.3", "packing.nx=3", "packing.ny=3", "packing.min_roundness=0", "welding=default", "welding.every=4",
             "welding.P_heat=300", "ridging=default", "ridging.every=3", "ridging.P_ridge=0.5",
             "domain.north.velocity=1.0", "domain.south.velocity=1.0"]
     straight = floesim.Simulation(floesim.compose(over), output=False)
