@@ -40,6 +40,7 @@ def test_budget_closes_with_all_four_processes(tmp_path, small_floes):
     below 100 km² (initial and ridged-down floes) become dissolved ice on the grid."""
     small = ["small_floes.min_area=1e8", "packing.min_area=1e6"] if small_floes == "default" else []
     cfg = floesim.compose([f"small_floes={small_floes}", *small, "floes.count=40", "floes.concentration=0.6",
+                           "floes.layout=scaled", "floes.relax=0",  # the field this test was written for
                            *PERIODIC, "thermo=semtner", "thermo.every=10", "thermo.T_air='-15 + 20 * sin(2 * pi * t / 4000)'", "thermo.heat_flux=200",
                            "packing=default", "packing.every=100", "packing.nx=4", "packing.ny=4",
                            "packing.floe_area=5e7", "packing.h=0.4", "welding=default", "welding.every=25",
