@@ -34,6 +34,7 @@ run:
   substeps: 1       # force/integration sub-steps per step (stiff contacts)
   max_speed: 10.0   # m/s: a faster floe stops the run (instability guard)
   progress: null    # null: progress bar only on a terminal
+  threads: null     # numba threads for the parallel kernels; null: numba's default (all cores)
 
 output:
   path: null        # null: <hydra run dir>/floesim.zarr

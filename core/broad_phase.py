@@ -51,6 +51,7 @@ import numba
 import numpy as np
 
 from .geometry import wrap_index
+from .parallel import parallel_chunks
 
 __all__ = [
     "candidate_pairs",
@@ -165,7 +166,7 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
 
 
 @numba.njit(cache=True)
-def _self_pairs(x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, cap):
+def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, pj, sx, sy, row0, cap):
     """All (i < j, shift) with overlapping circles, each reported once.
 
     Two entries of one cell are a pair only in the cell that holds the lower
@@ -174,17 +175,13 @@ def _self_pairs(x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, cap):
     i.e. flags (f_p | f_q) == 3.  With the flag buckets this means: pairs
     inside bucket 3, bucket 3 x buckets 0-2, and bucket 1 x bucket 2.
 
-    Fills at most ``cap`` pairs and returns the true count ``m`` with the
-    (length ``cap``) output arrays; the caller reruns with ``cap = m`` if
-    ``m > cap``.  (Growing arrays, or passing them to a helper, inside the
-    loop costs numba reference counting per iteration: ~10x slower.)"""
-    ncells = (start.shape[0] - 1) // 4
-    pi = np.empty(cap, np.int64)
-    pj = np.empty(cap, np.int64)
-    sx = np.empty(cap, np.float64)
-    sy = np.empty(cap, np.float64)
+    Cells ``c_lo:c_hi``; fills at most ``cap`` pairs into the output arrays
+    from row ``row0`` on and returns the true count ``m``: the caller reruns
+    with ``cap >= m`` if ``m > cap``.  (Growing arrays, or passing them to a
+    helper, inside the loop costs numba reference counting per iteration:
+    ~10x slower.)"""
     m = 0
-    for c in range(ncells):
+    for c in range(c_lo, c_hi):
         s0 = start[4 * c]
         s1 = start[4 * c + 1]
         s2 = start[4 * c + 2]
@@ -223,12 +220,24 @@ def _self_pairs(x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, cap):
                     dy = y[b] + shy - y[a]
                     if dx * dx + dy * dy < rr * rr:
                         if m < cap:
-                            pi[m] = a
-                            pj[m] = b
-                            sx[m] = shx
-                            sy[m] = shy
+                            pi[row0 + m] = a
+                            pj[row0 + m] = b
+                            sx[row0 + m] = shx
+                            sy[row0 + m] = shy
                         m += 1
-    return m, pi, pj, sx, sy
+    return m
+
+
+_CELL_CHUNK = 256  # grid cells per parallel chunk of the pair search (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True)
+def _self_pairs_chunks(n_chunks, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, pj, sx, sy, row0, count):
+    """Chunk c (cells ``c * _CELL_CHUNK ...``) fills rows ``row0[c]:row0[c + 1]``; ``count[c]`` its true count."""
+    ncells = (start.shape[0] - 1) // 4
+    for c in numba.prange(n_chunks):
+        count[c] = _self_pairs(c * _CELL_CHUNK, min((c + 1) * _CELL_CHUNK, ncells), x, y, start, ent, ex, ey, er,
+                               ewx, ewy, lx, ly, pi, pj, sx, sy, row0[c], row0[c + 1] - row0[c])
 
 
 @numba.njit(cache=True)
@@ -236,7 +245,8 @@ def _cross_pairs(x, y, r, lox, hix, loy, hiy, ox, oy, start, ent, ex, ey, er,
                  ewx, ewy, ncx, ncy, lx, ly, cap):
     """(floe, obstacle, shift) with overlapping circles, each reported once.
     The grid holds the obstacles; every floe visits the cells of its box.
-    Same output protocol as :func:`_self_pairs`."""
+    Fills at most ``cap`` pairs and returns the true count ``m`` with the
+    (length ``cap``) output arrays; rerun with ``cap = m`` if ``m > cap``."""
     n = x.shape[0]
     pi = np.empty(cap, np.int64)
     pj = np.empty(cap, np.int64)
@@ -446,8 +456,50 @@ def candidate_pairs(x, y, r, domain=None, periodic_x=False, periodic_y=False,
     lxp = lx_ if periodic_x else 0.0
     lyp = ly_ if periodic_y else 0.0
     grid = _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lxp, lyp)
-    out = _run_capped(_self_pairs, (x, y) + grid + (lxp, lyp), 6 * x.size + 64)
+    out = _find_self_pairs(x, y, grid, lxp, lyp)
     return _sorted(*out) if sort else out
+
+
+def _pair_buffers(cap):
+    return np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.float64), np.empty(cap, np.float64)
+
+
+def _find_self_pairs(x, y, grid, lxp, lyp):
+    """Pairs of the grid in cell order, parallel over chunks of cells when that pays.
+
+    Each chunk writes a block of rows sized from its entry count; a chunk that
+    finds more pairs than its block holds is rerun alone with the exact size.
+    The blocks are concatenated in cell order: the same pairs in the same
+    order for any thread count.
+    """
+    start = grid[0]
+    ncells = (start.shape[0] - 1) // 4
+    n_chunks = parallel_chunks(ncells, _CELL_CHUNK)
+    tail = (x, y) + grid + (lxp, lyp)
+    if n_chunks == 0:
+        cap = 6 * x.size + 64
+        out = _pair_buffers(cap)
+        m = _self_pairs(0, ncells, *tail, *out, 0, cap)
+        if m > cap:
+            out = _pair_buffers(m)
+            _self_pairs(0, ncells, *tail, *out, 0, m)
+        return tuple(a[:m] for a in out) if m < out[0].size else out
+    bounds = np.minimum(np.arange(n_chunks + 1) * _CELL_CHUNK, ncells)
+    entries = np.diff(start[4 * bounds])
+    row0 = np.zeros(n_chunks + 1, np.int64)
+    np.cumsum(3 * entries + 16, out=row0[1:])
+    out = _pair_buffers(row0[-1])
+    count = np.empty(n_chunks, np.int64)
+    _self_pairs_chunks(n_chunks, *tail, *out, row0, count)
+    parts = []
+    for c in range(n_chunks):
+        if count[c] <= row0[c + 1] - row0[c]:
+            parts.append(tuple(a[row0[c]:row0[c] + count[c]] for a in out))
+        else:
+            redo = _pair_buffers(count[c])
+            _self_pairs(bounds[c], bounds[c + 1], *tail, *redo, 0, count[c])
+            parts.append(redo)
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))
 
 
 def candidate_obstacle_pairs(x, y, r, ox, oy, orad, domain=None,

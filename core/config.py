@@ -36,6 +36,7 @@ class RunConfig:
     substeps: int = 1  # force/integration sub-steps per step (stiff contacts)
     max_speed: float = 10.0  # m/s; a floe faster than this stops the run
     progress: Optional[bool] = None  # None: a bar only when stderr is a terminal
+    threads: Optional[int] = None  # numba threads of the parallel kernels; None: numba's default (all cores)
 
 
 @dataclass
@@ -180,6 +181,7 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     _require(run.steps >= 0, "run.steps", f"must be >= 0, got {run.steps}")
     _require(run.substeps >= 1, "run.substeps", f"must be >= 1, got {run.substeps}")
     _require(run.max_speed > 0, "run.max_speed", f"must be positive, got {run.max_speed}")
+    _require(run.threads is None or run.threads >= 1, "run.threads", f"must be >= 1 or null, got {run.threads}")
     _require(core.output.every >= 1, "output.every", f"must be >= 1, got {core.output.every}")
     _require(core.output.buffer >= 1, "output.buffer", f"must be >= 1, got {core.output.buffer}")
     _require(dom.x1 > dom.x0, "domain.x1", f"must exceed domain.x0 ({dom.x1} <= {dom.x0})")

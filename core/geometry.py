@@ -13,6 +13,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .parallel import parallel_chunks
+
 
 @numba.njit(cache=True)
 def _ring_moments(px, py, start, stop):
@@ -94,16 +96,35 @@ def bounding_radius(px, py, offsets):
     return out
 
 
-@numba.njit(cache=True)
+_WORLD_CHUNK = 256  # polygons per parallel chunk of to_world
+
+
 def to_world(px, py, offsets, x, y, alpha, out_x, out_y):
-    """Rotate body-frame vertices by ``alpha`` (rad) and translate to ``(x, y)`` (m)."""
+    """Rotate body-frame vertices by ``alpha`` (rad) and translate to ``(x, y)`` (m), into ``out_x, out_y``."""
     n = offsets.shape[0] - 1
-    for i in range(n):
+    n_chunks = parallel_chunks(n, _WORLD_CHUNK)
+    if n_chunks:
+        _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y)
+    else:
+        _to_world(0, n, px, py, offsets, x, y, alpha, out_x, out_y)
+
+
+@numba.njit(cache=True)
+def _to_world(lo, hi, px, py, offsets, x, y, alpha, out_x, out_y):
+    for i in range(lo, hi):
         c = np.cos(alpha[i])
         s = np.sin(alpha[i])
         for k in range(offsets[i], offsets[i + 1]):
             out_x[k] = x[i] + c * px[k] - s * py[k]
             out_y[k] = y[i] + s * px[k] + c * py[k]
+
+
+@numba.njit(cache=True, parallel=True)
+def _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y):
+    n = offsets.shape[0] - 1
+    for chunk in numba.prange(n_chunks):
+        _to_world(chunk * _WORLD_CHUNK, min((chunk + 1) * _WORLD_CHUNK, n), px, py, offsets, x, y, alpha,
+                  out_x, out_y)
 
 
 @numba.njit(cache=True)

@@ -130,6 +130,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .parallel import parallel_chunks
+
 __all__ = [
     "OverlapRegions",
     "Decomposition",
@@ -1197,12 +1199,12 @@ def _trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, ix_f, ix_i, ordA, ordB,
 @numba.njit(cache=True)
 def _overlap_kernel(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
-    dpoff, dvoff, dvidx, dvbnd, qbb, min_area, start, outf, outi, out_n,
+    dpoff, dvoff, dvidx, dvbnd, qbb, min_area, start, stop, outf, outi, out_n,
     use_trace, have_dec, pending,
 ):
-    """Fill outf/outi from row out_n on, pairs start.. ; returns (next_pair, out_n).
+    """Fill outf/outi from row out_n on, pairs start..stop-1; returns (next_pair, out_n).
 
-    Stops early (next_pair < n_pairs) when the output arrays are full; the
+    Stops early (next_pair < stop) when the output arrays are full; the
     caller grows them and calls again from next_pair.  Pairs with a concave
     polygon are first tried by boundary tracing (if use_trace); degenerate
     ones go to the convex-piece path, or, without a decomposition
@@ -1276,7 +1278,7 @@ def _overlap_kernel(
     gcx = np.empty(icap)
     gcy = np.empty(icap)
 
-    for p in range(start, n_pairs):
+    for p in range(start, stop):
         i = pair_i[p]
         j = pair_j[p]
         sx = shift_x[p]
@@ -1668,7 +1670,7 @@ def _overlap_kernel(
                 r_n[r, 0], r_n[r, 1], r_n[r, 2], r_n[r, 3],
             )
             out_n += 1
-    return n_pairs, out_n
+    return stop, out_n
 
 
 # --------------------------------------------------------------------------
@@ -1709,32 +1711,84 @@ def _empty_decomposition(npoly):
     )
 
 
-def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, min_area, use_trace, have_dec):
-    """Kernel launches with output growth; returns (outf, outi, n_rows, pending)."""
+# Pairs per parallel chunk: each chunk clips its pairs into its own block of output rows.
+_CHUNK = 256  # pairs per parallel chunk (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True)
+def _overlap_chunks(
+    px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
+    dpoff, dvoff, dvidx, dvbnd, qbb, min_area, row0, outf, outi, next_pair, rows,
+    use_trace, have_dec, pending,
+):
+    """Chunk c (pairs ``c * _CHUNK ...``) fills rows ``row0[c]:row0[c + 1]``;
+    ``next_pair[c]`` < the chunk's end if its block filled up, ``rows[c]`` the rows written.
+    Every chunk writes only its own rows and pairs: any thread count gives the same arrays."""
     n_pairs = pair_i.shape[0]
-    dpoff, dvoff, dvidx, dvbnd = dec
-    qbb = _piece_bboxes(px, py, dvoff, dvidx)
-    pending = np.zeros(n_pairs, dtype=np.bool_)
-    cap = max(16, n_pairs + n_pairs // 8)
-    outf = np.empty((cap, _NFIELDS_F))
-    outi = np.empty((cap, 2), dtype=np.int64)
-    start = 0
-    n = 0
-    while True:
-        start, n = _overlap_kernel(
+    for c in numba.prange(next_pair.shape[0]):
+        stop = min((c + 1) * _CHUNK, n_pairs)
+        r0 = row0[c]
+        r1 = row0[c + 1]
+        next_pair[c], rows[c] = _overlap_kernel(
             px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
-            dpoff, dvoff, dvidx, dvbnd, qbb, min_area, start, outf, outi, n,
+            dpoff, dvoff, dvidx, dvbnd, qbb, min_area, c * _CHUNK, stop, outf[r0:r1], outi[r0:r1], 0,
             use_trace, have_dec, pending,
         )
-        if start >= n_pairs:
-            break
+
+
+def _serial_rows(args, start, stop, cap, use_trace, have_dec, pending):
+    """Rows of pairs ``start:stop`` in one thread, growing the output as needed: (outf, outi, n_rows)."""
+    outf = np.empty((cap, _NFIELDS_F))
+    outi = np.empty((cap, 2), dtype=np.int64)
+    n = 0
+    while True:
+        start, n = _overlap_kernel(*args, start, stop, outf, outi, n, use_trace, have_dec, pending)
+        if start >= stop:
+            return outf, outi, n
         cap *= 2
         of = np.empty((cap, _NFIELDS_F))
         oi = np.empty((cap, 2), dtype=np.int64)
         of[:n] = outf[:n]
         oi[:n] = outi[:n]
         outf, outi = of, oi
-    return outf, outi, n, pending
+
+
+def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, min_area, use_trace, have_dec):
+    """Parallel kernel launch over chunks of pairs; returns (outf, outi, n_rows, pending).
+
+    Rows come out in pair order.  A chunk whose block of rows fills up (a pair
+    with many regions) finishes serially with growing buffers.
+    """
+    n_pairs = pair_i.shape[0]
+    dpoff, dvoff, dvidx, dvbnd = dec
+    qbb = _piece_bboxes(px, py, dvoff, dvidx)
+    pending = np.zeros(n_pairs, dtype=np.bool_)
+    args = (px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, min_area)
+    n_chunks = parallel_chunks(n_pairs, _CHUNK)
+    if n_chunks == 0:
+        outf, outi, n = _serial_rows(args, 0, n_pairs, max(16, n_pairs + n_pairs // 8), use_trace, have_dec, pending)
+        return outf, outi, n, pending
+    sizes = np.minimum(_CHUNK, n_pairs - _CHUNK * np.arange(n_chunks))
+    row0 = np.zeros(n_chunks + 1, dtype=np.int64)
+    np.cumsum(sizes + sizes // 8 + 8, out=row0[1:])
+    outf = np.empty((row0[-1], _NFIELDS_F))
+    outi = np.empty((row0[-1], 2), dtype=np.int64)
+    next_pair = np.empty(n_chunks, dtype=np.int64)
+    rows = np.empty(n_chunks, dtype=np.int64)
+    _overlap_chunks(*args, row0, outf, outi, next_pair, rows, use_trace, have_dec, pending)
+    stops = np.minimum(_CHUNK * (np.arange(n_chunks) + 1), n_pairs)
+    parts_f, parts_i = [], []
+    for c in range(n_chunks):
+        parts_f.append(outf[row0[c]:row0[c] + rows[c]])
+        parts_i.append(outi[row0[c]:row0[c] + rows[c]])
+        if next_pair[c] < stops[c]:
+            of, oi, n = _serial_rows(args, next_pair[c], stops[c], 2 * (row0[c + 1] - row0[c]), use_trace, have_dec,
+                                     pending)
+            parts_f.append(of[:n])
+            parts_i.append(oi[:n])
+    outf = np.concatenate(parts_f)
+    outi = np.concatenate(parts_i)
+    return outf, outi, outf.shape[0], pending
 
 
 def overlap_regions(

@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 from .geometry import wrap_index
+from .parallel import parallel_chunks
 
 __all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area"]
 
@@ -160,22 +161,64 @@ def _spans(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y):
     return ulo, uhi, vlo, vhi, bound
 
 
-@numba.njit(cache=True)
-def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
-              lx, ly, min_area):
+_CHUNK = 128  # polygons per parallel chunk (see floesim.parallel)
+
+
+def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min_area):
+    """Launcher: per-polygon spans and row bounds, the clipping (parallel over
+    chunks of polygons when that pays), then compaction in polygon order."""
     n = offsets.shape[0] - 1
-    ulo, uhi, vlo, vhi, bound = _spans(px, py, offsets, x0, y0, dx, dy,
-                                       nx, ny, per_x, per_y)
+    ulo, uhi, vlo, vhi, bound = _spans(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y)
     total = bound[n]
     o_f = np.empty(total, np.int64)
     o_c = np.empty(total, np.int64)
     o_a = np.empty(total, np.float64)
     o_x = np.empty(total, np.float64)
     o_y = np.empty(total, np.float64)
+    count = np.zeros(n, np.int64)
+    args = (px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min_area, ulo, uhi, vlo, vhi, bound,
+            o_f, o_c, o_a, o_x, o_y, count)
+    n_chunks = parallel_chunks(n, _CHUNK)
+    if n_chunks:
+        _overlaps_chunks(n_chunks, *args)
+    else:
+        _overlaps_range(0, n, *args)
+    return _compact(bound, count, o_f, o_c, o_a, o_x, o_y)
+
+
+@numba.njit(cache=True, parallel=True)
+def _overlaps_chunks(n_chunks, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min_area,
+                     ulo, uhi, vlo, vhi, bound, o_f, o_c, o_a, o_x, o_y, count):
+    n = offsets.shape[0] - 1
+    for chunk in numba.prange(n_chunks):
+        _overlaps_range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n), px, py, offsets, x0, y0, dx, dy, nx, ny,
+                        per_x, per_y, lx, ly, min_area, ulo, uhi, vlo, vhi, bound, o_f, o_c, o_a, o_x, o_y, count)
+
+
+@numba.njit(cache=True)
+def _compact(bound, count, o_f, o_c, o_a, o_x, o_y):
+    """Rows of every polygon moved down to follow the previous polygon's (in place)."""
+    m = 0
+    for k in range(count.shape[0]):
+        s = bound[k]
+        for q in range(count[k]):
+            o_f[m] = o_f[s + q]
+            o_c[m] = o_c[s + q]
+            o_a[m] = o_a[s + q]
+            o_x[m] = o_x[s + q]
+            o_y[m] = o_y[s + q]
+            m += 1
+    return m, o_f, o_c, o_a, o_x, o_y
+
+
+@numba.njit(cache=True)
+def _overlaps_range(lo, hi, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min_area,
+                    ulo, uhi, vlo, vhi, bound, o_f, o_c, o_a, o_x, o_y, count):
+    """Clip polygons ``lo:hi``; polygon k writes its ``count[k]`` rows from row ``bound[k]`` on."""
     # work buffers, sized for the largest polygon / box
     vmax = 3
     bmax = 1
-    for k in range(n):
+    for k in range(lo, hi):
         vmax = max(vmax, offsets[k + 1] - offsets[k])
         bmax = max(bmax, bound[k + 1] - bound[k])
     nbuf = 6 * vmax + 16  # SH output <= 1.5 x input per half-plane
@@ -192,8 +235,8 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
     acc_a = np.zeros(bmax)
     acc_x = np.zeros(bmax)
     acc_y = np.zeros(bmax)
-    m = 0
-    for k in range(n):
+    for k in range(lo, hi):
+        m = bound[k]
         if ulo[k] > uhi[k]:
             continue
         s = offsets[k]
@@ -282,7 +325,7 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y,
                     o_x[m] = x0 + acc_x[q] / a
                     o_y[m] = y0 + acc_y[q] / a
                     m += 1
-    return m, o_f, o_c, o_a, o_x, o_y
+        count[k] = m - bound[k]
 
 
 @numba.njit(cache=True)

@@ -61,6 +61,7 @@ class Simulation:
         self.config = cfg
         self.core: CoreConfig = check_core(cfg)
         run = self.core.run
+        _set_threads(run.threads)
         self.clock = Clock(dt=run.dt)
         self.domain = Domain.from_config(self.core.domain)
         self.seed = run.seed
@@ -275,6 +276,24 @@ class Simulation:
             if self.writer is not None:
                 self.writer.set_attrs(final_iteration=self.clock.iteration, final_time=self.clock.time)
                 self.writer.close()
+
+
+def _set_threads(threads: int | None) -> None:
+    """Apply ``run.threads`` to numba's parallel kernels (None: numba's default, all cores).
+
+    The kernels give bit-identical results for any thread count: every parallel
+    iteration writes only its own rows and compaction runs in a fixed order.
+    """
+    import numba
+
+    most = numba.config.NUMBA_NUM_THREADS
+    if threads is None:
+        numba.set_num_threads(most)
+        return
+    if threads > most:
+        raise ConfigError(f"run.threads: {threads} exceeds the {most} threads numba was started with "
+                          f"(NUMBA_NUM_THREADS)")
+    numba.set_num_threads(threads)
 
 
 def _format_time(seconds: float) -> str:

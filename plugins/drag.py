@@ -29,6 +29,7 @@ import numpy as np
 import floesim
 from floesim.errors import ConfigError
 from floesim.geometry import to_world
+from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
 
 from .forcing_fields import _NO_GRID, POINTS, UNIFORM, build_field, field_fill
@@ -37,7 +38,9 @@ from .quadrature import gauss_points, monte_carlo_points
 QUADRATURES = ("gauss", "monte_carlo")
 
 
-@numba.njit(cache=True)
+_CHUNK = 64  # floes per parallel chunk (see floesim.parallel)
+
+
 def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
                   ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
                   air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
@@ -45,15 +48,42 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
     """Add the surface integrals of ocean stress (and of a non-uniform wind stress
     if ``air``) to force (N) and torque (N m about the centroid).
 
+    Launcher: the uniform-current kernel when the ocean is uniform and there is
+    no wind at points, else the field kernel; parallel over chunks of floes when
+    that pays (:func:`floesim.parallel.parallel_chunks`).  Each floe's sums run
+    in one thread in a fixed order: results do not depend on the thread count.
+    """
+    n_floes = u.shape[0]
+    n_chunks = parallel_chunks(n_floes, _CHUNK)
+    if ocean_kind == UNIFORM and not air:
+        args = (qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_params[0], ocean_params[1],
+                ocean_coefficient, cos_turn, sin_turn, force_x, force_y, torque)
+        if n_chunks:
+            _uniform_drag_chunks(n_chunks, *args)
+        else:
+            _uniform_drag(0, n_floes, *args)
+        return
+    args = (qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+            ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+            air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient, force_x, force_y, torque)
+    if n_chunks:
+        _field_drag_chunks(n_chunks, *args)
+    else:
+        _field_drag(0, n_floes, *args)
+
+
+@numba.njit(cache=True)
+def _field_drag(lo, hi, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+                ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+                air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
+                force_x, force_y, torque):
+    """Drag on floes ``lo:hi`` with fields evaluated at the points.
+
     Per floe: its points in the world frame, the fields there
     (``forcing_fields.field_fill``, into scratch buffers), then the stresses.
     """
-    if ocean_kind == UNIFORM and not air:
-        _uniform_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_params[0], ocean_params[1],
-                      ocean_coefficient, cos_turn, sin_turn, force_x, force_y, torque)
-        return
     most = 0
-    for i in range(u.shape[0]):
+    for i in range(lo, hi):
         most = max(most, qoffsets[i + 1] - qoffsets[i])
     rx = np.empty(most)
     ry = np.empty(most)
@@ -63,7 +93,7 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
     vo = np.empty(most)
     ua = np.empty(most)
     va = np.empty(most)
-    for i in range(u.shape[0]):
+    for i in range(lo, hi):
         c = math.cos(alpha[i])
         s = math.sin(alpha[i])
         first = qoffsets[i]
@@ -98,11 +128,24 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
         torque[i] += t
 
 
+@numba.njit(cache=True, parallel=True)
+def _field_drag_chunks(n_chunks, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+                       ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+                       air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
+                       force_x, force_y, torque):
+    n_floes = u.shape[0]
+    for chunk in numba.prange(n_chunks):
+        _field_drag(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n_floes), qx, qy, qw, qoffsets, x, y, alpha,
+                    u, v, omega, ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient,
+                    cos_turn, sin_turn, air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
+                    force_x, force_y, torque)
+
+
 @numba.njit(cache=True)
-def _uniform_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient, cos_turn, sin_turn,
-                  force_x, force_y, torque):
-    """The uniform-current case of ``_surface_drag``: no field evaluation, one pass."""
-    for i in range(u.shape[0]):
+def _uniform_drag(lo, hi, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient, cos_turn,
+                  sin_turn, force_x, force_y, torque):
+    """The uniform-current case of ``_surface_drag`` on floes ``lo:hi``: no field evaluation, one pass."""
+    for i in range(lo, hi):
         c = math.cos(alpha[i])
         s = math.sin(alpha[i])
         fx = 0.0
@@ -123,6 +166,15 @@ def _uniform_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, co
         force_x[i] += fx
         force_y[i] += fy
         torque[i] += t
+
+
+@numba.njit(cache=True, parallel=True)
+def _uniform_drag_chunks(n_chunks, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient,
+                         cos_turn, sin_turn, force_x, force_y, torque):
+    n_floes = u.shape[0]
+    for chunk in numba.prange(n_chunks):
+        _uniform_drag(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n_floes), qx, qy, qw, qoffsets, alpha, u, v,
+                      omega, ocean_u, ocean_v, coefficient, cos_turn, sin_turn, force_x, force_y, torque)
 
 
 class DragPlugin(Plugin):

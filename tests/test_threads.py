@@ -1,0 +1,76 @@
+"""Parallel kernels: a run's output does not depend on the thread count."""
+
+import numba
+import numpy as np
+import pytest
+import zarr
+
+import floesim
+from floesim.domain import Domain
+from floesim.floe_field import voronoi_floes
+
+
+def packed_run(threads, path, n=700, steps=12):
+    """A periodic box of ``n`` slightly overlapping Voronoi floes (contacts from the first step)
+    plus a few concave ones, under gyres and wind, with the Eulerian grid."""
+    side = float(np.sqrt(n / 0.9 * 4e6))
+    cfg = floesim.compose([
+        "floes.count=0", "domain.x0=0", f"domain.x1={side}", "domain.y0=0", f"domain.y1={side}",
+        "domain.north.type=periodic", "domain.south.type=periodic", "domain.east.type=periodic",
+        "domain.west.type=periodic", "ocean=gyres", "atmos=westerly", "run.dt=2", f"run.threads={threads}",
+        "output.every=3", f"output.path={path}", "grid.nx=40", "grid.ny=40",
+    ])
+    domain = Domain.from_config(floesim.config.check_core(cfg).domain)
+    rng = np.random.default_rng(3)
+    cells = voronoi_floes(int(round(n / 0.9)), 1.0, domain, rng, relax=2)
+    order = rng.permutation(len(cells))
+    polys = []
+    for k in order[:n]:
+        c = cells[k].mean(axis=0)
+        polys.append((cells[k] - c) * 1.005 + c)
+    # A few of the left-out cells come back notched (one vertex pulled halfway to the
+    # centre): concave floes, so the boundary-tracing and convex-piece paths run too.
+    for k in order[n:n + 12]:
+        c = cells[k].mean(axis=0)
+        notched = (cells[k] - c) * 1.005 + c
+        notched[0] = 0.5 * (notched[0] + c)
+        polys.append(notched)
+    state = floesim.FloeState(920.0)
+    state.add(polys, 1.0)
+    sim = floesim.Simulation(cfg, state=state)
+    assert numba.get_num_threads() == threads
+    sim.run(steps, progress=False)
+    return sim
+
+
+def store_arrays(path):
+    out = {}
+    root = zarr.open_group(str(path), mode="r")
+    for name, array in root.arrays():
+        out[name] = array[...]
+    for gname, group in root.groups():
+        for name, array in group.arrays():
+            out[f"{gname}/{name}"] = array[...]
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_one_and_two_threads_bit_identical(tmp_path):
+    default = numba.get_num_threads()
+    try:
+        one = packed_run(1, tmp_path / "one.zarr")
+        two = packed_run(2, tmp_path / "two.zarr")
+    finally:
+        numba.set_num_threads(default)
+    assert one.plugins[1].contacts["regions"].n_regions > 1000  # contacts on: the parallel narrow phase ran
+    a, b = store_arrays(tmp_path / "one.zarr"), store_arrays(tmp_path / "two.zarr")
+    assert a.keys() == b.keys() and len(a) > 10
+    for name in a:
+        assert a[name].dtype == b[name].dtype and a[name].shape == b[name].shape, name
+        assert a[name].tobytes() == b[name].tobytes(), f"{name} differs between 1 and 2 threads"
+
+
+def test_threads_setting_checked():
+    with pytest.raises(floesim.ConfigError, match="run.threads"):
+        floesim.Simulation(floesim.compose(["floes.count=3", "run.threads=0"]), output=False)
