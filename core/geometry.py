@@ -17,8 +17,17 @@ from .parallel import parallel_chunks
 
 
 @numba.njit(cache=True)
-def _ring_moments(px, py, start, stop):
-    """Signed area, first moments and second moments of one ring (Green's theorem)."""
+def ring_moments(px, py, start, stop):
+    """Signed area and moments of the ring ``px, py[start:stop]`` (Green's theorem).
+
+    Returns ``(area, sx, sy, sxx, syy, ox, oy)``: area (m², positive for a
+    counter-clockwise ring), first moments ``∫∫ x dA, ∫∫ y dA`` (m³) and
+    second moments ``∫∫ x² dA, ∫∫ y² dA`` (m⁴), all about the ring's first
+    vertex ``(ox, oy)`` (shifting keeps round-off small far from the
+    origin): the centroid is ``(ox + sx / area, oy + sy / area)``.  The one
+    moments kernel of floesim: floe properties, overlap regions and
+    grid-cell pieces all use it.
+    """
     area = 0.0
     sx = 0.0
     sy = 0.0
@@ -62,7 +71,7 @@ def polygon_properties(px, py, offsets):
     cy = np.empty(n)
     polar = np.empty(n)
     for i in range(n):
-        a, sx, sy, sxx, syy, ox, oy = _ring_moments(px, py, offsets[i], offsets[i + 1])
+        a, sx, sy, sxx, syy, ox, oy = ring_moments(px, py, offsets[i], offsets[i + 1])
         area[i] = a
         if a != 0.0:
             mx = sx / a

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .geometry import wrap_index
+from .geometry import ring_moments, wrap_index
 from .parallel import parallel_chunks
 
 __all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area"]
@@ -78,31 +78,14 @@ def _clip(xin, yin, n, xout, yout, axis, val, keep_ge):
 
 
 @numba.njit(cache=True)
-def _area_moments(xs, ys, n):
-    """Signed area and centroid of polygon (xs, ys)[:n] (relative to the
-    first vertex internally, to limit cancellation)."""
+def _area_centroid(xs, ys, n):
+    """Signed area and centroid of polygon ``(xs, ys)[:n]`` (0 and the first vertex if degenerate)."""
     if n < 3:
         return 0.0, 0.0, 0.0
-    ox = xs[0]
-    oy = ys[0]
-    a2 = 0.0
-    mx = 0.0
-    my = 0.0
-    xa = 0.0
-    ya = 0.0
-    for k in range(1, n):
-        xb = xs[k] - ox
-        yb = ys[k] - oy
-        cr = xa * yb - xb * ya
-        a2 += cr
-        mx += (xa + xb) * cr
-        my += (ya + yb) * cr
-        xa = xb
-        ya = yb
-    # closing edge back to the origin vertex (0, 0) has zero cross product
-    if a2 == 0.0:
+    a, sx, sy, _, _, ox, oy = ring_moments(xs, ys, 0, n)
+    if a == 0.0:
         return 0.0, ox, oy
-    return 0.5 * a2, ox + mx / (3.0 * a2), oy + my / (3.0 * a2)
+    return a, ox + sx / a, oy + sy / a
 
 
 @numba.njit(cache=True)
@@ -249,7 +232,7 @@ def _overlaps_range(lo, hi, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_
             py_loc[q] = py[s + q] - y0
             pxmin = min(pxmin, px_loc[q])
             pxmax = max(pxmax, px_loc[q])
-        a_tot, _, _ = _area_moments(px_loc, py_loc, nv)
+        a_tot, _, _ = _area_centroid(px_loc, py_loc, nv)
         if a_tot == 0.0:
             continue
         sgn = 1.0 if a_tot > 0.0 else -1.0
@@ -294,13 +277,13 @@ def _overlaps_range(lo, hi, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_
                 ya = v * dy
                 yb = (v + 1) * dy
                 if ymin >= ya and ymax <= yb:  # strip inside the row
-                    a, cx, cy = _area_moments(stx, sty, ns)
+                    a, cx, cy = _area_centroid(stx, sty, ns)
                 else:
                     n2 = _clip(stx, sty, ns, t2x, t2y, 1, ya, True)
                     nc = _clip(t2x, t2y, n2, cx_b, cy_b, 1, yb, False)
                     if nc < 3:
                         continue
-                    a, cx, cy = _area_moments(cx_b, cy_b, nc)
+                    a, cx, cy = _area_centroid(cx_b, cy_b, nc)
                 a *= sgn
                 if a <= 0.0:
                     continue
