@@ -55,6 +55,7 @@ from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
 from floesim.plugin import Plugin
+from floesim.shape_cache import ShapeCache
 from floesim.state import FieldSpec
 
 log = logging.getLogger("floesim.collision")
@@ -215,7 +216,7 @@ class Collision(Plugin):
         if not p.stable_dt_safety > 0:
             raise ConfigError(f"stable_dt_safety: must be positive, got {p.stable_dt_safety}")
         self.G = p.E / (2 * (1 + p.nu))
-        self._decomposition_version = None
+        self._shapes = ShapeCache()  # convexity, convex pieces, cell size: rebuilt only for changed floes
         self._spring = {}
         self.pathological_count = 0
         self.unstable_dt_steps = 0
@@ -310,8 +311,10 @@ class Collision(Plugin):
         n = state.n
         d = self.domain
         px, py = state.world_vertices()
+        shapes = self._shapes
+        shapes.update(state.vx, state.vy, state.offsets, state.shape_key, state.rmax)
         pi, pj, sx, sy = candidate_pairs(state.x, state.y, state.rmax, domain=(d.x0, d.x1, d.y0, d.y1),
-                                         periodic_x=d.periodic_x, periodic_y=d.periodic_y)
+                                         periodic_x=d.periodic_x, periodic_y=d.periodic_y, cell_size=shapes.cell_size)
         fi, oj, osx, osy, ox, oy, ooff, ovel, oconvex = self._obstacle_pairs(state, n)
         # One polygon list: floes, then obstacles (walls, coasts).
         all_x = np.concatenate((px, ox)) if ox.size else px
@@ -319,11 +322,8 @@ class Collision(Plugin):
         offsets = np.concatenate((state.offsets, state.offsets[-1] + ooff[1:])) if ooff.size > 1 else state.offsets
         pairs = (np.concatenate((pi, fi)), np.concatenate((pj, oj)), np.concatenate((sx, osx)),
                  np.concatenate((sy, osy)))
-        if self._decomposition_version != state.topology_version:
-            self._floe_convex = polygon_is_convex(state.vx, state.vy, state.offsets)
-            self._decomposition_version = state.topology_version
-        convex = np.concatenate((self._floe_convex, oconvex[:len(offsets) - 1 - n]))
-        regions = overlap_regions(all_x, all_y, offsets, *pairs, is_convex=convex,
+        convex = np.concatenate((shapes.is_convex, oconvex[:len(offsets) - 1 - n]))
+        regions = overlap_regions(all_x, all_y, offsets, *pairs, is_convex=convex, decomposition=shapes.decomposition,
                                   min_area=self.params.min_overlap_area)
         return regions, pairs, ovel
 
