@@ -1,4 +1,4 @@
-"""Per-step cost of packed scenes with contacts (issue: contacts benchmark).
+"""Per-step cost of packed scenes with contacts, and its scaling with threads.
 
 Scene: a periodic box of N Lloyd-relaxed Voronoi floes (mean area 4 km²,
 thickness 1 m), 10 % of them removed at random and the rest enlarged by
@@ -11,33 +11,55 @@ friction), AB2, periodic boundaries; no output.
 Per-step time is split into broad phase, narrow phase (overlap regions),
 contact forces (the force kernel and its bookkeeping), drag, integration and
 the rest of the step; candidate pairs and contact regions are counted; the
-scaling exponent is fitted on the whole step; and the throughput of the
-contact pipeline is compared with the raw overlap (clipping) kernel on the
-same candidate pairs.  Single thread.
+scaling exponent is fitted on the whole step (one thread); and the
+throughput of the contact pipeline is compared with the raw overlap
+(clipping) kernel on the same candidate pairs.
 
-    python benchmarks/bench_contacts.py [--sizes 1000 4000 16000] [--steps 20]
+Each thread count in ``--threads`` is measured ``--repeats`` times,
+interleaved (1, 2, 1, 2, ...) so that a change of machine load hits all of
+them alike; every figure is the median over repeats of the median over
+``--steps`` calls.  The load average (``uptime``) before and after is in the
+output: on a shared machine treat the figures as upper bounds and compare
+per-kernel times rather than whole steps.
 
-Prints a markdown table and writes benchmarks/results/contacts_<ocean>.json.
+    python benchmarks/bench_contacts.py [--sizes 1000 4000 16000] [--steps 20] [--threads 1 2] [--repeats 3]
+
+Prints markdown tables and writes benchmarks/results/contacts_<ocean>.json.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+def _max_threads(argv) -> int:
+    """Largest ``--threads`` value on the command line (numba reads NUMBA_NUM_THREADS at import)."""
+    if "--threads" not in argv:
+        return 1
+    values = []
+    for arg in argv[argv.index("--threads") + 1:]:
+        if arg.startswith("-"):
+            break
+        values.append(int(arg))
+    return max(values or [1])
+
+
+os.environ.setdefault("NUMBA_NUM_THREADS", str(_max_threads(sys.argv)))
 
 import argparse  # noqa: E402
-import sys  # noqa: E402
+import time  # noqa: E402
 
+import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import floesim  # noqa: E402
 from floesim.broad_phase import candidate_pairs  # noqa: E402
 from floesim.floe_field import voronoi_floes  # noqa: E402
-from floesim.overlap import overlap_regions, polygon_is_convex  # noqa: E402
+from floesim.overlap import overlap_regions  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import RESULTS, call_times, machine_description, machine_line, write_json  # noqa: E402
+from _common import RESULTS, machine_description, machine_line, write_json  # noqa: E402
 
 
 def packed_simulation(n, seed=0, ocean="uniform"):
@@ -62,14 +84,33 @@ def packed_simulation(n, seed=0, ocean="uniform"):
     return floesim.Simulation(cfg, state=state, output=False)
 
 
-def timed(fn, repeats):
-    """Median seconds of ``repeats`` calls (no warm-up: the scene is settled first) and the last result."""
-    times, out = call_times(fn, repeats, warmup=0)
-    return float(np.median(times)), out
+_CPU = {}  # label -> median process CPU seconds per call, filled by timed()
 
 
-def measure(n, steps, ocean):
-    sim = packed_simulation(n, ocean=ocean)
+def timed(fn, repeats, label=None):
+    """Median wall seconds of ``repeats`` calls (no warm-up: the scene is settled first) and the last result.
+
+    The median process CPU time per call is kept in ``_CPU[label]``: on a loaded
+    machine, CPU time of a one-thread run is far less disturbed than wall time
+    (time the process waited for a core is not counted).
+    """
+    wall = np.empty(repeats)
+    cpu = np.empty(repeats)
+    out = None
+    for k in range(repeats):
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        out = fn()
+        wall[k] = time.perf_counter() - t0
+        cpu[k] = time.process_time() - c0
+    if label is not None:
+        _CPU[label] = float(np.median(cpu))
+    return float(np.median(wall)), out
+
+
+def measure(sim, steps, ocean):
+    """Per-kernel medians of ``steps`` calls on the settled scene of ``sim`` (at the current thread count)."""
+    n = sim.state.n
     state = sim.state
     plugins = {p.key: p for p in sim.plugins}
     drag, collision, integrator = plugins["drag"], plugins["collision"], plugins["integrator"]
@@ -78,12 +119,13 @@ def measure(n, steps, ocean):
     d = sim.domain
     box = (d.x0, d.x1, d.y0, d.y1)
 
-    t_step, _ = timed(sim.step, steps)
+    t_step, _ = timed(sim.step, steps, "step")
     t_broad, pairs = timed(lambda: candidate_pairs(state.x, state.y, state.rmax, domain=box, periodic_x=True,
-                                                   periodic_y=True), steps)
+                                                   periodic_y=True), steps, "broad")
     px, py = state.world_vertices()
-    convex = polygon_is_convex(state.vx, state.vy, state.offsets)
-    t_narrow, regions = timed(lambda: overlap_regions(px, py, state.offsets, *pairs, is_convex=convex), steps)
+    shapes = collision._shapes  # the collision plugin's per-floe cache, as in a step
+    t_narrow, regions = timed(lambda: overlap_regions(px, py, state.offsets, *pairs, is_convex=shapes.is_convex,
+                                                      decomposition=shapes.decomposition), steps, "narrow")
 
     def forces_only():
         state.force_x[:] = 0
@@ -91,8 +133,8 @@ def measure(n, steps, ocean):
         state.torque[:] = 0
         collision.floesim_add_forces(state=state, clock=sim.clock)
 
-    t_collision, _ = timed(forces_only, steps)
-    t_drag, _ = timed(lambda: drag.floesim_add_forces(state=state, clock=sim.clock), steps)
+    t_collision, _ = timed(forces_only, steps, "collision")
+    t_drag, _ = timed(lambda: drag.floesim_add_forces(state=state, clock=sim.clock), steps, "drag")
     saved = {k: getattr(state, k).copy() for k in ("x", "y", "alpha", "u", "v", "omega")}
     history = {k: v.copy() for k, v in state.fields.items()}
     t_integrate, _ = timed(lambda: integrator.floesim_integrate(state=state, clock=sim.clock), steps)
@@ -113,37 +155,102 @@ def measure(n, steps, ocean):
         "drag_ms": 1e3 * t_drag,
         "integrate_ms": 1e3 * t_integrate,
         "other_ms": 1e3 * max(t_step - t_collision - t_drag - t_integrate, 0.0),
+        "step_cpu_ms": 1e3 * _CPU["step"],
+        "broad_cpu_ms": 1e3 * _CPU["broad"],
+        "narrow_cpu_ms": 1e3 * _CPU["narrow"],
+        "contact_forces_cpu_ms": 1e3 * max(_CPU["collision"] - _CPU["broad"] - _CPU["narrow"], 0.0),
+        "drag_cpu_ms": 1e3 * _CPU["drag"],
         "raw_clip_pairs_per_s": pairs[0].size / t_narrow,
         "pipeline_pairs_per_s": pairs[0].size / t_collision,
     }
+
+
+COLS = ["step_ms", "broad_ms", "narrow_ms", "contact_forces_ms", "drag_ms", "integrate_ms", "other_ms"]
+CPU_COLS = ["step_cpu_ms", "broad_cpu_ms", "narrow_cpu_ms", "contact_forces_cpu_ms", "drag_cpu_ms"]
+
+
+def measure_threads(n, steps, ocean, threads, repeats):
+    """Median over ``repeats`` interleaved rounds of :func:`measure` at each thread count."""
+    sim = packed_simulation(n, ocean=ocean)
+    runs = {t: [] for t in threads}
+    for _ in range(repeats):
+        for t in threads:
+            numba.set_num_threads(t)
+            runs[t].append(measure(sim, steps, ocean))
+    rows = []
+    for t in threads:
+        row = dict(runs[t][-1])
+        for c in COLS + CPU_COLS + ["raw_clip_pairs_per_s", "pipeline_pairs_per_s"]:
+            row[c] = float(np.median([r[c] for r in runs[t]]))
+        row["step_ms_min"] = float(min(r["step_ms"] for r in runs[t]))
+        row["threads"] = t
+        row["repeats"] = repeats
+        rows.append(row)
+    base = rows[0]
+    for row in rows:
+        row["speedup_step"] = base["step_ms"] / row["step_ms"]
+        row["speedup_min_step"] = base["step_ms_min"] / row["step_ms_min"]
+    return rows
+
+
+def _cell(v):
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
     ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1],
+                    help="thread counts to measure (the first is the speed-up baseline)")
+    ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds per thread count")
     ap.add_argument("--ocean", choices=["uniform", "gyres"], default="uniform",
                     help="uniform current (drag without field evaluation) or the four-gyre field")
+    ap.add_argument("--output", default=None, help="results file (default benchmarks/results/contacts_<ocean>.json)")
     args = ap.parse_args()
     machine = machine_description()
     print(machine_line(machine), flush=True)
-    rows = [measure(n, args.steps, args.ocean) for n in args.sizes]
-    logn = np.log([r["floes"] for r in rows])
-    exponent = float(np.polyfit(logn, np.log([r["step_ms"] for r in rows]), 1)[0]) if len(rows) > 1 else float("nan")
-    cols = ["floes", "candidates", "regions", "step_ms", "broad_ms", "narrow_ms", "contact_forces_ms", "drag_ms",
-            "integrate_ms", "other_ms", "raw_clip_pairs_per_s", "pipeline_pairs_per_s"]
+    rows = []
+    for n in args.sizes:
+        rows.extend(measure_threads(n, args.steps, args.ocean, args.threads, args.repeats))
+    single = [r for r in rows if r["threads"] == args.threads[0]]
+    logn = np.log([r["floes"] for r in single])
+    exponent = (float(np.polyfit(logn, np.log([r["step_ms"] for r in single]), 1)[0]) if len(single) > 1
+                else float("nan"))
+    cols = ["floes", "threads", "candidates", "regions"] + COLS + ["raw_clip_pairs_per_s", "pipeline_pairs_per_s"]
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
     for r in rows:
-        print("| " + " | ".join(f"{r[c]:.3g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |")
-    print(f"\nscaling exponent of the step time: {exponent:.2f}")
-    targets = {"1000 floes < 4 ms": rows[0]["step_ms"] < 4 if rows[0]["floes"] == 1000 else None,
-               "16000 floes < 80 ms": next((r["step_ms"] < 80 for r in rows if r["floes"] == 16000), None),
-               "exponent <= 1.1": exponent <= 1.1}
+        print("| " + " | ".join(_cell(r[c]) for c in cols) + " |")
+    print("\nprocess CPU time per call, ms (one thread: the kernel cost without waiting for a core):")
+    print("| floes | threads | " + " | ".join(CPU_COLS) + " |")
+    print("|" + "---|" * (len(CPU_COLS) + 2))
+    for r in rows:
+        print(f"| {r['floes']} | {r['threads']} | " + " | ".join(_cell(r[c]) for c in CPU_COLS) + " |")
+    print("\nthread scaling (step time, median and best of the repeats):")
+    print("| floes | threads | step ms | speed-up | best step ms | best speed-up |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['floes']} | {r['threads']} | {r['step_ms']:.3g} | {r['speedup_step']:.2f} | "
+              f"{r['step_ms_min']:.3g} | {r['speedup_min_step']:.2f} |")
+    print(f"\nscaling exponent of the step time ({args.threads[0]} thread(s)): {exponent:.2f}")
+
+    def pick(n, t):
+        return next((r for r in rows if r["floes"] == n and r["threads"] == t), None)
+
+    targets = {}
+    for n, limit in ((1000, 2.0), (16000, 35.0)):
+        r = pick(n, 1)
+        if r is not None:
+            targets[f"{n} floes, 1 thread <= {limit} ms"] = bool(r["step_ms"] <= limit)
+        r = pick(n, 2)
+        if r is not None:
+            targets[f"{n} floes, 2 threads >= 1.6x"] = bool(r["speedup_step"] >= 1.6)
+    targets["exponent <= 1.1"] = bool(exponent <= 1.1)
     print("targets:", targets)
-    write_json(os.path.join(RESULTS, f"contacts_{args.ocean}.json"),
-               {"benchmark": "contacts", "ocean": args.ocean, "steps": args.steps, "rows": rows,
-                "exponent": exponent, "targets": targets}, machine)
+    path = args.output or os.path.join(RESULTS, f"contacts_{args.ocean}.json")
+    write_json(path, {"benchmark": "contacts", "ocean": args.ocean, "steps": args.steps, "threads": args.threads,
+                      "repeats": args.repeats, "rows": rows, "exponent": exponent, "targets": targets}, machine)
 
 
 if __name__ == "__main__":

@@ -141,31 +141,43 @@ def _field_drag_chunks(n_chunks, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
                     force_x, force_y, torque)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
 def _uniform_drag(lo, hi, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient, cos_turn,
                   sin_turn, force_x, force_y, torque):
-    """The uniform-current case of ``_surface_drag`` on floes ``lo:hi``: no field evaluation, one pass."""
+    """The uniform-current case of ``_surface_drag`` on floes ``lo:hi``: no field evaluation, one pass.
+
+    Worked in the body frame: the relative velocity at a point is
+    ``R^T (u_ocn - U) + omega z × q`` (``q`` the body-frame point), speeds and
+    torques are rotation invariant, and the turning rotation commutes with
+    ``R``, so each floe needs four sums over its points and one rotation back
+    to the world.  ``reassoc`` lets these sums vectorize (each floe's sums stay
+    in one thread: results do not depend on the thread count).
+    """
     for i in range(lo, hi):
         c = math.cos(alpha[i])
         s = math.sin(alpha[i])
-        fx = 0.0
-        fy = 0.0
-        t = 0.0
+        wu = ocean_u - u[i]
+        wv = ocean_v - v[i]
+        bu = c * wu + s * wv  # R^T (u_ocn - U)
+        bv = c * wv - s * wu
+        w_i = omega[i]
+        su = 0.0  # sum of w |du| du (body frame)
+        sv = 0.0
+        t_cross = 0.0  # sum of w |du| (q × du)
+        t_dot = 0.0  # sum of w |du| (q · du)
         for k in range(qoffsets[i], qoffsets[i + 1]):
-            rx = c * qx[k] - s * qy[k]
-            ry = s * qx[k] + c * qy[k]
-            du = ocean_u - (u[i] - omega[i] * ry)
-            dv = ocean_v - (v[i] + omega[i] * rx)
-            speed = math.sqrt(du * du + dv * dv)
-            tx = coefficient * speed * (cos_turn * du - sin_turn * dv)
-            ty = coefficient * speed * (sin_turn * du + cos_turn * dv)
-            w = qw[k]
-            fx += w * tx
-            fy += w * ty
-            t += w * (rx * ty - ry * tx)
-        force_x[i] += fx
-        force_y[i] += fy
-        torque[i] += t
+            du = bu + w_i * qy[k]
+            dv = bv - w_i * qx[k]
+            ws = qw[k] * math.sqrt(du * du + dv * dv)
+            su += ws * du
+            sv += ws * dv
+            t_cross += ws * (qx[k] * dv - qy[k] * du)
+            t_dot += ws * (qx[k] * du + qy[k] * dv)
+        fu = coefficient * (cos_turn * su - sin_turn * sv)  # turned stress, body frame
+        fv = coefficient * (sin_turn * su + cos_turn * sv)
+        force_x[i] += c * fu - s * fv
+        force_y[i] += s * fu + c * fv
+        torque[i] += coefficient * (cos_turn * t_cross + sin_turn * t_dot)
 
 
 @numba.njit(cache=True, parallel=True)

@@ -74,3 +74,30 @@ def test_one_and_two_threads_bit_identical(tmp_path):
 def test_threads_setting_checked():
     with pytest.raises(floesim.ConfigError, match="run.threads"):
         floesim.Simulation(floesim.compose(["floes.count=3", "run.threads=0"]), output=False)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_uniform_drag_kernel_thread_independent():
+    """The vectorized (reassociated) uniform-current drag sums: same bits in the serial and chunked kernels."""
+    from floesim.plugins.drag import _surface_drag
+    from floesim.plugins.forcing_fields import _NO_GRID, UNIFORM
+
+    rng = np.random.default_rng(0)
+    n, m = 1000, 37
+    qx, qy = rng.normal(size=n * m) * 500, rng.normal(size=n * m) * 500
+    qw = rng.uniform(1e3, 1e4, n * m)
+    qoff = np.arange(n + 1, dtype=np.int64) * m
+    x, y, alpha = rng.normal(size=n), rng.normal(size=n), rng.uniform(0, 6, n)
+    u, v, omega = rng.normal(size=n) * 0.1, rng.normal(size=n) * 0.1, rng.normal(size=n) * 1e-4
+    default = numba.get_num_threads()
+    out = []
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            f = [np.zeros(n), np.zeros(n), np.zeros(n)]
+            _surface_drag(qx, qy, qw, qoff, x, y, alpha, u, v, omega, UNIFORM, np.array([0.1, -0.05]), _NO_GRID,
+                          _NO_GRID, 3.081, 0.9, 0.43, False, UNIFORM, np.zeros(2), _NO_GRID, _NO_GRID, 1.2e-3, *f)
+            out.append(np.concatenate(f))
+    finally:
+        numba.set_num_threads(default)
+    assert out[0].tobytes() == out[1].tobytes()
