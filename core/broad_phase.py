@@ -228,7 +228,7 @@ def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, 
     return m
 
 
-_CELL_CHUNK = 256  # grid cells per parallel chunk of the pair search (see floesim.parallel)
+_CELL_CHUNK = 64  # grid cells per parallel chunk of the pair search (see floesim.parallel)
 
 
 @numba.njit(cache=True, parallel=True)

@@ -6,7 +6,11 @@ import pytest
 import zarr
 
 import floesim
+from floesim import broad_phase, geometry, overlap, rasterize
+from floesim.broad_phase import _grid_geometry
 from floesim.domain import Domain
+from floesim.parallel import parallel_chunks
+from floesim.plugins import drag
 from floesim.floe_field import voronoi_floes
 
 
@@ -63,7 +67,21 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         two = packed_run(2, tmp_path / "two.zarr")
     finally:
         numba.set_num_threads(default)
-    assert one.plugins[1].contacts["regions"].n_regions > 1000  # contacts on: the parallel narrow phase ran
+    # The scene is large enough for every parallel kernel to take its parallel path at 2 threads.
+    numba.set_num_threads(2)
+    try:
+        state, d = one.state, one.domain
+        collision = one.plugins[1]
+        *_, ncx, ncy, _, _ = _grid_geometry(state.x, state.y, state.rmax, (d.x0, d.x1, d.y0, d.y1), True, True,
+                                            collision._shapes.cell_size, None)
+        assert parallel_chunks(ncx * ncy, broad_phase._CELL_CHUNK) > 0
+        assert parallel_chunks(collision.contacts["pair_i"].size, overlap._CHUNK) > 0
+        assert parallel_chunks(state.n, drag._CHUNK) > 0
+        assert parallel_chunks(state.n, rasterize._CHUNK) > 0
+        assert parallel_chunks(state.n, geometry._WORLD_CHUNK) > 0
+    finally:
+        numba.set_num_threads(default)
+    assert collision.contacts["regions"].n_regions > 1000
     a, b = store_arrays(tmp_path / "one.zarr"), store_arrays(tmp_path / "two.zarr")
     assert a.keys() == b.keys() and len(a) > 10
     for name in a:
