@@ -37,6 +37,7 @@ run:
   resume: null      # checkpoint file to continue (run.steps stays the total step count)
   checkpoint_every: 0    # steps between checkpoints (0: none)
   checkpoint_path: null  # null: beside the store (<store stem>.ckpt)
+  threads: null     # numba threads for the parallel kernels; null: numba's default (all cores)
 
 output:
   path: null        # null: <hydra run dir>/floesim.zarr
@@ -113,7 +114,7 @@ hydra:
       $APP_CONFIG_GROUPS
 
       == Core keys (key=value) ==
-        run.dt, run.steps (total), run.seed, run.substeps, run.max_speed, run.progress,
+        run.dt, run.steps (total), run.seed, run.substeps, run.max_speed, run.progress, run.threads,
         run.resume=<checkpoint>, run.checkpoint_every, run.checkpoint_path,
         output.path, output.every, output.buffer, output.flush_seconds, output.overwrite,
         domain.x0/x1/y0/y1, domain.<side>.type/velocity, ice.density,

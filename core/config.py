@@ -42,6 +42,7 @@ class RunConfig:
     resume: Optional[str] = None  # checkpoint file to continue (CLI); run.steps stays the total
     checkpoint_every: int = 0  # steps between checkpoints (0: none)
     checkpoint_path: Optional[str] = None  # None: beside the store, <store stem>.ckpt
+    threads: Optional[int] = None  # numba threads of the parallel kernels; None: numba's default (all cores)
 
 
 @dataclass
@@ -272,6 +273,7 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     _require(run.steps >= 0, "run.steps", f"must be >= 0, got {run.steps}")
     _require(run.substeps >= 1, "run.substeps", f"must be >= 1, got {run.substeps}")
     _require(run.max_speed > 0, "run.max_speed", f"must be positive, got {run.max_speed}")
+    _require(run.threads is None or run.threads >= 1, "run.threads", f"must be >= 1 or null, got {run.threads}")
     _require(core.output.every >= 1, "output.every", f"must be >= 1, got {core.output.every}")
     _require(core.output.buffer >= 1, "output.buffer", f"must be >= 1, got {core.output.buffer}")
     _require(dom.x1 > dom.x0, "domain.x1", f"must exceed domain.x0 ({dom.x1} <= {dom.x0})")

@@ -13,10 +13,21 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .parallel import parallel_chunks
+
 
 @numba.njit(cache=True)
-def _ring_moments(px, py, start, stop):
-    """Signed area, first moments and second moments of one ring (Green's theorem)."""
+def ring_moments(px, py, start, stop):
+    """Signed area and moments of the ring ``px, py[start:stop]`` (Green's theorem).
+
+    Returns ``(area, sx, sy, sxx, syy, ox, oy)``: area (m², positive for a
+    counter-clockwise ring), first moments ``∫∫ x dA, ∫∫ y dA`` (m³) and
+    second moments ``∫∫ x² dA, ∫∫ y² dA`` (m⁴), all about the ring's first
+    vertex ``(ox, oy)`` (shifting keeps round-off small far from the
+    origin): the centroid is ``(ox + sx / area, oy + sy / area)``.  The one
+    moments kernel of floesim: floe properties, overlap regions and
+    grid-cell pieces all use it.
+    """
     area = 0.0
     sx = 0.0
     sy = 0.0
@@ -60,7 +71,7 @@ def polygon_properties(px, py, offsets):
     cy = np.empty(n)
     polar = np.empty(n)
     for i in range(n):
-        a, sx, sy, sxx, syy, ox, oy = _ring_moments(px, py, offsets[i], offsets[i + 1])
+        a, sx, sy, sxx, syy, ox, oy = ring_moments(px, py, offsets[i], offsets[i + 1])
         area[i] = a
         if a != 0.0:
             mx = sx / a
@@ -94,16 +105,35 @@ def bounding_radius(px, py, offsets):
     return out
 
 
-@numba.njit(cache=True)
+_WORLD_CHUNK = 256  # polygons per parallel chunk of to_world
+
+
 def to_world(px, py, offsets, x, y, alpha, out_x, out_y):
-    """Rotate body-frame vertices by ``alpha`` (rad) and translate to ``(x, y)`` (m)."""
+    """Rotate body-frame vertices by ``alpha`` (rad) and translate to ``(x, y)`` (m), into ``out_x, out_y``."""
     n = offsets.shape[0] - 1
-    for i in range(n):
+    n_chunks = parallel_chunks(n, _WORLD_CHUNK)
+    if n_chunks:
+        _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y)
+    else:
+        _to_world(0, n, px, py, offsets, x, y, alpha, out_x, out_y)
+
+
+@numba.njit(cache=True)
+def _to_world(lo, hi, px, py, offsets, x, y, alpha, out_x, out_y):
+    for i in range(lo, hi):
         c = np.cos(alpha[i])
         s = np.sin(alpha[i])
         for k in range(offsets[i], offsets[i + 1]):
             out_x[k] = x[i] + c * px[k] - s * py[k]
             out_y[k] = y[i] + s * px[k] + c * py[k]
+
+
+@numba.njit(cache=True, parallel=True)
+def _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y):
+    n = offsets.shape[0] - 1
+    for chunk in numba.prange(n_chunks):
+        _to_world(chunk * _WORLD_CHUNK, min((chunk + 1) * _WORLD_CHUNK, n), px, py, offsets, x, y, alpha,
+                  out_x, out_y)
 
 
 @numba.njit(cache=True)

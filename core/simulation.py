@@ -65,6 +65,7 @@ class Simulation:
         if run.resume:
             raise ConfigError(f"run.resume: {run.resume!r} is continued by floesim.Simulation.restore(path) "
                               f"(or the floesim command), not by Simulation(cfg)")
+        _set_threads(run.threads)
         self.clock = Clock(dt=run.dt)
         self.domain = Domain.from_config(self.core.domain)
         self.seed = run.seed
@@ -398,7 +399,7 @@ class Simulation:
 
 CHECKPOINT_FORMAT = "floesim checkpoint 1"
 # Keys a resumed run may change: how long it runs and where and how it writes, not the model.
-RESUME_KEYS = ("run.steps", "run.progress", "run.checkpoint_every", "run.checkpoint_path", "output.path",
+RESUME_KEYS = ("run.steps", "run.progress", "run.threads", "run.checkpoint_every", "run.checkpoint_path", "output.path",
                "output.buffer", "output.flush_seconds")
 
 
@@ -443,6 +444,22 @@ def _resume_overrides(overrides):
             raise ConfigError(f"{key}: a resumed run keeps its checkpoint's config; only {', '.join(RESUME_KEYS)} "
                               f"may be given with run.resume")
     return items
+def _set_threads(threads: int | None) -> None:
+    """Apply ``run.threads`` to numba's parallel kernels (None: numba's default, all cores).
+
+    The kernels give bit-identical results for any thread count: every parallel
+    iteration writes only its own rows and compaction runs in a fixed order.
+    """
+    import numba
+
+    most = numba.config.NUMBA_NUM_THREADS
+    if threads is None:
+        numba.set_num_threads(most)
+        return
+    if threads > most:
+        raise ConfigError(f"run.threads: {threads} exceeds the {most} threads numba was started with "
+                          f"(NUMBA_NUM_THREADS)")
+    numba.set_num_threads(threads)
 
 
 def _format_time(seconds: float) -> str:

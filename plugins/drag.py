@@ -29,6 +29,7 @@ import numpy as np
 import floesim
 from floesim.errors import ConfigError
 from floesim.geometry import to_world
+from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
 from floesim.ragged import gather_index, offsets_from_counts, take_slices
 
@@ -38,7 +39,9 @@ from .quadrature import gauss_points, monte_carlo_points
 QUADRATURES = ("gauss", "monte_carlo")
 
 
-@numba.njit(cache=True)
+_CHUNK = 64  # floes per parallel chunk (see floesim.parallel)
+
+
 def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
                   ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
                   air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
@@ -46,15 +49,42 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
     """Add the surface integrals of ocean stress (and of a non-uniform wind stress
     if ``air``) to force (N) and torque (N m about the centroid).
 
+    Launcher: the uniform-current kernel when the ocean is uniform and there is
+    no wind at points, else the field kernel; parallel over chunks of floes when
+    that pays (:func:`floesim.parallel.parallel_chunks`).  Each floe's sums run
+    in one thread in a fixed order: results do not depend on the thread count.
+    """
+    n_floes = u.shape[0]
+    n_chunks = parallel_chunks(n_floes, _CHUNK)
+    if ocean_kind == UNIFORM and not air:
+        args = (qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_params[0], ocean_params[1],
+                ocean_coefficient, cos_turn, sin_turn, force_x, force_y, torque)
+        if n_chunks:
+            _uniform_drag_chunks(n_chunks, *args)
+        else:
+            _uniform_drag(0, n_floes, *args)
+        return
+    args = (qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+            ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+            air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient, force_x, force_y, torque)
+    if n_chunks:
+        _field_drag_chunks(n_chunks, *args)
+    else:
+        _field_drag(0, n_floes, *args)
+
+
+@numba.njit(cache=True)
+def _field_drag(lo, hi, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+                ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+                air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
+                force_x, force_y, torque):
+    """Drag on floes ``lo:hi`` with fields evaluated at the points.
+
     Per floe: its points in the world frame, the fields there
     (``forcing_fields.field_fill``, into scratch buffers), then the stresses.
     """
-    if ocean_kind == UNIFORM and not air:
-        _uniform_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_params[0], ocean_params[1],
-                      ocean_coefficient, cos_turn, sin_turn, force_x, force_y, torque)
-        return
     most = 0
-    for i in range(u.shape[0]):
+    for i in range(lo, hi):
         most = max(most, qoffsets[i + 1] - qoffsets[i])
     rx = np.empty(most)
     ry = np.empty(most)
@@ -64,14 +94,17 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
     vo = np.empty(most)
     ua = np.empty(most)
     va = np.empty(most)
-    for i in range(u.shape[0]):
+    for i in range(lo, hi):
         c = math.cos(alpha[i])
         s = math.sin(alpha[i])
         first = qoffsets[i]
         n = qoffsets[i + 1] - first
+        bx = qx[first:first + n]  # slices indexed from 0: no wraparound tests, loops vectorize
+        by = qy[first:first + n]
+        bw = qw[first:first + n]
         for k in range(n):
-            rx[k] = c * qx[first + k] - s * qy[first + k]
-            ry[k] = s * qx[first + k] + c * qy[first + k]
+            rx[k] = c * bx[k] - s * by[k]
+            ry[k] = s * bx[k] + c * by[k]
             px[k] = x[i] + rx[k]
             py[k] = y[i] + ry[k]
         field_fill(ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, px, py, n, first, uo, vo, x[i], y[i])
@@ -90,7 +123,7 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
                 wind = air_coefficient * math.sqrt(ua[k] * ua[k] + va[k] * va[k])
                 tx += wind * ua[k]
                 ty += wind * va[k]
-            w = qw[first + k]
+            w = bw[k]
             fx += w * tx
             fy += w * ty
             t += w * (rx[k] * ty - ry[k] * tx)
@@ -99,31 +132,70 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
         torque[i] += t
 
 
-@numba.njit(cache=True)
-def _uniform_drag(qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient, cos_turn, sin_turn,
-                  force_x, force_y, torque):
-    """The uniform-current case of ``_surface_drag``: no field evaluation, one pass."""
-    for i in range(u.shape[0]):
+@numba.njit(cache=True, parallel=True)
+def _field_drag_chunks(n_chunks, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+                       ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+                       air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
+                       force_x, force_y, torque):
+    n_floes = u.shape[0]
+    for chunk in numba.prange(n_chunks):
+        _field_drag(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n_floes), qx, qy, qw, qoffsets, x, y, alpha,
+                    u, v, omega, ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient,
+                    cos_turn, sin_turn, air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
+                    force_x, force_y, torque)
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _uniform_drag(lo, hi, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient, cos_turn,
+                  sin_turn, force_x, force_y, torque):
+    """The uniform-current case of ``_surface_drag`` on floes ``lo:hi``: no field evaluation, one pass.
+
+    Worked in the body frame: the relative velocity at a point is
+    ``R^T (u_ocn - U) + omega z × q`` (``q`` the body-frame point), speeds and
+    torques are rotation invariant, and the turning rotation commutes with
+    ``R``, so each floe needs four sums over its points and one rotation back
+    to the world.  ``reassoc`` lets these sums vectorize (each floe's sums stay
+    in one thread: results do not depend on the thread count).
+    """
+    for i in range(lo, hi):
         c = math.cos(alpha[i])
         s = math.sin(alpha[i])
-        fx = 0.0
-        fy = 0.0
-        t = 0.0
-        for k in range(qoffsets[i], qoffsets[i + 1]):
-            rx = c * qx[k] - s * qy[k]
-            ry = s * qx[k] + c * qy[k]
-            du = ocean_u - (u[i] - omega[i] * ry)
-            dv = ocean_v - (v[i] + omega[i] * rx)
-            speed = math.sqrt(du * du + dv * dv)
-            tx = coefficient * speed * (cos_turn * du - sin_turn * dv)
-            ty = coefficient * speed * (sin_turn * du + cos_turn * dv)
-            w = qw[k]
-            fx += w * tx
-            fy += w * ty
-            t += w * (rx * ty - ry * tx)
-        force_x[i] += fx
-        force_y[i] += fy
-        torque[i] += t
+        wu = ocean_u - u[i]
+        wv = ocean_v - v[i]
+        bu = c * wu + s * wv  # R^T (u_ocn - U)
+        bv = c * wv - s * wu
+        w_i = omega[i]
+        su = 0.0  # sum of w |du| du (body frame)
+        sv = 0.0
+        t_cross = 0.0  # sum of w |du| (q × du)
+        t_dot = 0.0  # sum of w |du| (q · du)
+        # Slices indexed from 0: numba then knows the index is non-negative and drops the
+        # negative-index wraparound test that keeps the loop from vectorizing (5x here).
+        px = qx[qoffsets[i]:qoffsets[i + 1]]
+        py = qy[qoffsets[i]:qoffsets[i + 1]]
+        pw = qw[qoffsets[i]:qoffsets[i + 1]]
+        for k in range(px.shape[0]):
+            du = bu + w_i * py[k]
+            dv = bv - w_i * px[k]
+            ws = pw[k] * math.sqrt(du * du + dv * dv)
+            su += ws * du
+            sv += ws * dv
+            t_cross += ws * (px[k] * dv - py[k] * du)
+            t_dot += ws * (px[k] * du + py[k] * dv)
+        fu = coefficient * (cos_turn * su - sin_turn * sv)  # turned stress, body frame
+        fv = coefficient * (sin_turn * su + cos_turn * sv)
+        force_x[i] += c * fu - s * fv
+        force_y[i] += s * fu + c * fv
+        torque[i] += coefficient * (cos_turn * t_cross + sin_turn * t_dot)
+
+
+@numba.njit(cache=True, parallel=True)
+def _uniform_drag_chunks(n_chunks, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient,
+                         cos_turn, sin_turn, force_x, force_y, torque):
+    n_floes = u.shape[0]
+    for chunk in numba.prange(n_chunks):
+        _uniform_drag(chunk * _CHUNK, min((chunk + 1) * _CHUNK, n_floes), qx, qy, qw, qoffsets, alpha, u, v,
+                      omega, ocean_u, ocean_v, coefficient, cos_turn, sin_turn, force_x, force_y, torque)
 
 
 class DragPlugin(Plugin):
