@@ -31,7 +31,8 @@ run:
   dt: 10.0          # s
   steps: 1000
   seed: 0
-  substeps: 1       # force/integration sub-steps per step (stiff contacts)
+  substeps: 1       # force/integration sub-steps per step, or auto (fewest within the stable bound)
+  max_substeps: 1000  # substeps=auto stops the run (InstabilityError) rather than take more
   max_speed: 10.0   # m/s: a faster floe stops the run (instability guard)
   progress: null    # null: progress bar only on a terminal
 

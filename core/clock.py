@@ -39,6 +39,70 @@ class Clock:
         self.dt, self.start_time = float(d["dt"]), float(d["start_time"])
 
 
+class Substeps:
+    """How many equal force/integration sub-steps each step ``clock.dt`` takes.
+
+    ``run.substeps`` an integer: that many, always.  ``"auto"``: per step, the
+    fewest ``n`` with ``dt / n`` at or below the smallest stable bound the
+    plugins report (:meth:`Simulation.stable_dt`, from the contacts and the
+    drag of the latest force evaluation), so ``run.dt`` is the largest step
+    taken and steps, schedules and output times stay on the ``run.dt`` grid.
+    More than ``max_substeps`` stops the run (no silent cap).  Counts are
+    kept for ``/summary`` (per output interval) and the end-of-run line.
+    """
+
+    def __init__(self, setting, max_substeps: int = 1000):
+        self.auto = setting == "auto"
+        self.fixed = 1 if self.auto else int(setting)
+        self.max_substeps = int(max_substeps)
+        self.steps = 0
+        self.total = 0
+        self.largest = 0
+        self.interval_steps = 0
+        self.interval_total = 0
+        self.interval_largest = 0
+
+    def choose(self, clock: Clock, stable_dt) -> int:
+        """Sub-steps for the step starting at ``clock``; ``stable_dt()`` gives the bound (s)."""
+        n = self.fixed
+        if self.auto:
+            bound = stable_dt()
+            if bound < clock.dt:
+                n = math.ceil(clock.dt / bound * (1.0 - 1e-12))
+                if n > self.max_substeps:
+                    from .errors import InstabilityError
+
+                    raise InstabilityError(
+                        f"step {clock.iteration + 1} (t = {clock.time:g} s): run.substeps=auto needs {n} sub-steps "
+                        f"(stable bound {bound:.3g} s, run.dt {clock.dt:g} s), more than run.max_substeps = "
+                        f"{self.max_substeps}", step=clock.iteration + 1, time=clock.time)
+        self.steps += 1
+        self.total += n
+        self.largest = max(self.largest, n)
+        self.interval_steps += 1
+        self.interval_total += n
+        self.interval_largest = max(self.interval_largest, n)
+        return n
+
+    def summary(self) -> dict:
+        """``/summary`` scalars for the interval since the previous record (then reset)."""
+        steps = max(self.interval_steps, 1)
+        out = {
+            "substeps_mean": (self.interval_total / steps, {
+                "units": "1", "long_name": "mean sub-steps per step since the previous record"}),
+            "substeps_max": (float(self.interval_largest), {
+                "units": "1", "long_name": "largest sub-step count of a step since the previous record"}),
+        }
+        self.interval_steps = self.interval_total = self.interval_largest = 0
+        return out
+
+    def report(self) -> list[str]:
+        if not self.auto or not self.steps:
+            return []
+        return [f"substeps auto: {self.total} sub-steps over {self.steps} steps "
+                f"(mean {self.total / self.steps:.2f}, max {self.largest})"]
+
+
 class IterationInterval:
     """Due every ``n`` steps, at iterations ``offset, offset + n, ...``."""
 

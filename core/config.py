@@ -33,7 +33,8 @@ class RunConfig:
     dt: float = 10.0  # s
     steps: int = 1000
     seed: int = 0
-    substeps: int = 1  # force/integration sub-steps per step (stiff contacts)
+    substeps: Any = 1  # force/integration sub-steps per step, or "auto": fewest that keep the stable bound
+    max_substeps: int = 1000  # substeps=auto stops the run rather than take more
     max_speed: float = 10.0  # m/s; a floe faster than this stops the run
     progress: Optional[bool] = None  # None: a bar only when stderr is a terminal
 
@@ -178,7 +179,10 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     run, dom = core.run, core.domain
     _require(run.dt > 0, "run.dt", f"time step must be positive, got {run.dt}")
     _require(run.steps >= 0, "run.steps", f"must be >= 0, got {run.steps}")
-    _require(run.substeps >= 1, "run.substeps", f"must be >= 1, got {run.substeps}")
+    _require(run.substeps == "auto" or (isinstance(run.substeps, int) and not isinstance(run.substeps, bool)
+                                        and run.substeps >= 1),
+             "run.substeps", f"must be an integer >= 1 or 'auto', got {run.substeps!r}")
+    _require(run.max_substeps >= 1, "run.max_substeps", f"must be >= 1, got {run.max_substeps}")
     _require(run.max_speed > 0, "run.max_speed", f"must be positive, got {run.max_speed}")
     _require(core.output.every >= 1, "output.every", f"must be >= 1, got {core.output.every}")
     _require(core.output.buffer >= 1, "output.buffer", f"must be >= 1, got {core.output.buffer}")

@@ -17,6 +17,7 @@ One step, in order::
     floesim_process             interval processes that change floes, in pipeline order
     floesim_diagnostics         plugin output fields, at output steps only
     floesim_summary             plugin scalars for /summary, at output steps only
+    floesim_report              end-of-run summary lines (once per run)
 
 Write a plugin as a class with methods named after these hooks, decorated
 with :data:`floesim.hookimpl` (see ``README.md`` for a worked example).
@@ -126,6 +127,16 @@ def floesim_summary(state, clock):
     budgets and counters (dissolved mass, mass moved by a process, how many
     steps exceeded a bound); a counter is cumulative since the start of
     the run unless its ``long_name`` says otherwise.
+    """
+
+
+@hookspec
+def floesim_report(simulation):
+    """At the end of a run, return lines (a list of str) for the run summary.
+
+    Called once after the last step (also after an error); the lines are
+    printed after ``floesim: N steps ...``, e.g. a counter a user must see:
+    ``dt above stable bound on 12 of 2000 steps``.
     """
 
 

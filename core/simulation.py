@@ -14,7 +14,7 @@ import pickle
 import sys
 import time as wallclock
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ import pluggy
 from omegaconf import DictConfig, OmegaConf
 
 from . import __version__, hookspecs
-from .clock import Clock, IterationInterval
+from .clock import Clock, IterationInterval, Substeps
 from .config import CoreConfig, check_core, pipeline_entries
 from .domain import Domain
 from .errors import ConfigError, InstabilityError
@@ -40,11 +40,13 @@ class RunSummary:
     floes: int
     wall_seconds: float
     output_path: str | None
+    notes: list[str] = field(default_factory=list)  # lines from the core and the plugins' floesim_report
 
     def __str__(self) -> str:
         rate = self.steps / self.wall_seconds if self.wall_seconds > 0 else float("inf")
-        return (f"floesim: {self.steps} steps, {self.floes} floes, {self.wall_seconds:.1f} s wall "
+        line = (f"floesim: {self.steps} steps, {self.floes} floes, {self.wall_seconds:.1f} s wall "
                 f"({rate:.0f} steps/s), output: {self.output_path}")
+        return "\n".join([line] + [f"floesim: {note}" for note in self.notes])
 
 
 class Simulation:
@@ -62,6 +64,7 @@ class Simulation:
         self.core: CoreConfig = check_core(cfg)
         run = self.core.run
         self.clock = Clock(dt=run.dt)
+        self.substeps = Substeps(run.substeps, run.max_substeps)
         self.domain = Domain.from_config(self.core.domain)
         self.seed = run.seed
         self.pm = pluggy.PluginManager(hookspecs.PROJECT)
@@ -149,6 +152,13 @@ class Simulation:
             lines.append(f"  {p.key:<14} {type(p).__name__:<22} {self.schedules[p.key]!r:<24} {', '.join(hooks)}")
         return "\n".join(lines)
 
+    def report(self) -> list[str]:
+        """End-of-run lines: the core's sub-stepping, then each plugin's ``floesim_report``."""
+        lines = self.substeps.report()
+        for plugin_lines in self.pm.hook.floesim_report(simulation=self):
+            lines.extend(plugin_lines or ())
+        return lines
+
     # ------------------------------------------------------------ stepping
     def step(self) -> None:
         """Advance the simulation by one time step ``clock.dt``."""
@@ -157,7 +167,7 @@ class Simulation:
         ending = Clock(time=clock.time + clock.dt, iteration=clock.iteration + 1, dt=clock.dt)
         due = frozenset(p.key for p in self.plugins if self.schedules[p.key](ending))
         callers = self._due_callers(due)
-        substeps = self.core.run.substeps
+        substeps = self.substeps.choose(clock, self.stable_dt)
         sub = clock if substeps == 1 else Clock(time=clock.time, iteration=clock.iteration, dt=clock.dt / substeps)
         for k in range(substeps):
             sub.time = clock.time + k * sub.dt
@@ -207,6 +217,7 @@ class Simulation:
         summary = {}
         for scalars in self.pm.hook.floesim_summary(state=self.state, clock=self.clock):
             summary.update(scalars or {})
+        summary.update(self.substeps.summary())
         self.writer.record(self.state, self.clock, extra=extra, summary=summary)
 
     def run(self, steps: int | None = None, *, progress: bool | None = None) -> RunSummary:
@@ -233,7 +244,7 @@ class Simulation:
                 bar.close()
             self.close()
         return RunSummary(steps, self.state.n, wallclock.perf_counter() - start,
-                          str(self.output_path) if self.output_path else None)
+                          str(self.output_path) if self.output_path else None, notes=self.report())
 
     # ---------------------------------------------------------- checkpoints
     def checkpoint(self, path) -> None:

@@ -58,40 +58,60 @@ from floesim.plugin import Plugin
 from floesim.state import FieldSpec
 
 log = logging.getLogger("floesim.collision")
-FRICTIONS = ("paper", "spring", "none")
+FRICTIONS = ("paper", "spring", "none", "capped")
 ACTIONS = ("warn", "error")
 STRESS = "stress"
 
 
 @numba.njit(cache=True)
-def _contact_forces(pair, area, cx, cy, n_points, c0x, c0y, c1x, c1y, chord, eix, eiy, ejx, ejy,
-                    pair_i, pair_j, shift_x, shift_y, n_floes,
-                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
-                    E, G, mu, dt, friction, tangential, safety,
-                    force_x, force_y, torque, stress, region_f, region_n, region_dt):
-    """Contact forces of every overlap region; accumulate on both floes.
+def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
+    """Per pair: the overlap-area gradient summed over its regions and the total area.
 
-    ``friction``: 0 paper, 1 spring, 2 none.  ``tangential`` (m) is the spring
-    displacement per region (in: previous, out: updated).  Writes per region
-    ``region_f`` (Fx, Fy on floe i, |F_n|, F_t), ``region_n`` (nx, ny) and
-    ``region_dt`` (the stable step of that contact, s).
+    ``g = Σ_k (e_j − e_i)/2`` (m) points where moving floe i shrinks the pair's
+    overlap fastest; ``|g|`` is the pair's effective chord.  Sequential in
+    region order (deterministic sums).
+    """
+    for p in range(n_pairs):
+        pair_gx[p] = 0.0
+        pair_gy[p] = 0.0
+        pair_area[p] = 0.0
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        pair_gx[p] += 0.5 * (ejx[r] - eix[r])
+        pair_gy[p] += 0.5 * (ejy[r] - eiy[r])
+        pair_area[p] += area[r]
+
+
+@numba.njit(cache=True)
+def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
+                   pair_i, pair_j, shift_x, shift_y, n_floes,
+                   x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
+                   E, G, mu, dt, friction, tangential, safety,
+                   region_f, region_n, region_dt, region_torque):
+    """Contact force of every overlap region; writes only per-region arrays.
+
+    ``friction``: 0 paper, 1 spring, 2 none, 3 capped.  ``tangential`` (m) is
+    the spring displacement per region (in: previous, out: updated).  Writes
+    ``region_f`` (Fx, Fy on floe i, |F_n|, F_t; N), ``region_n`` (nx, ny),
+    ``region_dt`` (the stable step of that contact, s) and ``region_torque``
+    (torque of the region's force on i and on j about their centroids, N m).
+    Regions are independent and the loop writes only row ``r`` of each
+    output, so it is written as a ``prange``: compiled with ``parallel=True``
+    it threads with results bit-identical to the serial build (the sums onto
+    floes happen in :func:`_accumulate_forces`).  It is compiled serial here:
+    on the shared 2-core machine a thread launch per call cost more than it
+    saved at a few thousand regions (5.5 ms against 1 ms per step, 2 regions).
     """
     g_over_e = G / E
-    for r in range(pair.shape[0]):
+    for r in numba.prange(pair.shape[0]):
         p = pair[r]
         i = pair_i[p]
         j = pair_j[p]
         floe_j = j < n_floes
-        dx = ejx[r] - eix[r]
-        dy = ejy[r] - eiy[r]
-        if n_points[r] == 2 and chord[r] > 0.0:
-            nx = -(c1y[r] - c0y[r]) / chord[r]
-            ny = (c1x[r] - c0x[r]) / chord[r]
-        else:
-            nx = -eix[r]
-            ny = -eiy[r]
+        nx = pair_gx[p]
+        ny = pair_gy[p]
         norm = math.sqrt(nx * nx + ny * ny)
-        if norm == 0.0 or (dx == 0.0 and dy == 0.0):
+        if norm == 0.0:
             # Degenerate (one floe wholly inside the other): push apart along the centre line.
             if floe_j:
                 nx = x[i] - (x[j] + shift_x[p])
@@ -102,21 +122,21 @@ def _contact_forces(pair, area, cx, cy, n_points, c0x, c0y, c1x, c1y, chord, eix
             norm = math.sqrt(nx * nx + ny * ny)
             if norm == 0.0:
                 nx, ny, norm = 1.0, 0.0, 1.0
-            dx, dy = nx, ny
         nx /= norm
         ny /= norm
-        if nx * dx + ny * dy < 0.0:
-            nx = -nx
-            ny = -ny
         ri = math.sqrt(floe_area[i])
         # Rigid-body velocities at the contact point R (region centroid).
         rix = cx[r] - x[i]
         riy = cy[r] - y[i]
         vix = u[i] - omega[i] * riy
         viy = v[i] + omega[i] * rix
-        # Inverse effective mass of the contact along n, rotation included.
-        arm = rix * ny - riy * nx
-        inv_mass = 1.0 / mass[i] + arm * arm / inertia[i]
+        tx = -ny
+        ty = nx
+        # Inverse effective masses of the contact along n and along t, rotation included.
+        arm_n = rix * ny - riy * nx
+        arm_t = rix * ty - riy * tx
+        inv_mass = 1.0 / mass[i] + arm_n * arm_n / inertia[i]
+        inv_mass_t = 1.0 / mass[i] + arm_t * arm_t / inertia[i]
         if floe_j:
             rj = math.sqrt(floe_area[j])
             K = E * h[i] * h[j] / (h[i] * rj + h[j] * ri)
@@ -124,8 +144,10 @@ def _contact_forces(pair, area, cx, cy, n_points, c0x, c0y, c1x, c1y, chord, eix
             rjy = cy[r] - (y[j] + shift_y[p])
             vjx = u[j] - omega[j] * rjy
             vjy = v[j] + omega[j] * rjx
-            arm = rjx * ny - rjy * nx
-            inv_mass += 1.0 / mass[j] + arm * arm / inertia[j]
+            arm_n = rjx * ny - rjy * nx
+            arm_t = rjx * ty - rjy * tx
+            inv_mass += 1.0 / mass[j] + arm_n * arm_n / inertia[j]
+            inv_mass_t += 1.0 / mass[j] + arm_t * arm_t / inertia[j]
         else:
             K = E * h[i] / ri
             rjx = 0.0
@@ -134,20 +156,27 @@ def _contact_forces(pair, area, cx, cy, n_points, c0x, c0y, c1x, c1y, chord, eix
             vjy = obstacle_v[j - n_floes]
         fn = K * area[r]
         c = chord[r] if chord[r] > 0.0 else math.sqrt(area[r])
-        region_dt[r] = safety / math.sqrt(K * c * inv_mass)
-        tx = -ny
-        ty = nx
+        kt = K * g_over_e * c
+        stiff = K * c * inv_mass
+        if friction == 1 and kt * inv_mass_t > stiff:
+            stiff = kt * inv_mass_t
+        region_dt[r] = safety / math.sqrt(stiff)
         vt = (vjx - vix) * tx + (vjy - viy) * ty
         limit = mu * fn
         ft = 0.0
-        if friction == 0:
-            ft = c * G * dt * fn * abs(vt)
+        if friction == 0 or friction == 3:
+            eta = c * G * dt * fn
+            if friction == 3:
+                # Capped at the explicitly stable viscous coefficient C m_t / Δt.
+                cap = safety / (inv_mass_t * dt) if dt > 0.0 else 0.0
+                if eta > cap:
+                    eta = cap
+            ft = eta * abs(vt)
             if ft > limit:
                 ft = limit
             if vt < 0.0:
                 ft = -ft
         elif friction == 1:
-            kt = K * g_over_e * c
             tangential[r] += vt * dt
             ft = kt * tangential[r]
             if abs(ft) > limit:
@@ -161,19 +190,41 @@ def _contact_forces(pair, area, cx, cy, n_points, c0x, c0y, c1x, c1y, chord, eix
         region_f[r, 3] = ft
         region_n[r, 0] = nx
         region_n[r, 1] = ny
+        region_torque[r, 0] = rix * fy - riy * fx
+        region_torque[r, 1] = -(rjx * fy - rjy * fx)
+
+
+@numba.njit(cache=True)
+def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
+                       region_f, region_torque, force_x, force_y, torque, stress):
+    """Add the region forces onto both floes, sequentially in region order
+    (bit-identical whatever the thread count of :func:`_region_forces`).
+
+    Floe stress (eq. 9) ``σ += (f ⊗ r + r ⊗ f) / (2 V)``, ``V = A h``.
+    """
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        i = pair_i[p]
+        j = pair_j[p]
+        fx = region_f[r, 0]
+        fy = region_f[r, 1]
+        rix = cx[r] - x[i]
+        riy = cy[r] - y[i]
         force_x[i] += fx
         force_y[i] += fy
-        torque[i] += rix * fy - riy * fx
+        torque[i] += region_torque[r, 0]
         vol = 2.0 * floe_area[i] * h[i]
         stress[i, 0, 0] += 2.0 * fx * rix / vol
         stress[i, 1, 1] += 2.0 * fy * riy / vol
         sxy = (fx * riy + rix * fy) / vol
         stress[i, 0, 1] += sxy
         stress[i, 1, 0] += sxy
-        if floe_j:
+        if j < n_floes:
+            rjx = cx[r] - (x[j] + shift_x[p])
+            rjy = cy[r] - (y[j] + shift_y[p])
             force_x[j] -= fx
             force_y[j] -= fy
-            torque[j] -= rjx * fy - rjy * fx
+            torque[j] += region_torque[r, 1]
             vol = 2.0 * floe_area[j] * h[j]
             stress[j, 0, 0] -= 2.0 * fx * rjx / vol
             stress[j, 1, 1] -= 2.0 * fy * rjy / vol
@@ -190,7 +241,7 @@ class Collision(Plugin):
         E: float = 5e7  # Pa, Young's modulus
         nu: float = 0.3  # Poisson's ratio
         mu: float = 0.25  # friction coefficient
-        friction: str = "paper"  # paper | spring | none
+        friction: str = "spring"  # spring | paper | capped | none
         min_overlap_area: float = 0.0  # m²; smaller regions exert no force
         pathological_fraction: float = 0.5  # region area / smaller floe area counted as pathological
         on_pathological: str = "warn"  # warn | error
@@ -218,8 +269,16 @@ class Collision(Plugin):
         self._decomposition_version = None
         self._spring = {}
         self.pathological_count = 0
+        self.deep_count = 0
         self.unstable_dt_steps = 0
+        self.force_steps = 0
+        self._last_counted_step = None
+        self._last_unstable_step = None
+        self._unstable_log = RateLimitedLog(log)
+        self._pathological_log = RateLimitedLog(log)
+        self._deep_log = RateLimitedLog(log)
         self.contacts = None
+        self._cached_contacts = None
         self.min_contact_dt = math.inf
 
     @floesim.hookimpl
@@ -328,21 +387,27 @@ class Collision(Plugin):
         return regions, pairs, ovel
 
     def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x, force_y, torque, stress):
-        """Run the contact kernel; return per-region (force, normal, stable dt)."""
+        """Run the contact kernels; return per-region (force, normal, stable dt) and per-pair
+        (area gradient x, y; total area)."""
         nreg = regions.n_regions
+        n_pairs = pairs[0].shape[0]
+        pair_gx, pair_gy, pair_area = np.empty(n_pairs), np.empty(n_pairs), np.empty(n_pairs)
         region_f = np.zeros((nreg, 4))
         region_n = np.zeros((nreg, 2))
         region_dt = np.full(nreg, np.inf)
-        _contact_forces(regions.pair, regions.area, regions.cx, regions.cy, regions.n_points,
-                        regions.chord_x0, regions.chord_y0, regions.chord_x1, regions.chord_y1, regions.chord,
-                        regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
-                        *pairs, state.n,
-                        state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass, state.inertia,
-                        ovel[:, 0].copy(), ovel[:, 1].copy(),
-                        self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
-                        tangential, self.params.stable_dt_safety,
-                        force_x, force_y, torque, stress, region_f, region_n, region_dt)
-        return region_f, region_n, region_dt
+        region_torque = np.zeros((nreg, 2))
+        _pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
+                      regions.area, pair_gx, pair_gy, pair_area)
+        _region_forces(regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy,
+                       *pairs, state.n,
+                       state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
+                       state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
+                       self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
+                       tangential, self.params.stable_dt_safety,
+                       region_f, region_n, region_dt, region_torque)
+        _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h,
+                           state.area, region_f, region_torque, force_x, force_y, torque, stress)
+        return region_f, region_n, region_dt, (pair_gx, pair_gy, pair_area)
 
     @floesim.hookimpl
     def floesim_add_forces(self, state, clock):
@@ -351,36 +416,63 @@ class Collision(Plugin):
         if state.n == 0:
             self.contacts = None
             return
-        regions, pairs, ovel = self._find_contacts(state)
+        regions, pairs, ovel = self._contacts_for(state)
+        self._cached_contacts = None
         pair_i, pair_j = pairs[0], pairs[1]
         tangential = self._spring_history(state, regions, *pairs)
-        region_f, region_n, region_dt = self._forces(state, clock.dt, regions, pairs, ovel, tangential,
-                                                     state.force_x, state.force_y, state.torque, stress)
+        region_f, region_n, region_dt, pair_grad = self._forces(state, clock.dt, regions, pairs, ovel, tangential,
+                                                                state.force_x, state.force_y, state.torque, stress)
         if self.params.friction == "spring":
             self._store_spring(tangential)
         self.contacts = {"regions": regions, "pair_i": pair_i, "pair_j": pair_j, "shift_x": pairs[2],
                          "shift_y": pairs[3], "force": region_f, "normal": region_n}
-        self._check_pathological(state, regions, pair_i, pair_j, state.n, clock)
+        step = clock.iteration + 1
+        new_step = step != self._last_counted_step
+        self._last_counted_step = step
+        self.force_steps += new_step
+        self._check_pathological(state, regions, pair_i, pair_j, state.n, clock, pair_grad)
         self.min_contact_dt = float(region_dt.min()) if regions.n_regions else math.inf
         if clock.dt > self.min_contact_dt:
-            self._unstable_dt(state, clock, regions, pair_i, pair_j, region_dt)
+            self._unstable_dt(state, clock, regions, pair_i, pair_j, region_dt, step != self._last_unstable_step)
+            self._last_unstable_step = step
 
     def _contact_keys(self, state, regions, pair_i, pair_j, shift_x, shift_y):
-        """An int64 key per region that persists while a contact lasts.
+        """Three int64 columns per region that persist while a contact lasts.
 
-        Built from the two floe ids (an obstacle k counts as id ``2**24 - 1 - k``),
-        the ghost-shift direction and the region's ordinal within its pair.
+        (smaller floe id, larger floe id or ``-1 - k`` for obstacle k, relative
+        image and the region's ordinal within its pair).  The relative image is
+        the ghost shift counted from the minimum image of the pair
+        (``shift/L − round((x_i − x_j)/L)`` per periodic direction): when a floe's
+        centroid wraps through a periodic side, shift and minimum image change
+        together, so the contact keeps its key (and its spring history).  It is
+        0 unless floes are comparable in size with the domain.  Ids are not
+        packed into one integer, so no two contacts alias whatever the ids.
         """
         p = regions.pair
         n = state.n
         i = pair_i[p]
         j = pair_j[p]
+        floe_j = j < n
+        jj = np.where(floe_j, j, 0)
         id_i = state.id[i]
-        id_j = np.where(j < n, state.id[np.minimum(j, n - 1)], (1 << 24) - 1 - (j - n))
+        id_j = np.where(floe_j, state.id[jj], -1 - (j - n))
+        d = self.domain
+        image = []
+        for shift, pos, periodic, length in ((shift_x, state.x, d.periodic_x, d.width),
+                                             (shift_y, state.y, d.periodic_y, d.height)):
+            if periodic:
+                k = np.rint(shift[p] / length) - np.rint((pos[i] - pos[jj]) / length)
+                image.append(np.where(floe_j, k, 0).astype(np.int64))
+            else:
+                image.append(np.zeros(p.size, dtype=np.int64))
+        swap = floe_j & (id_j < id_i)
+        lo = np.where(swap, id_j, id_i)
+        hi = np.where(swap, id_i, id_j)
+        sign = np.where(swap, -1, 1)
         first = np.r_[True, p[1:] != p[:-1]] if p.size else np.zeros(0, dtype=bool)
         ordinal = np.arange(p.size) - np.maximum.accumulate(np.where(first, np.arange(p.size), 0))
-        side = (np.sign(shift_x[p]).astype(np.int64) + 1) * 3 + np.sign(shift_y[p]).astype(np.int64) + 1
-        return ((id_i * (1 << 24) + id_j) * 9 + side) * 16 + np.minimum(ordinal, 15)
+        tag = ((sign * image[0] + 512) * 1024 + sign * image[1] + 512) * 16 + np.minimum(ordinal, 15)
+        return np.stack([lo, hi, tag], axis=1)
 
     def _spring_history(self, state, regions, pair_i, pair_j, shift_x, shift_y):
         """Previous tangential displacement of each region's contact (0 for a new contact)."""
@@ -389,18 +481,25 @@ class Collision(Plugin):
             return tangential
         keys = self._contact_keys(state, regions, pair_i, pair_j, shift_x, shift_y)
         old_keys, old_values = self._spring.get("keys"), self._spring.get("values")
-        if old_keys is not None and old_keys.size:
-            pos = np.minimum(np.searchsorted(old_keys, keys), old_keys.size - 1)
-            hit = old_keys[pos] == keys
-            tangential[hit] = old_values[pos[hit]]
+        if old_keys is not None and old_keys.shape[0] and keys.shape[0]:
+            hit_new, hit_old = match_rows(keys, old_keys)
+            tangential[hit_new] = old_values[hit_old]
         self._spring_keys = keys
         return tangential
 
     def _store_spring(self, tangential):
-        order = np.argsort(self._spring_keys)
-        self._spring = {"keys": self._spring_keys[order], "values": tangential[order]}
+        self._spring = {"keys": self._spring_keys, "values": tangential.copy()}
 
-    def _check_pathological(self, state, regions, pair_i, pair_j, n, clock):
+    def _check_pathological(self, state, regions, pair_i, pair_j, n, clock, pair_grad):
+        """Count (and log, or stop on) two kinds of suspect contact.
+
+        *pathological*: a region larger than ``pathological_fraction`` of the
+        smaller floe (one floe deep inside the other);  *deep*: a pair whose
+        penetration depth ``A/|g|`` (total overlap over its effective chord
+        ``|g|``, the length of the summed area gradient) exceeds ``|g|`` itself —
+        a floe wedged into a gap narrower than itself, or a sharp corner driven
+        far in, where the overlap model is outside its range.
+        """
         if regions.n_regions == 0:
             return
         i = pair_i[regions.pair]
@@ -408,6 +507,16 @@ class Collision(Plugin):
         floe_j = j < n
         smaller = np.where(floe_j, np.minimum(state.area[i], state.area[np.where(floe_j, j, 0)]), state.area[i])
         bad = regions.area > self.params.pathological_fraction * smaller
+        gx, gy, pair_area = pair_grad
+        chord2 = gx * gx + gy * gy
+        deep_pairs = np.flatnonzero((pair_area > 0) & (pair_area > chord2))
+        if deep_pairs.size:
+            self.deep_count += int(deep_pairs.size)
+            ids = sorted(set(state.id[pair_i[deep_pairs]].tolist())
+                         | set(state.id[pair_j[deep_pairs][pair_j[deep_pairs] < n]].tolist()))
+            self._deep_log.warn(clock.iteration + 1, "step %d: %d contact(s) penetrate deeper than they are wide "
+                                "(wedged floes or sharp corners; floes %s)", clock.iteration + 1, deep_pairs.size,
+                                ids[:10])
         if bad.any():
             count = int(bad.sum())
             self.pathological_count += count
@@ -417,42 +526,134 @@ class Collision(Plugin):
             if self.params.on_pathological == "error":
                 raise InstabilityError(message + "; collision.on_pathological=error", step=clock.iteration + 1,
                                        time=clock.time, floe_ids=ids)
-            log.warning(message)
+            self._pathological_log.warn(clock.iteration + 1, "%s", message)
 
-    def _unstable_dt(self, state, clock, regions, pair_i, pair_j, region_dt):
-        self.unstable_dt_steps += 1
+    def _unstable_dt(self, state, clock, regions, pair_i, pair_j, region_dt, new_step):
+        self.unstable_dt_steps += new_step
         r = int(np.argmin(region_dt))
         i = pair_i[regions.pair[r]]
         j = pair_j[regions.pair[r]]
         who = f"floes {state.id[i]} and {state.id[j]}" if j < state.n else f"floe {state.id[i]} and a boundary"
         message = (f"step {clock.iteration + 1}: time step {clock.dt:g} s exceeds the contact-stable bound "
-                   f"{region_dt[r]:.3g} s ({who}); lower run.dt or raise run.substeps")
+                   f"{region_dt[r]:.3g} s ({who}); lower run.dt or use run.substeps=auto")
         if self.params.on_unstable_dt == "error":
             raise InstabilityError(message, step=clock.iteration + 1, time=clock.time,
                                    floe_ids=[int(state.id[i])] + ([int(state.id[j])] if j < state.n else []))
-        if self.unstable_dt_steps == 1 or self.unstable_dt_steps % 1000 == 0:
-            log.warning("%s (%d step(s) so far)", message, self.unstable_dt_steps)
+        self._unstable_log.warn(clock.iteration + 1, "%s (%d of %d steps so far)", message, self.unstable_dt_steps,
+                                self.force_steps)
 
     @floesim.hookimpl
     def floesim_stable_dt(self, state):
         """Stable step ``C sqrt(m_eff / (K c_k))`` over the contacts of the current
-        state (evaluated into scratch arrays if forces were not computed yet);
-        ``None`` when no floes touch."""
-        if self.contacts is None:
-            if state.n == 0:
-                return None
-            regions, pairs, ovel = self._find_contacts(state)
-            scratch = [np.zeros(state.n) for _ in range(3)] + [np.zeros((state.n, 2, 2))]
-            _, _, region_dt = self._forces(state, 0.0, regions, pairs, ovel, np.zeros(regions.n_regions), *scratch)
-            return float(region_dt.min()) if regions.n_regions else None
-        return self.min_contact_dt if self.contacts["regions"].n_regions else None
+        state; ``None`` when no floes touch.
+
+        The contacts are found for the state as it is now (not as it was at
+        the last force evaluation), so a contact about to form is seen before
+        its first step; they are kept and reused by the next force evaluation
+        if the floes have not moved in between, so asking costs no second
+        overlap computation.
+        """
+        if state.n == 0:
+            return None
+        found = self._contacts_for(state)
+        regions, pairs, ovel = found
+        if regions.n_regions == 0:
+            return None
+        scratch = [np.zeros(state.n) for _ in range(3)] + [np.zeros((state.n, 2, 2))]
+        _, _, region_dt, _ = self._forces(state, 0.0, regions, pairs, ovel, np.zeros(regions.n_regions), *scratch)
+        return float(region_dt.min())
+
+    def _fingerprint(self, state):
+        return (state.n, state.topology_version, state.x.copy(), state.y.copy(), state.alpha.copy(),
+                state.shape_key.copy(), self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
+
+    def _contacts_for(self, state):
+        """Contacts of the current state, reusing those found by :meth:`floesim_stable_dt` if unchanged."""
+        cached = self._cached_contacts
+        if cached is not None:
+            fp = cached[0]
+            now = (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
+            if (fp[0], fp[1], *fp[6:]) == now and np.array_equal(fp[2], state.x) and \
+                    np.array_equal(fp[3], state.y) and np.array_equal(fp[4], state.alpha) and \
+                    np.array_equal(fp[5], state.shape_key):
+                return cached[1]
+        found = self._find_contacts(state)
+        self._cached_contacts = (self._fingerprint(state), found)
+        return found
 
     @floesim.hookimpl
     def floesim_diagnostics(self, state, clock):
         return {STRESS: (state.fields[STRESS].copy(), {"units": "Pa", "long_name": "floe contact stress tensor"})}
 
     @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        counts = {
+            "collision_force_steps": (self.force_steps, "steps on which contact forces were computed"),
+            "collision_unstable_dt_steps": (self.unstable_dt_steps,
+                                            "steps on which the (sub-)step exceeded the contact-stable bound"),
+            "collision_pathological_contacts": (self.pathological_count,
+                                                "contact regions deeper than pathological_fraction of a floe"),
+            "collision_deep_contacts": (self.deep_count, "contact pairs penetrating deeper than they are wide"),
+        }
+        out = {name: (float(value), {"units": "1", "long_name": f"cumulative count of {text}"})
+               for name, (value, text) in counts.items()}
+        out["collision_min_stable_dt"] = (self.min_contact_dt, {
+            "units": "s", "long_name": "contact-stable time step bound at the last force evaluation (inf: no contact)"})
+        return out
+
+    @floesim.hookimpl
+    def floesim_report(self, simulation):
+        lines = [f"dt above stable bound on {self.unstable_dt_steps} of {self.force_steps} steps"]
+        if self.pathological_count or self.deep_count:
+            lines.append(f"{self.pathological_count} pathological and {self.deep_count} deep contacts")
+        return lines
+
+    @floesim.hookimpl
     def floesim_finalize(self, simulation):
+        for limiter in (self._unstable_log, self._pathological_log, self._deep_log):
+            limiter.flush()
         if simulation.writer is not None:
             simulation.writer.set_attrs(pathological_contacts=self.pathological_count,
-                                        unstable_dt_steps=self.unstable_dt_steps)
+                                        deep_contacts=self.deep_count,
+                                        unstable_dt_steps=self.unstable_dt_steps,
+                                        contact_force_steps=self.force_steps)
+
+
+def match_rows(new, old):
+    """Indices ``(a, b)`` with ``new[a] == old[b]`` row-wise (rows unique in each; int64 (n, k) arrays).
+
+    One lexsort of both tables; equal rows end up adjacent.
+    """
+    both = np.concatenate((old, new))
+    source = np.r_[np.zeros(old.shape[0], dtype=np.int64), np.ones(new.shape[0], dtype=np.int64)]
+    index = np.r_[np.arange(old.shape[0]), np.arange(new.shape[0])]
+    order = np.lexsort((source,) + tuple(both[:, c] for c in range(both.shape[1] - 1, -1, -1)))
+    s = both[order]
+    same = np.all(s[1:] == s[:-1], axis=1) & (source[order][1:] == 1) & (source[order][:-1] == 0)
+    k = np.flatnonzero(same)
+    return index[order][k + 1], index[order][k]
+
+
+class RateLimitedLog:
+    """Log a recurring warning at its first occurrence, then at most once per
+    ``every`` steps, saying how many occurrences were suppressed in between."""
+
+    def __init__(self, logger, every=1000):
+        self.logger = logger
+        self.every = every
+        self.last_step = None
+        self.suppressed = 0
+
+    def warn(self, step, fmt, *args):
+        if self.last_step is not None and step - self.last_step < self.every:
+            self.suppressed += 1
+            return
+        note = f" [{self.suppressed} similar message(s) suppressed since step {self.last_step}]" if self.suppressed else ""
+        self.logger.warning(fmt + "%s", *args, note)
+        self.last_step = step
+        self.suppressed = 0
+
+    def flush(self):
+        if self.suppressed:
+            self.logger.warning("%d similar message(s) suppressed since step %d", self.suppressed, self.last_step)
+            self.suppressed = 0

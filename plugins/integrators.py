@@ -5,11 +5,31 @@ angular velocity.  A floe without a previous tendency (the first step, or a
 floe just created by a process) takes a forward-Euler step instead of AB2
 with a zero previous tendency, so the scheme stays second order.
 
+Variable steps (``run.substeps=auto``): with ``r = h_n / h_{n−1}`` the
+previous step's tendency is weighted ``x_{n+1} = x_n + h_n[(1 + r/2) f_n −
+(r/2) f_{n−1}]``, the variable-step AB2, second order for any step sequence.
+
 ``symplectic_euler``: kick then drift (``U += dt F/m``, then
 ``X += dt U``), first order but symplectic: an undamped contact spring keeps
 its energy bounded for ``ω dt < 2``, where AB2 (whose stability region
 misses the imaginary axis) gains ``~(ω dt)⁴/4`` per step.  No history, so
 floes created mid-run need no special first step.
+
+``verlet``: velocity Verlet (kick–drift–kick, second order, symplectic for
+position-dependent forces) in a form that needs one force evaluation per
+step although the forces (drag, friction) also depend on velocity.  The
+state carries ``u_n`` as a second-order *prediction* ``ũ_n = u_{n−½} +
+(h_{n−1}/2) a_{n−1}``; the forces ``a_n = a(x_n, ũ_n)`` are evaluated with
+it; the integrator then corrects ``u_n = u_{n−½} + (h_{n−1}/2) a_n``, kicks
+``u_{n+½} = u_n + (h_n/2) a_n``, drifts ``x_{n+1} = x_n + h_n u_{n+½}`` and
+predicts ``ũ_{n+1} = u_{n+½} + (h_n/2) a_n``.  The prediction error
+``(h/2)(a_n − a_{n+1}) = O(h²)`` enters only velocity-dependent forces, so
+drift under smooth forcing is second order, while for contacts (forces of
+position) the scheme is exactly velocity Verlet: bounded energy for
+``ω h < 2``, no AB2-style gain.  A process that changes a floe's velocity
+between steps (``state.u`` differs from the stored prediction) has that
+change carried into the corrected velocity.  A floe without history (first
+step, new floe) starts from its state velocity.
 """
 
 from __future__ import annotations
@@ -28,7 +48,10 @@ HAS_HISTORY = "ab2_has_history"
 
 
 @numba.njit(cache=True)
-def _ab2_step(dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia, previous, has_history):
+def _ab2_step(dt, ratio, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia, previous, has_history):
+    """AB2 step ``dt``; ``ratio = dt / previous dt`` (1 for a constant step)."""
+    a = 1.0 + 0.5 * ratio
+    b = 0.5 * ratio
     for i in range(x.shape[0]):
         t0 = u[i]
         t1 = v[i]
@@ -37,12 +60,12 @@ def _ab2_step(dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, iner
         t4 = force_y[i] / mass[i]
         t5 = torque[i] / inertia[i]
         if has_history[i]:
-            x[i] += dt * (1.5 * t0 - 0.5 * previous[i, 0])
-            y[i] += dt * (1.5 * t1 - 0.5 * previous[i, 1])
-            alpha[i] += dt * (1.5 * t2 - 0.5 * previous[i, 2])
-            u[i] += dt * (1.5 * t3 - 0.5 * previous[i, 3])
-            v[i] += dt * (1.5 * t4 - 0.5 * previous[i, 4])
-            omega[i] += dt * (1.5 * t5 - 0.5 * previous[i, 5])
+            x[i] += dt * (a * t0 - b * previous[i, 0])
+            y[i] += dt * (a * t1 - b * previous[i, 1])
+            alpha[i] += dt * (a * t2 - b * previous[i, 2])
+            u[i] += dt * (a * t3 - b * previous[i, 3])
+            v[i] += dt * (a * t4 - b * previous[i, 4])
+            omega[i] += dt * (a * t5 - b * previous[i, 5])
         else:
             x[i] += dt * t0
             y[i] += dt * t1
@@ -68,6 +91,10 @@ class AdamsBashforth2(Plugin):
     class Params:
         pass
 
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        self.previous_dt = None
+
     @floesim.hookimpl
     def floesim_state_fields(self):
         return [
@@ -77,7 +104,9 @@ class AdamsBashforth2(Plugin):
 
     @floesim.hookimpl
     def floesim_integrate(self, state, clock):
-        _ab2_step(clock.dt, state.x, state.y, state.alpha, state.u, state.v, state.omega,
+        ratio = 1.0 if self.previous_dt is None else clock.dt / self.previous_dt
+        self.previous_dt = clock.dt
+        _ab2_step(clock.dt, ratio, state.x, state.y, state.alpha, state.u, state.v, state.omega,
                   state.force_x, state.force_y, state.torque, state.mass, state.inertia,
                   state.fields[HISTORY], state.fields[HAS_HISTORY])
         return True
@@ -107,4 +136,77 @@ class SymplecticEuler(Plugin):
     def floesim_integrate(self, state, clock):
         _kick_drift(clock.dt, state.x, state.y, state.alpha, state.u, state.v, state.omega,
                     state.force_x, state.force_y, state.torque, state.mass, state.inertia)
+        return True
+
+
+VERLET_HALF = "verlet_half_velocity"
+VERLET_PREDICTED = "verlet_predicted_velocity"
+VERLET_HAS_HISTORY = "verlet_has_history"
+
+
+@numba.njit(cache=True)
+def _verlet_step(dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia,
+                 half, predicted, has_history):
+    """One velocity-Verlet step with a predicted velocity (see the module docstring)."""
+    for i in range(x.shape[0]):
+        a0 = force_x[i] / mass[i]
+        a1 = force_y[i] / mass[i]
+        a2 = torque[i] / inertia[i]
+        if has_history[i]:
+            # Corrected u_n, plus any change made to the state velocity since the prediction.
+            u0 = half[i, 0] + 0.5 * previous_dt * a0 + (u[i] - predicted[i, 0])
+            u1 = half[i, 1] + 0.5 * previous_dt * a1 + (v[i] - predicted[i, 1])
+            u2 = half[i, 2] + 0.5 * previous_dt * a2 + (omega[i] - predicted[i, 2])
+        else:
+            u0 = u[i]
+            u1 = v[i]
+            u2 = omega[i]
+            has_history[i] = True
+        h0 = u0 + 0.5 * dt * a0
+        h1 = u1 + 0.5 * dt * a1
+        h2 = u2 + 0.5 * dt * a2
+        x[i] += dt * h0
+        y[i] += dt * h1
+        alpha[i] += dt * h2
+        half[i, 0] = h0
+        half[i, 1] = h1
+        half[i, 2] = h2
+        u[i] = h0 + 0.5 * dt * a0
+        v[i] = h1 + 0.5 * dt * a1
+        omega[i] = h2 + 0.5 * dt * a2
+        predicted[i, 0] = u[i]
+        predicted[i, 1] = v[i]
+        predicted[i, 2] = omega[i]
+
+
+class VelocityVerlet(Plugin):
+    """Velocity Verlet with a second-order velocity predictor for velocity-dependent forces."""
+
+    owns = ("x", "y", "alpha", "u", "v", "omega")
+
+    @dataclass
+    class Params:
+        pass
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        self.previous_dt = None
+
+    @floesim.hookimpl
+    def floesim_state_fields(self):
+        return [
+            FieldSpec(VERLET_HALF, "m/s, rad/s", "velocity Verlet half-step velocity (u, v, omega)", shape=(3,)),
+            FieldSpec(VERLET_PREDICTED, "m/s, rad/s", "velocity predicted for the next force evaluation",
+                      shape=(3,)),
+            FieldSpec(VERLET_HAS_HISTORY, "1", "floe has a velocity Verlet half-step velocity", dtype="bool",
+                      fill=False),
+        ]
+
+    @floesim.hookimpl
+    def floesim_integrate(self, state, clock):
+        previous_dt = clock.dt if self.previous_dt is None else self.previous_dt
+        self.previous_dt = clock.dt
+        _verlet_step(clock.dt, previous_dt, state.x, state.y, state.alpha, state.u, state.v, state.omega,
+                     state.force_x, state.force_y, state.torque, state.mass, state.inertia,
+                     state.fields[VERLET_HALF], state.fields[VERLET_PREDICTED], state.fields[VERLET_HAS_HISTORY])
         return True

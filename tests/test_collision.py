@@ -80,7 +80,8 @@ def test_friction_opposes_rigid_body_rim_velocity():
     other floe).  The peers' radial formula u + ω (x − xc) gives a velocity along
     +x there, i.e. no tangential slip and no friction.
     """
-    sim = sim_of([square(0, 0, 1000), square(990, 0, 1000)], [*NO_ENV, "collision.mu=0.3"], omega=[1e-3, 0.0])
+    sim = sim_of([square(0, 0, 1000), square(990, 0, 1000)], [*NO_ENV, "collision.mu=0.3", "collision.friction=paper"],
+                 omega=[1e-3, 0.0])
     sim.plugins[0].floesim_add_forces(state=sim.state, clock=sim.clock)
     s = sim.state
     assert s.force_x[0] < 0 < s.force_x[1]

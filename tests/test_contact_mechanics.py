@@ -1,0 +1,145 @@
+"""Contact mechanics of issue 7: friction without chatter, spring memory across periodic sides and
+for large ids, wedged floes, counted (not hidden) bound exceedances, the validated stable bound."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+import floesim
+from conftest import square
+
+BIG = ["domain.x0=-1e6", "domain.x1=1e6", "domain.y0=-1e6", "domain.y1=1e6"]
+WALLS = [f"domain.{s}.type=wall" for s in ("north", "south", "east", "west")]
+PERIODIC = [f"domain.{s}.type=periodic" for s in ("north", "south", "east", "west")]
+NO_ENV = ["drag=none", "ocean=none", "atmos=none"]
+
+
+def sim_of(polygons, overrides, h=1.0, u=0.0, v=0.0, omega=0.0, output=False, ids=None):
+    cfg = floesim.compose(["floes.count=0", *overrides])
+    state = floesim.FloeState(cfg.ice.density)
+    state.add(polygons, h, u=u, v=v, omega=omega)
+    if ids is not None:
+        state.id[:] = ids
+    return floesim.Simulation(cfg, state=state, output=output)
+
+
+def collision_of(sim):
+    return sim.plugins[[p.key for p in sim.plugins].index("collision")]
+
+
+# ------------------------------------------------------------------ friction
+def wall_push(friction, dt=1.0, steps=2000):
+    """A 1 km floe held by a 10 m/s wind against the east wall (still water), starting at
+    the overlap where the wall's normal force K A balances the wind stress."""
+    wind = 1.2 * 1e-3 * 10.0 * 10.0 * 1e6  # N: rho_air Cd |U| U A
+    x_eq = 100.0 - wind / (5e7 / 1000) / 1000  # overlap area wind / K over the 1 km edge
+    sim = sim_of([square(x_eq, 0, 1000)], ["atmos=uniform", "atmos.u=10", "atmos.v=0", "ocean=uniform", "ocean.u=0",
+                                           "ocean.v=0", "domain.x0=-5000", "domain.x1=600", "domain.y0=-5000",
+                                           "domain.y1=5000", *WALLS, f"collision.friction={friction}", f"run.dt={dt}"])
+    sim.run(steps, progress=False)
+    s = sim.state
+    return abs(s.v[0]), abs(s.omega[0]) * s.rmax[0]
+
+
+def test_wall_push_default_friction_keeps_the_floe_still():
+    """Nothing drives the floe along the wall, so the default friction law must keep |v|
+    and |ω| r_max at round-off; friction=paper (eq. 6 applied explicitly, its coefficient
+    ~1e8 above the explicit stability limit) chatters at ±μ|F_n| and drives ~1e-5 m/s."""
+    v, spin = wall_push(floesim.compose([]).collision.friction)
+    assert v < 1e-10 and spin < 1e-10, (v, spin)  # round-off (grown by AB2 over 2000 steps)
+    v_paper, spin_paper = wall_push("paper")
+    assert v_paper > 1e-7 and spin_paper > 1e-7  # why it is not the default
+
+
+@pytest.mark.slow
+def test_compression_kinetic_energy_converges_in_dt():
+    """compression scene, default friction: KE after 10 000 s at dt = 2.5 s within 10 % of dt = 0.625 s."""
+    ke = {}
+    for dt in (2.5, 0.625):
+        cfg = floesim.compose(["scene=compression", f"run.dt={dt}", "run.substeps=1"])
+        sim = floesim.Simulation(cfg, output=False)
+        sim.run(int(round(10000.0 / dt)), progress=False)
+        ke[dt] = sim.state.kinetic_energy()
+    assert abs(ke[2.5] - ke[0.625]) < 0.1 * ke[0.625], ke
+
+
+# ---------------------------------------------------------- spring history
+def sliding_pair(x0, period=True, ids=None, steps=60):
+    """Floe 0 slides along floe 1 (closing in y, sliding in x) for a whole contact;
+    returns the force history.  ``x0`` places the pair; near 10 km the contact
+    crosses the periodic east side while floe 0's centroid wraps."""
+    T = math.pi * math.sqrt((920.0 * 1e6 / 2) / (5e7 / 2000 * 1000))
+    sides = PERIODIC if period else WALLS
+    sim = sim_of([square(x0, 5000, 1000), square(x0 - 300, 5000 - 999.5, 1000)],
+                 [*NO_ENV, "domain.x0=0", "domain.x1=10000", "domain.y0=0", "domain.y1=10000", *sides,
+                  "collision.friction=spring", "collision.mu=0.6", f"run.dt={T / 50}"],
+                 u=[0.2, 0.0], v=[-0.01, 0.01], ids=ids)
+    history = []
+    for _ in range(steps):
+        sim.step()
+        history.append(np.r_[sim.state.force_x, sim.state.force_y, sim.state.torque])
+    return np.array(history), sim
+
+
+def test_spring_history_survives_a_wrap_through_a_periodic_side():
+    inner, _ = sliding_pair(5000.0)
+    across, sim = sliding_pair(9999.0)
+    assert sim.state.x[0] < 1000  # floe 0's centroid wrapped mid-contact
+    forces = slice(0, 4)
+    scale = np.abs(inner[:, forces]).max()
+    assert scale > 0 and np.abs(inner[-1]).max() == 0  # contact made, then released
+    assert np.abs(inner[:, forces] - across[:, forces]).max() <= 1e-12 * scale
+    torque = np.abs(inner[:, 4:]).max()
+    assert np.abs(inner[:, 4:] - across[:, 4:]).max() <= 1e-12 * torque
+
+
+def test_spring_history_keys_do_not_alias_for_large_ids():
+    """Two separate sliding contacts whose ids packed as id_i 2**24 + id_j would collide."""
+    polys = [square(0, 0, 1000), square(-300, -999.5, 1000), square(5000, 0, 1000), square(4700, -999.5, 1000)]
+    kw = dict(u=[0.2, 0.0, 0.05, 0.0], v=[-0.01, 0.01, -0.01, 0.01])
+    T = math.pi * math.sqrt((920.0 * 1e6 / 2) / (5e7 / 2000 * 1000))
+    cfg = [*NO_ENV, *BIG, *WALLS, "collision.friction=spring", "collision.mu=0.6", f"run.dt={T / 50}"]
+    small = sim_of(polys, cfg, ids=[10, 11, 12, 13], **kw)
+    large = sim_of(polys, cfg, ids=[1, 2**24 + 5, 2, 5], **kw)
+    largest = 0.0
+    for _ in range(40):
+        small.step()
+        large.step()
+        assert np.array_equal(small.state.force_y, large.state.force_y)
+        largest = max(largest, np.abs(small.state.force_y).max())
+    assert largest > 0
+
+
+# ------------------------------------------------------------------- wedge
+def wedge(steps, dt=2.0):
+    """A 4.02 km square at 1 m/s into the 4 km mouth of a C-shaped floe (10 m overlap with each jaw).
+
+    Returns the simulation, the initial kinetic energy and the deepest entry of the
+    square's front past the mouth (m)."""
+    c_floe = shapely.Polygon([(0, -5000), (12000, -5000), (12000, 5000), (0, 5000), (0, 2000), (4000, 2000),
+                              (4000, -2000), (0, -2000)])
+    sim = sim_of([square(-2011.0, 0.0, 4020.0), c_floe], [*NO_ENV, *BIG, *WALLS, "collision.friction=none",
+                                                          f"run.dt={dt}"], u=[1.0, 0.0])
+    ke0 = sim.state.kinetic_energy()
+    mouth_offset = -sim.state.x[1]  # mouth x minus the C's centroid x
+    deepest = -np.inf
+    for _ in range(steps):
+        sim.step()
+        deepest = max(deepest, sim.state.x[0] + 2010.0 - (sim.state.x[1] + mouth_offset))
+    return sim, ke0, deepest
+
+
+def test_wedged_square_rebounds_at_the_mouth_and_keeps_its_energy():
+    """The jaws' overlap regions have normals near ±y (their own area gradients), so per
+    region almost nothing resists entry and the square slides in to the back of the
+    mouth.  The pair's summed area gradient points along −x: the pair resists further
+    entry, the square stops near the mouth and bounces out with its energy (no friction)."""
+    sim, ke0, deepest = wedge(2500)
+    s = sim.state
+    assert 0 < deepest < 1000.0, deepest  # stopped near the mouth, far from the back (4 km in)
+    assert s.u[0] < 0 and collision_of(sim).contacts["regions"].n_regions == 0  # out again
+    assert abs(s.kinetic_energy() - ke0) / ke0 < 1e-3
+    assert collision_of(sim).deep_count > 0  # penetration deeper than the contact is wide: flagged
