@@ -288,6 +288,7 @@ class Collision(Plugin):
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
         self.domain = simulation.domain
+        self.clock = simulation.clock
         coast = simulation.coast
         self.coast_x, self.coast_y, self.coast_offsets = coast
         n_coast = len(self.coast_offsets) - 1
@@ -321,11 +322,13 @@ class Collision(Plugin):
                 vel.append(velocity)
         return slabs, vel
 
-    def _obstacle_pairs(self, state, n_floes):
-        """Floe–obstacle candidates: (floe, obstacle index), obstacle polygons and velocities."""
+    def _obstacle_pairs(self, state, n_floes, r=None):
+        """Floe–obstacle candidates: (floe, obstacle index), obstacle polygons and velocities
+        (``r``: bounding radii to use, default ``state.rmax``)."""
         d = self.domain
         slabs, vel = self._walls()
-        x, y, r = state.x, state.y, state.rmax
+        x, y = state.x, state.y
+        r = state.rmax if r is None else r
         fi, oj, sx, sy = [], [], [], []
         ox, oy, counts = [], [], []
         for k, (side, (a, b, c, e)) in enumerate(slabs):
@@ -557,11 +560,66 @@ class Collision(Plugin):
             return None
         found = self._contacts_for(state)
         regions, pairs, ovel = found
+        bound = self._approach_bound(state, regions, pairs)
         if regions.n_regions == 0:
-            return None
+            return None if bound == math.inf else bound
         scratch = [np.zeros(state.n) for _ in range(3)] + [np.zeros((state.n, 2, 2))]
         _, _, region_dt, _ = self._forces(state, 0.0, regions, pairs, ovel, np.zeros(regions.n_regions), *scratch)
-        return float(region_dt.min())
+        return min(float(region_dt.min()), bound)
+
+    def _approach_bound(self, state, regions, pairs):
+        """Bound for contacts that may form within the next step ``clock.dt``.
+
+        Pairs not in contact now that close (centre-line approach plus spin
+        rim speeds positive) and whose bounding circles, each grown by the
+        floe's largest rim speed ``|U| + |ω| r_max`` times ``dt``, overlap: a
+        contact could form and deepen within the step, so its step must be
+        stable from the start.  Its chord is not known yet; the largest
+        possible, ``2 min(r_max)``, and the effective mass with lever arm
+        ``r_max`` give a conservative bound.  Walls likewise (coasts: only
+        once touching).
+        """
+        dt = self.clock.dt
+        grow = (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) * dt
+        r = state.rmax + grow
+        d = self.domain
+        pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
+                                         periodic_x=d.periodic_x, periodic_y=d.periodic_y)
+        if pi.size:
+            touching = np.unique(regions.pair)
+            near = np.stack([pi, pj, np.rint(sx).astype(np.int64), np.rint(sy).astype(np.int64)], axis=1)
+            now = np.stack([pairs[0][touching], pairs[1][touching], np.rint(pairs[2][touching]).astype(np.int64),
+                            np.rint(pairs[3][touching]).astype(np.int64)], axis=1)
+            # Only pairs that close: centre-line approach speed plus rim speeds of spin.
+            dx = state.x[pj] + sx - state.x[pi]
+            dy = state.y[pj] + sy - state.y[pi]
+            dist = np.maximum(np.hypot(dx, dy), 1e-300)
+            closing = -((state.u[pj] - state.u[pi]) * dx + (state.v[pj] - state.v[pi]) * dy) / dist \
+                + np.abs(state.omega[pi]) * state.rmax[pi] + np.abs(state.omega[pj]) * state.rmax[pj]
+            keep = closing > 0
+            if now.shape[0]:
+                keep[match_rows(near, now)[0]] = False
+            pi, pj = pi[keep], pj[keep]
+        E, safety = self.params.E, self.params.stable_dt_safety
+        inv_rot = state.rmax ** 2 / state.inertia
+        bound = math.inf
+        if pi.size:
+            hi, hj = state.h[pi], state.h[pj]
+            K = E * hi * hj / (hi * np.sqrt(state.area[pj]) + hj * np.sqrt(state.area[pi]))
+            chord = 2 * np.minimum(state.rmax[pi], state.rmax[pj])
+            inv_mass = 1 / state.mass[pi] + 1 / state.mass[pj] + inv_rot[pi] + inv_rot[pj]
+            bound = float((safety / np.sqrt(K * chord * inv_mass)).min())
+        n = state.n
+        fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
+        walls = fi[oj - n < len(self._walls()[0])]
+        if walls.size:
+            touching = pairs[0][regions.pair][pairs[1][regions.pair] >= n]
+            walls = np.setdiff1d(walls, touching)
+        if walls.size:
+            K = E * state.h[walls] / np.sqrt(state.area[walls])
+            inv_mass = 1 / state.mass[walls] + inv_rot[walls]
+            bound = min(bound, float((safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)).min()))
+        return bound
 
     def _fingerprint(self, state):
         return (state.n, state.topology_version, state.x.copy(), state.y.copy(), state.alpha.copy(),

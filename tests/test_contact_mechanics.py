@@ -143,3 +143,33 @@ def test_wedged_square_rebounds_at_the_mouth_and_keeps_its_energy():
     assert s.u[0] < 0 and collision_of(sim).contacts["regions"].n_regions == 0  # out again
     assert abs(s.kinetic_energy() - ke0) / ke0 < 1e-3
     assert collision_of(sim).deep_count > 0  # penetration deeper than the contact is wide: flagged
+
+
+# ------------------------------------------------------------------ counts
+def test_bound_exceedances_are_counted_in_summary_and_run_line(tmp_path, caplog):
+    """Head-on contact at a step above the bound: every exceeding step is counted, per
+    output time in /summary and in the end-of-run line; the log says how many it suppressed."""
+    T = math.pi * math.sqrt((920.0 * 1e6 / 2) / (5e7 / 2000 * 1000))
+    dt = T / 5  # bound 0.3 sqrt(m_eff / K c) = 0.3 T / pi: exceeded on every contact step
+    sim = sim_of([square(-505, 0, 1000), square(505, 0, 1000)],
+                 [*NO_ENV, *BIG, *WALLS, "collision.friction=none", "integrator=verlet", f"run.dt={dt}",
+                  "run.substeps=1", "output.every=5", f"output.path={tmp_path / 'run.zarr'}"], u=[0.5, -0.5], output=True)
+    col = collision_of(sim)
+    in_contact = []
+    with caplog.at_level(logging.WARNING, logger="floesim.collision"):
+        for _ in range(30):
+            sim.step()
+            in_contact.append(col.contacts["regions"].n_regions > 0)
+        summary = sim.run(0, progress=False)
+    exceeded = sum(in_contact)
+    assert 2 <= exceeded < 30 and col.unstable_dt_steps == exceeded and col.force_steps == 30
+    assert f"dt above stable bound on {exceeded} of 30 steps" in str(summary)
+    messages = [r.getMessage() for r in caplog.records if "contact-stable bound" in r.getMessage()]
+    assert len(messages) == 1  # rate-limited ...
+    assert f"{exceeded - 1} similar message(s) suppressed" in caplog.text  # ... and says how many it held back
+    import xarray as xr
+
+    ds = xr.open_zarr(tmp_path / "run.zarr", group="summary", consolidated=False)
+    counts = ds["collision_unstable_dt_steps"].values
+    assert counts[-1] == exceeded and np.all(np.diff(counts) >= 0) and counts.size == 6  # steps 5, 10 ... 30
+    assert ds["collision_force_steps"].values[-1] == 30

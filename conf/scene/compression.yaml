@@ -3,11 +3,14 @@
 # Voronoi: no slivers), dt = 2.5 s (the paper's 5 s needed its force clamps), no wind or
 # current (still-ocean drag), walls moving in from north and south at 0.1 m/s,
 # east and west walls fixed, Mohr-Coulomb fracture every 100 steps (once the
-# fracture plugin lands), A_min = 4 km2.  Sweep: -m collision.E=5e7,1e8,1.5e8
+# fracture plugin lands), A_min = 4 km2.  Velocity Verlet and run.substeps=auto keep it
+# stable for 40 000 steps (see README).  Sweep: -m collision.E=5e7,1e8,1.5e8
 defaults:
   - override /atmos: none
+  - override /integrator: verlet
 run:
-  dt: 2.5
+  dt: 2.5           # s, the largest step; substeps=auto splits a step when contacts need it
+  substeps: auto
   steps: 4000
 domain:
   x0: 0.0

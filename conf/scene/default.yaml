@@ -4,8 +4,10 @@
 defaults:
   - override /ocean: gyres
   - override /atmos: westerly
+  - override /integrator: verlet
 run:
-  dt: 3.0
+  dt: 3.0           # s, the largest step; substeps=auto splits a step when contacts need it
+  substeps: auto
   steps: 3600
 domain:
   north: {type: periodic}
