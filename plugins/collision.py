@@ -5,24 +5,35 @@ shifts across periodic sides), exact overlap regions of every candidate pair
 (:mod:`floesim.overlap`, convex or concave, several regions per pair), then
 per region k:
 
-* normal ``n``: perpendicular to the chord when the region has exactly two
-  boundary crossings, otherwise the length-weighted mean of the inward
-  normals of the region's edges on floe i's boundary; its sign is chosen so
-  that moving i along ``n`` shrinks the overlap to first order
-  (``n · (e_j − e_i) > 0`` with ``e_i``, ``e_j`` the length-weighted outward
-  normals of the region edges on each boundary: the area derivative);
+* normal ``n``, shared by all regions of a pair: the pair's summed
+  overlap-area gradient ``g = Σ_k (e_j − e_i)/2`` (``e_i``, ``e_j`` the
+  length-weighted outward normals of the region edges on each boundary), the
+  direction in which moving floe i shrinks the pair's total overlap fastest.
+  For one region with two boundary crossings it is exactly the normal of the
+  chord.  Per-region gradients fail for a floe wedged into a gap: its two
+  thin jaw overlaps have normals ±y and nothing resists entry along x (a
+  4.02 km square at 1 m/s slid into a 4 km mouth and stayed); the pair's sum
+  points out of the gap and the square rebounds with its energy;
 * normal force on i ``K A_k n``, ``K = E h_i h_j / (h_i r_j + h_j r_i)``,
   ``r = sqrt(area)``; against a wall or coast (infinite stiffness)
   ``K = E h_i / r_i``;
 * tangential force from the rigid-body relative velocity at the region
   centroid ``R``: ``v_t = [(U_j + ω_j ẑ×(R−X_j)) − (U_i + ω_i ẑ×(R−X_i))]·t``;
-  ``friction: paper`` is eq. 6–8, ``c_k G Δt |F_n| v_t`` capped at
-  ``μ|F_n|``; ``friction: spring`` is an incremental tangential spring
+  ``friction: spring`` (the default) is an incremental tangential spring
   (Cundall–Strack) ``F_t = k_t δ_t``, ``δ_t += v_t Δt``, slipping at
   ``μ|F_n|``, with ``k_t = K (G/E) c_k``: the normal contact's stiffness law
   with the shear modulus (``G c_k`` alone, as PHYSICS.md writes it, lacks the
   plate's ``h/r`` and would be ~10³ times stiffer than the normal spring —
-  unstable at any practical step);
+  unstable at any practical step); ``friction: paper`` is eq. 6–8,
+  ``c_k G Δt |F_n| v_t`` capped at ``μ|F_n|``, applied explicitly: its
+  coefficient is ~10⁸ above the explicit stability limit, so it chatters at
+  ±μ|F_n| (kept for fidelity comparisons); ``friction: capped`` is eq. 6 with
+  the coefficient capped at ``C m_t / Δt`` (explicitly stable).  Measured
+  (README): in the compression scene ``spring`` changes the kinetic energy by
+  7 % from Δt = 2.5 s to 0.625 s, ``capped`` by 2.6×, ``paper`` by 8×, and a
+  floe held on a wall keeps |v| at round-off with ``spring``; hence the
+  default.  Spring displacements are keyed by (smaller id, larger id or
+  obstacle, relative periodic image, region ordinal): see ``_contact_keys``;
 * the force acts at ``R``, equal and opposite on the two floes (Newton's
   third law to round-off), with torques about each centroid;
 * floe stress (eq. 9) ``σ_i = 1/(2 V_i) Σ_k (f_k ⊗ r_k + r_k ⊗ f_k)``.
@@ -31,13 +42,22 @@ Walls are half-planes beyond each ``wall``/``moving`` side (a moving wall
 carries its velocity into friction); coasts are static polygons from
 ``coast.source``.  Ice-on-ice regions larger than
 ``pathological_fraction`` of the smaller floe (one floe deep inside another)
-are counted and logged every step they occur, or stop the run
-(``on_pathological: error``).  The stable step ``C sqrt(m_eff / (K c_k))``
-over current contacts (``m_eff`` the effective mass of the contact along
-``n``, rotation included: ``1/m_eff = Σ 1/m + (r × n)²/I``) is compared
-with the step each time forces are
-computed (``on_unstable_dt: warn | error``); ``run.substeps`` sub-steps the
-force/integration cycle.
+and pairs penetrating deeper than they are wide (``A/|g| > |g|``) are
+counted, or stop the run (``on_pathological: error``).  The stable step
+``C sqrt(m_eff / (K c_k))`` over current contacts (``m_eff`` the effective
+mass of the contact along ``n``, rotation included: ``1/m_eff = Σ 1/m + (r ×
+n)²/I``) is compared with the step each time forces are computed
+(``on_unstable_dt: warn | error``); every exceeding step is counted.  The
+counts go to ``/summary`` (``floesim_summary``) and the end-of-run line
+(``floesim_report``); repeated warnings are rate-limited and say how many
+were suppressed.  ``floesim_stable_dt`` evaluates the contacts of the state
+as it is (reused by the next force evaluation) plus approaching pairs, for
+``run.substeps=auto``.
+
+Kernels: ``_pair_normals`` (per pair), ``_region_forces`` (per region, writes
+only per-region arrays: a ``prange`` loop whose results do not depend on the
+thread count), ``_accumulate_forces`` (onto floes, sequential in region
+order: deterministic).
 """
 
 from __future__ import annotations
@@ -574,13 +594,16 @@ class Collision(Plugin):
         rim speeds positive) and whose bounding circles, each grown by the
         floe's largest rim speed ``|U| + |ω| r_max`` times ``dt``, overlap: a
         contact could form and deepen within the step, so its step must be
-        stable from the start.  Its chord is not known yet; the largest
-        possible, ``2 min(r_max)``, and the effective mass with lever arm
-        ``r_max`` give a conservative bound.  Walls likewise (coasts: only
-        once touching).
+        stable from the start.  Its chord is not known yet: the largest
+        possible, ``2 min(r_max)``, with the translational reduced mass (a
+        lever arm would only be a guess; most contacts form edge-on), once
+        the contact exists its own bound takes over.  Walls likewise (coasts:
+        only once touching).
         """
         dt = self.clock.dt
         grow = (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) * dt
+        # A non-finite velocity is the instability guard's to report, after this step.
+        grow[~np.isfinite(grow)] = 0.0
         r = state.rmax + grow
         d = self.domain
         pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
@@ -601,13 +624,12 @@ class Collision(Plugin):
                 keep[match_rows(near, now)[0]] = False
             pi, pj = pi[keep], pj[keep]
         E, safety = self.params.E, self.params.stable_dt_safety
-        inv_rot = state.rmax ** 2 / state.inertia
         bound = math.inf
         if pi.size:
             hi, hj = state.h[pi], state.h[pj]
             K = E * hi * hj / (hi * np.sqrt(state.area[pj]) + hj * np.sqrt(state.area[pi]))
             chord = 2 * np.minimum(state.rmax[pi], state.rmax[pj])
-            inv_mass = 1 / state.mass[pi] + 1 / state.mass[pj] + inv_rot[pi] + inv_rot[pj]
+            inv_mass = 1 / state.mass[pi] + 1 / state.mass[pj]
             bound = float((safety / np.sqrt(K * chord * inv_mass)).min())
         n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
@@ -617,7 +639,7 @@ class Collision(Plugin):
             walls = np.setdiff1d(walls, touching)
         if walls.size:
             K = E * state.h[walls] / np.sqrt(state.area[walls])
-            inv_mass = 1 / state.mass[walls] + inv_rot[walls]
+            inv_mass = 1 / state.mass[walls]
             bound = min(bound, float((safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)).min()))
         return bound
 

@@ -13,7 +13,8 @@ NO_ENV = ["drag=none", "ocean=none", "atmos=none", *BIG, *WALLS]
 
 
 def sim_of(polygons, overrides, h=1.0, u=0.0, v=0.0, omega=0.0, output=False):
-    cfg = floesim.compose(["floes.count=0", *overrides])
+    # These tests pin AB2 at fixed steps (the default scene uses verlet and substeps=auto).
+    cfg = floesim.compose(["floes.count=0", "integrator=ab2", "run.substeps=1", *overrides])
     state = floesim.FloeState(cfg.ice.density)
     state.add(polygons, h, u=u, v=v, omega=omega)
     return floesim.Simulation(cfg, state=state, output=output)
@@ -150,7 +151,7 @@ def test_moving_walls_compress_and_stress_rises_with_E():
     means = []
     steps, dt = 1500, 1.0
     for E in (5e7, 1e8, 1.5e8):
-        cfg = floesim.compose(["ocean=uniform", "atmos=none", "floes.count=40", "floes.concentration=1.0", "floes.relax=3",
+        cfg = floesim.compose(["integrator=ab2", "ocean=uniform", "atmos=none", "floes.count=40", "floes.concentration=1.0", "floes.relax=3",
                                "domain.x0=0", "domain.x1=20000", "domain.y0=0", "domain.y1=20000", *WALLS,
                                "domain.north.type=moving", "domain.south.type=moving", "domain.north.velocity=0.1",
                                "domain.south.velocity=0.1", f"collision.E={E}", f"run.dt={dt}", "run.seed=3",

@@ -138,7 +138,7 @@ def test_ab2_second_order():
 
 def test_euler_first_step():
     """The first step is forward Euler: u1 = u0 + dt F/m exactly."""
-    sim = single_floe_sim([*NO_FORCING, "ocean=none", "atmos=uniform", "atmos.u=10", "run.dt=10"])
+    sim = single_floe_sim([*NO_FORCING, "ocean=none", "atmos=uniform", "atmos.u=10", "run.dt=10", "integrator=ab2"])
     sim.step()
     expected = 10 * RHO_AIR * CD_AIR * 100 * 1e6 / (RHO_ICE * 1.0 * 1e6)
     assert np.isclose(sim.state.u[0], expected, rtol=1e-12)

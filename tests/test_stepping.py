@@ -16,7 +16,7 @@ BIG = ["domain.x0=-1e6", "domain.x1=1e6", "domain.y0=-1e6", "domain.y1=1e6"]
 
 
 def sim_of(polygons, overrides, h=1.0, u=0.0, v=0.0, omega=0.0, output=False):
-    cfg = floesim.compose(["floes.count=0", *overrides])
+    cfg = floesim.compose(["floes.count=0", "run.substeps=1", *overrides])
     state = floesim.FloeState(cfg.ice.density)
     state.add(polygons, h, u=u, v=v, omega=omega)
     return floesim.Simulation(cfg, state=state, output=output)
