@@ -140,6 +140,8 @@ class Simulation:
         return min(bounds, default=math.inf)
 
     def _check_stable_dt(self) -> None:
+        if self.substeps.auto:
+            return  # each step is split to the bound
         bound = self.stable_dt()
         if self.clock.dt > bound:
             log.warning("run.dt = %g s exceeds the stable bound %.3g s of the initial state", self.clock.dt, bound)
