@@ -17,6 +17,7 @@ One step, in order::
     floesim_process             interval processes that change floes, in pipeline order
     floesim_diagnostics         plugin output fields, at output steps only
     floesim_summary             plugin scalars for /summary, at output steps only
+    floesim_report              end-of-run summary lines (once per run)
 
 Write a plugin as a class with methods named after these hooks, decorated
 with :data:`floesim.hookimpl` (see ``README.md`` for a worked example).
@@ -135,6 +136,16 @@ def floesim_summary(state, clock):
     ``total_mass + dissolved_mass + exported_mass`` is constant for a
     mechanical scene; a process reports the mass it moved as
     ``<key>_mass`` (kg, cumulative, e.g. ``fracture_mass``).
+    """
+
+
+@hookspec
+def floesim_report(simulation):
+    """At the end of a run, return lines (a list of str) for the run summary.
+
+    Called once after the last step (also after an error); the lines are
+    printed after ``floesim: N steps ...``, e.g. a counter a user must see:
+    ``dt above stable bound on 12 of 2000 steps``.
     """
 
 
