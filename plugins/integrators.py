@@ -198,11 +198,13 @@ class VelocityVerlet(Plugin):
     @floesim.hookimpl
     def floesim_state_fields(self):
         return [
-            FieldSpec(VERLET_HALF, "m/s, rad/s", "velocity Verlet half-step velocity (u, v, omega)", shape=(3,)),
+            # A floe made from others restarts the scheme (its centroid velocity is not the parent's).
+            FieldSpec(VERLET_HALF, "m/s, rad/s", "velocity Verlet half-step velocity (u, v, omega)", shape=(3,),
+                      on_split="fill", on_merge="fill"),
             FieldSpec(VERLET_PREDICTED, "m/s, rad/s", "velocity predicted for the next force evaluation",
-                      shape=(3,)),
+                      shape=(3,), on_split="fill", on_merge="fill"),
             FieldSpec(VERLET_HAS_HISTORY, "1", "floe has a velocity Verlet half-step velocity", dtype="bool",
-                      fill=False),
+                      fill=False, on_split="fill", on_merge="fill"),
         ]
 
     @floesim.hookimpl

@@ -59,7 +59,9 @@ def test_compression_kinetic_energy_converges_in_dt():
     """compression scene, default friction: KE after 10 000 s at dt = 2.5 s within 10 % of dt = 0.625 s."""
     ke = {}
     for dt in (2.5, 0.625):
-        cfg = floesim.compose(["scene=compression", f"run.dt={dt}", "run.substeps=1"])
+        # The contact law alone, as measured for the issue: no fracture or small-floe removal.
+        cfg = floesim.compose(["scene=compression", f"run.dt={dt}", "run.substeps=1", "fracture=none",
+                               "small_floes=none"])
         sim = floesim.Simulation(cfg, output=False)
         sim.run(int(round(10000.0 / dt)), progress=False)
         ke[dt] = sim.state.kinetic_energy()

@@ -42,11 +42,20 @@ def test_voronoi_pieces_tile_concave_floes():
         assert overlap <= 1e-9 * floe.area
 
 
-def _free_flight(extra=()):
-    cfg = floesim.compose([*FREE, *extra])
+def _free_flight(extra=(), integrator="ab2"):
+    cfg = floesim.compose([*FREE, f"integrator={integrator}", "run.substeps=1", *extra])
     state = floesim.FloeState(RHO)
     state.add([comb(3000.0, -2000.0)], 1.7, u=0.21, v=-0.13, omega=3e-4, alpha=0.7)
     return floesim.Simulation(cfg, state=state, output=False)
+
+
+def test_fracture_pieces_restart_velocity_verlet():
+    """Verlet's half-step velocities are not inherited either (FieldSpec fill on split)."""
+    sim = _free_flight(integrator="verlet")
+    sim.step()
+    s = sim.state
+    assert s.n >= 3
+    assert not s.fields["verlet_has_history"].any() and not s.fields["verlet_half_velocity"].any()
 
 
 def test_free_flight_fracture_conserves_mass_momentum_angular_momentum_energy():

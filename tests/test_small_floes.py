@@ -16,7 +16,9 @@ def _plugin(sim, key):
 
 
 def test_all_floes_below_threshold_dissolve_into_the_grid(tmp_path):
-    cfg = floesim.compose([*BOX, "floes.count=60", "small_floes=default", "small_floes.min_area=1e9",
+    # ab2's forward-Euler first step leaves positions unchanged, so the deposit is where record 0 saw the ice.
+    cfg = floesim.compose([*BOX, "integrator=ab2", "run.substeps=1", "floes.count=60", "small_floes=default",
+                           "small_floes.min_area=1e9",
                            "small_floes.advect=none", f"output.path={tmp_path / 'o.zarr'}", "output.every=1"])
     sim = floesim.Simulation(cfg)
     mass0 = sim.state.total_mass()
@@ -91,7 +93,12 @@ def test_config_errors():
 
 ALL_PROCESSES = [
     # Packed floes squeezed between moving north/south walls, open east/west sides.
-    "scene=compression", "floes.count=80", "domain.north.velocity=1.0", "domain.south.velocity=1.0",
+    # This harsh set-up (walls at 1 m/s, weak ice, 6-vertex floes) runs away near step 80-160 with
+    # spring or no friction, whatever the integrator or sub-steps (an open contact-law defect,
+    # noted on the contacts issue); the paper's damping friction keeps it bounded.  The test is
+    # about the mass budget and restart, so it keeps the set-up it was written with.
+    "scene=compression", "integrator=ab2", "run.substeps=1", "collision.friction=paper",
+    "floes.count=80", "domain.north.velocity=1.0", "domain.south.velocity=1.0",
     "domain.east.type=open", "domain.west.type=open", "ocean=uniform", "ocean.u=0.2", "ocean.v=0.0",
     "fracture.every=20", "fracture.sigma_c=5e4",
     "corner_grinding=default", "corner_grinding.every=10",

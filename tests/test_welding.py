@@ -8,7 +8,7 @@ import floesim
 from conftest import square
 from floesim.errors import ConfigError
 
-QUIET = ["floes.count=0", "drag=none", "collision=none", "stress_history=none", "welding=default",
+QUIET = ["integrator=ab2", "run.substeps=1", "floes.count=0", "drag=none", "collision=none", "stress_history=none", "welding=default",
          "welding.every=1", "welding.P_heat=1e9"]
 
 
