@@ -1,17 +1,48 @@
 """Overlapping floe pairs for the interval processes that act on contacts (welding, ridging).
 
-The collision plugin finds the same pairs before integration each step; these
-processes run after it, on the moved floes, so they recompute the pairs
-(broad phase + exact overlap areas, the same core kernels) when they are due.
+Two sources, one result ``(i, j, shift_x, shift_y, overlap_area)``:
+
+* **The collision plugin's contacts** (:func:`link_collision`,
+  :func:`capture_contacts`, :func:`contact_pairs`), when
+  collision runs every step before the process in the pipeline.  Collision
+  computes every overlap region in the force phase of each step, before
+  integration; the process runs in the process phase of the same step, after
+  the integrator moved the floes by one step and boundaries wrapped them.
+  "Current" then means: the pairs, and their overlap areas, *at this step's
+  force phase* (the contacts whose forces this step applied).  Pairs that
+  begin to overlap during the step's integration are seen at the next call.
+  The process copies the contacts during the force phase (as floe ids, shape
+  keys and centroids) and maps them to rows in the process phase, skipping
+  floes removed or reshaped since (fracture, corner grinding, open sides
+  between the two phases) and correcting periodic shifts for floes wrapped in
+  between.  Geometric operations (union, difference) always act on the
+  polygons *now*; :func:`overlap_areas_now` gives their exact overlap for the
+  few pairs a process acts on.
+* **Its own search** (:func:`overlapping_pairs`: broad phase + overlap kernel
+  on the polygons now), when collision is off, runs less often, comes later in
+  the pipeline, or the process is called outside a step (tests, scripts).
 """
 
 from __future__ import annotations
+
+import weakref
 
 import numba
 import numpy as np
 
 from floesim.broad_phase import candidate_pairs
+from floesim.clock import IterationInterval
 from floesim.overlap import overlap_regions, polygon_is_convex
+
+# The collision plugin each process reads, kept outside the process's __dict__ so a
+# checkpoint (which pickles plugin __dict__s) never replaces the live plugin by a copy.
+_COLLISION = weakref.WeakKeyDictionary()
+
+_EMPTY_INT = np.zeros(0, dtype=np.int64)
+
+
+def _empty():
+    return _EMPTY_INT, _EMPTY_INT, np.zeros(0), np.zeros(0), np.zeros(0)
 
 
 def overlapping_pairs(state, domain):
@@ -21,19 +52,102 @@ def overlapping_pairs(state, domain):
     images, else 0) is the copy that overlaps ``i``; ``overlap_area`` (m²) is the
     total over all overlap regions of the pair.
     """
-    empty = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0)
     if state.n < 2:
-        return empty
+        return _empty()
     px, py = state.world_vertices()
     pi, pj, sx, sy = candidate_pairs(state.x, state.y, state.rmax, domain=(domain.x0, domain.x1, domain.y0, domain.y1),
                                      periodic_x=domain.periodic_x, periodic_y=domain.periodic_y)
     if pi.size == 0:
-        return empty
+        return _empty()
     convex = polygon_is_convex(state.vx, state.vy, state.offsets)
     regions = overlap_regions(px, py, state.offsets, pi, pj, sx, sy, is_convex=convex)
     area = np.bincount(regions.pair, weights=regions.area, minlength=pi.size)
     keep = area > 0
     return pi[keep], pj[keep], sx[keep], sy[keep], area[keep]
+
+
+def overlap_areas_now(state, pi, pj, sx, sy):
+    """Exact overlap area (m²) of floe ``pi`` with floe ``pj`` shifted by ``(sx, sy)``, now."""
+    if pi.size == 0:
+        return np.zeros(0)
+    px, py = state.world_vertices()
+    convex = polygon_is_convex(state.vx, state.vy, state.offsets)
+    regions = overlap_regions(px, py, state.offsets, pi, pj, sx, sy, is_convex=convex)
+    return np.bincount(regions.pair, weights=regions.area, minlength=pi.size)
+
+
+def link_collision(owner, simulation):
+    """In ``owner.floesim_initialize``: read collision's contacts if collision runs every step
+    before ``owner`` in the pipeline.  Returns whether it does (else :func:`contact_pairs`
+    falls back to the owner's own search)."""
+    keys = [p.key for p in simulation.plugins]
+    collision = next((p for p in simulation.plugins if p.key == "collision"), None)
+    schedule = simulation.schedules.get("collision")
+    usable = (collision is not None and hasattr(collision, "contacts")
+              and isinstance(schedule, IterationInterval) and schedule.n == 1
+              and keys.index("collision") < keys.index(owner.key))
+    if usable:
+        _COLLISION[owner] = collision
+    else:
+        _COLLISION.pop(owner, None)
+    return usable
+
+
+def capture_contacts(owner, state):
+    """In ``owner.floesim_add_forces`` (its due steps, after collision's): this step's
+    floe–floe contacts as floe ids, shape keys, centroids, shifts and overlap areas;
+    ``None`` when ``owner`` is not linked to collision."""
+    collision = _COLLISION.get(owner)
+    if collision is None:
+        return None
+    contacts = collision.contacts
+    if contacts is None or contacts["regions"].n_regions == 0:
+        return {"id_i": _EMPTY_INT}
+    reg = contacts["regions"]
+    pi, pj = contacts["pair_i"], contacts["pair_j"]
+    area = np.bincount(reg.pair, weights=reg.area, minlength=pi.size)
+    keep = (pj < state.n) & (area > 0)  # floe–floe pairs (obstacles are numbered from n)
+    i, j = pi[keep], pj[keep]
+    return {"id_i": state.id[i], "id_j": state.id[j], "key_i": state.shape_key[i], "key_j": state.shape_key[j],
+            "x_i": state.x[i], "y_i": state.y[i], "x_j": state.x[j], "y_j": state.y[j],
+            "shift_x": contacts["shift_x"][keep], "shift_y": contacts["shift_y"][keep], "area": area[keep]}
+
+
+def contact_pairs(snapshot, state, domain):
+    """``(i, j, shift_x, shift_y, overlap_area), from_collision`` for the rows now.
+
+    ``snapshot`` from :func:`capture_contacts` this step, or ``None``: then the
+    process's own search (:func:`overlapping_pairs`).  From a snapshot, pairs
+    with a floe removed or reshaped since are skipped, and the shifts are
+    corrected for floes a periodic side wrapped since; ``overlap_area`` is that
+    of the force phase.
+    """
+    if snapshot is None:
+        return overlapping_pairs(state, domain), False
+    if snapshot["id_i"].size == 0 or state.n < 2:
+        return _empty(), True
+    order = np.argsort(state.id)
+    sorted_ids = state.id[order]
+
+    def rows_of(ids, keys):
+        rows = order[np.minimum(np.searchsorted(sorted_ids, ids), state.n - 1)]
+        return rows, (state.id[rows] == ids) & (state.shape_key[rows] == keys)
+
+    i, ok_i = rows_of(snapshot["id_i"], snapshot["key_i"])
+    j, ok_j = rows_of(snapshot["id_j"], snapshot["key_j"])
+    ok = ok_i & ok_j
+    i, j = i[ok], j[ok]
+    sx, sy = snapshot["shift_x"][ok], snapshot["shift_y"][ok]
+    # A floe wrapped by a periodic side since the force phase jumped by a whole period.
+    if domain.periodic_x:
+        period = domain.x1 - domain.x0
+        sx = sx + period * (np.round((state.x[i] - snapshot["x_i"][ok]) / period)
+                            - np.round((state.x[j] - snapshot["x_j"][ok]) / period))
+    if domain.periodic_y:
+        period = domain.y1 - domain.y0
+        sy = sy + period * (np.round((state.y[i] - snapshot["y_i"][ok]) / period)
+                            - np.round((state.y[j] - snapshot["y_j"][ok]) / period))
+    return (i, j, sx, sy, snapshot["area"][ok]), True
 
 
 @numba.njit(cache=True)

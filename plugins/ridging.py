@@ -50,7 +50,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 
-from .floe_contacts import greedy_matching, overlapping_pairs
+from .floe_contacts import capture_contacts, contact_pairs, greedy_matching, link_collision, overlap_areas_now
 from .shapes import checked_overlay, floe_polygons, polygon_moments, translated
 from .welding import cross
 
@@ -83,10 +83,18 @@ class RidgingRafting(Plugin):
     def floesim_initialize(self, simulation):
         self.domain = simulation.domain
         self.rng = simulation.rng_for(self.key)
+        self._contacts = None
+        link_collision(self, simulation)
+
+    @floesim.hookimpl
+    def floesim_add_forces(self, state, clock):
+        """Copy this step's contacts from collision (adds no force; see ``floe_contacts``)."""
+        self._contacts = capture_contacts(self, state)
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
-        pi, pj, sx, sy, overlap = overlapping_pairs(state, self.domain)
+        (pi, pj, sx, sy, overlap), from_collision = contact_pairs(self._contacts, state, self.domain)
+        self._contacts = None
         if pi.size == 0:
             return
         p = self.params
@@ -99,6 +107,9 @@ class RidgingRafting(Plugin):
         take = np.flatnonzero(greedy_matching(order, pi, pj, state.n))
         pi, pj, sx, sy, overlap = pi[take], pj[take], sx[take], sy[take], overlap[take]
         thick_i, thick_j = thick_i[take], thick_j[take]
+        if from_collision:
+            # Events were drawn on the force-phase contacts; the difference acts on the polygons now.
+            overlap = overlap_areas_now(state, pi, pj, sx, sy)
         # Mass moves i -> j with probability 1 / (1 + h_i / h_j) when both are on the same side of h_c.
         to_j = self.rng.random(pi.size) < 1.0 / (1.0 + state.h[pi] / state.h[pj])
         to_j = np.where(thick_i != thick_j, thick_j, to_j)

@@ -45,7 +45,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 
-from .floe_contacts import greedy_matching, overlapping_pairs
+from .floe_contacts import capture_contacts, contact_pairs, greedy_matching, link_collision, overlap_areas_now
 from .shapes import checked_overlay, floe_polygons, polygon_moments, translated
 
 WHEN = ("freezing", "always")
@@ -82,6 +82,8 @@ class Welding(Plugin):
     def floesim_initialize(self, simulation):
         self.domain = simulation.domain
         self.rng = simulation.rng_for(self.key)
+        self._contacts = None
+        link_collision(self, simulation)
         self.thermo = None
         if self.params.when == "freezing":
             found = [p for p in simulation.plugins if callable(getattr(p, "freezing", None))]
@@ -91,8 +93,14 @@ class Welding(Plugin):
             self.thermo = found[0]
 
     @floesim.hookimpl
+    def floesim_add_forces(self, state, clock):
+        """Copy this step's contacts from collision (adds no force; see ``floe_contacts``)."""
+        self._contacts = capture_contacts(self, state)
+
+    @floesim.hookimpl
     def floesim_process(self, state, clock):
-        pi, pj, sx, sy, overlap = overlapping_pairs(state, self.domain)
+        (pi, pj, sx, sy, overlap), from_collision = contact_pairs(self._contacts, state, self.domain)
+        self._contacts = None
         if pi.size == 0:
             return
         p = self.params
@@ -107,7 +115,13 @@ class Welding(Plugin):
             return
         order = cand[self.rng.permutation(cand.size)]
         take = np.flatnonzero(greedy_matching(order, pi, pj, state.n))
-        self.weld(state, pi[take], pj[take], sx[take], sy[take], overlap[take], clock.time)
+        pi, pj, sx, sy, overlap = pi[take], pj[take], sx[take], sy[take], overlap[take]
+        if from_collision:
+            # The chance used the force-phase overlap; the union acts on the polygons now.
+            overlap = overlap_areas_now(state, pi, pj, sx, sy)
+            now = (overlap > 0) & (state.area[pi] + state.area[pj] - overlap < p.max_area)
+            pi, pj, sx, sy, overlap = pi[now], pj[now], sx[now], sy[now], overlap[now]
+        self.weld(state, pi, pj, sx, sy, overlap, clock.time)
 
     def weld(self, state, i, j, shift_x, shift_y, overlap, time):
         """Weld floe rows ``i`` with rows ``j`` (translated by the shifts; ``overlap`` their

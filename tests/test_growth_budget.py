@@ -42,7 +42,7 @@ def test_budget_closes_with_all_four_processes(tmp_path, small_floes):
     cfg = floesim.compose([f"small_floes={small_floes}", *small, "floes.count=40", "floes.concentration=0.6",
                            *PERIODIC, "thermo=semtner", "thermo.every=10", "thermo.T_air='-15 + 20 * sin(2 * pi * t / 4000)'", "thermo.heat_flux=200",
                            "packing=default", "packing.every=100", "packing.nx=4", "packing.ny=4",
-                           "packing.floe_area=5e7", "packing.h=0.4", "welding=default", "welding.every=25",
+                           "packing.floe_area=5e7", "packing.h=0.4", "welding=default", "welding.every=25", "welding.P_heat=5000",
                            "ridging=default", "ridging.min_area=1e5", f"output.path={tmp_path / 'b.zarr'}", "output.every=50"])
     sim = floesim.Simulation(cfg)
     sim.run(400, progress=False)
@@ -51,6 +51,7 @@ def test_budget_closes_with_all_four_processes(tmp_path, small_floes):
     budget = (s.total_mass + s.exported_mass + dissolved - s.thermo_mass_change - s.packing_mass)
     assert float(s.packing_mass[-1]) > 0 and float(np.abs(s.thermo_mass_change).max()) > 0
     assert float(np.abs(budget - budget[0]).max()) <= 1e-12 * float(budget.max())
+    assert next(p for p in sim.plugins if p.key == "welding").welds > 0  # P_heat raised so welds are sure
     lineage = floesim.open_output(sim.output_path)["lineage"].to_dataset()
     assert {str(p) for p in lineage.process.values} <= {"welding", "ridging", "thermo"}
     if small_floes == "default":
