@@ -428,7 +428,8 @@ class FloeState:
             self.v[rows] = ratio * old_v
             # (c - c') x U = -(dx v - dy u)
             self.omega[rows] = (old_inertia * old_omega - old_mass * (dx * old_v - dy * old_u)) / self.inertia[rows]
-        self.topology_version += 1
+        if polygons is not None:  # a thickness change alone leaves every shape cache valid
+            self.topology_version += 1
         return self.shape_key[rows].copy()
 
     # ------------------------------------------------------ diagnostics
