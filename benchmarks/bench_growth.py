@@ -8,7 +8,11 @@ settled for a few steps.
 1. Per-call cost of each process at N = 1 000 and 10 000 floes: the
    process's ``floesim_process`` on a fresh copy of the settled state
    (processes mutate it), median of ``--repeats`` calls; beside it one
-   contact evaluation (``collision.floesim_add_forces``) for scale.
+   contact evaluation (``collision.floesim_add_forces``) for scale.  Welding
+   and ridging are timed as they run in a step (collision has computed the
+   step's contacts; the process copies them in the force phase and acts on
+   them: both parts timed) and, in brackets, with their own contact search
+   (the fallback when collision is off).
    Settings: ``thermo=semtner`` (freezing, uniform), ``packing`` to target
    0.95 on a 10 × 10 grid with h = 0.5 m, ``welding`` ``when: always`` with
    the paper's P_heat, ``ridging`` with the paper's probabilities.
@@ -16,13 +20,16 @@ settled for a few steps.
    the paper's winter intervals (Table 3: thermo every step, welding every
    25, ridging every 10 (no interval in the paper), packing every 5 500 —
    never due in a short run, so its per-call cost / 5 500 is added as its
-   amortized share) against the same scene with contacts alone; the two
-   runs' steps are interleaved in chunks so that load changes hit both.
+   amortized share) against the same scene with contacts alone.  The two
+   runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``) so
+   that load changes hit both; the ratio is taken per chunk, in process CPU
+   time and in wall time, and its median reported.  The time inside the
+   four processes' hooks is summed too (their own overhead).
 
 Timings on a shared machine are noisy (other jobs load the cores): compare
 runs made under the same load; the load average is in the JSON.  Single thread.
 
-    python benchmarks/bench_growth.py [--sizes 1000 10000] [--repeats 3] [--steps 200]
+    python benchmarks/bench_growth.py [--sizes 1000 10000] [--repeats 3] [--steps 400] [--chunks 20]
 
 Prints a markdown table and writes benchmarks/results/growth.json.
 """
@@ -43,6 +50,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, machine_description, machine_line, write_json  # noqa: E402
 from bench_contacts import packed_simulation  # noqa: E402
+from _step_timing import interleaved_steps, summary, time_hooks  # noqa: E402
 
 PROCESSES = {
     "thermo": ["thermo=semtner", "thermo.T_air=-20"],
@@ -71,63 +79,81 @@ def per_call(n, repeats):
     out["contacts_s"] = float(np.median(times))
     for key in PROCESSES:
         plugin = plugins[key]
-        times, changed = [], []
-        for r in range(repeats + 1):  # the first call compiles / warms caches
-            state = copy.deepcopy(state0)
-            if key in ("thermo", "packing"):
-                plugin.last_time = sim.clock.time - 2.0 * 100
-            t0 = time.perf_counter()
-            plugin.floesim_process(state=state, clock=sim.clock)
-            if r:
-                times.append(time.perf_counter() - t0)
-                changed.append(state.n - state0.n)
-        out[f"{key}_s"] = float(np.median(times))
-        out[f"{key}_floe_change"] = int(changed[-1])
+        reuse = key in ("welding", "ridging")
+        for mode in (("collision", "own") if reuse else ("own",)):
+            times, changed = [], []
+            for r in range(repeats + 1):  # the first call compiles / warms caches
+                state = copy.deepcopy(state0)
+                if key in ("thermo", "packing"):
+                    plugin.last_time = sim.clock.time - 2.0 * 100
+                if mode == "collision":
+                    plugins["collision"].floesim_add_forces(state=state, clock=sim.clock)
+                t0 = time.perf_counter()
+                if mode == "collision":
+                    plugin.floesim_add_forces(state=state, clock=sim.clock)
+                plugin.floesim_process(state=state, clock=sim.clock)
+                if r:
+                    times.append(time.perf_counter() - t0)
+                    changed.append(state.n - state0.n)
+            suffix = "_own_search" if reuse and mode == "own" else ""
+            out[f"{key}{suffix}_s"] = float(np.median(times))
+            out[f"{key}{suffix}_floe_change"] = int(changed[-1])
     return out
 
 
-def step_times(n, steps, variants, chunks=10):
-    """Mean step time (s) of each scene variant, the variants' steps interleaved in
-    ``chunks`` rounds so that a change of machine load hits them alike."""
-    sims = [packed_simulation(n, extra=extra) for extra in variants]
+def step_times(n, steps, chunks, packing_call_s):
+    """Contacts alone vs all four processes at winter intervals, interleaved (see module doc)."""
+    sims = [packed_simulation(n, extra=extra) for extra in ([], WINTER)]
     for sim in sims:
         for _ in range(3):
             sim.step()
-    total = np.zeros(len(sims))
-    per_chunk = max(1, steps // chunks)
-    for _ in range(chunks):
-        for k, sim in enumerate(sims):
-            t0 = time.perf_counter()
-            for _ in range(per_chunk):
-                sim.step()
-            total[k] += time.perf_counter() - t0
-    return total / (per_chunk * chunks)
+    keys = list(PROCESSES)
+    hooks = [None, time_hooks(sims[1], keys)]
+    base, full = interleaved_steps(sims, chunks, max(1, steps // chunks), hooks)
+    share = packing_call_s / 5500
+    return {
+        "floes": n, "steps": steps, "chunks": chunks, "packing_amortized_s": share,
+        "contacts_alone_cpu_s": summary(base["cpu"]), "contacts_alone_wall_s": summary(base["wall"]),
+        "all_processes_cpu_s": summary(full["cpu"]), "all_processes_wall_s": summary(full["wall"]),
+        "ratio_cpu": summary((full["cpu"] + share) / base["cpu"]),
+        "ratio_wall": summary((full["wall"] + share) / base["wall"]),
+        "process_hooks_cpu_s": summary(full["hook_cpu"]),
+        "process_hooks_share_cpu": summary((full["hook_cpu"] + share) / base["cpu"]),
+        "per_process_cpu_s": {k: float(np.median(v)) for k, v in full["per_hook"].items()},
+        "floes_at_end": sims[1].state.n,
+    }
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--chunks", type=int, default=20)
     args = ap.parse_args(argv)
     machine = machine_description()
     print(machine_line(machine))
     rows = [per_call(n, args.repeats) for n in args.sizes]
-    print("\n| floes | contacts (1 call) | thermo | packing | welding | ridging |")
+    print("\n| floes | contacts (1 call) | thermo | packing | welding (own search) | ridging (own search) |")
     print("|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['floes']} | {1e3 * r['contacts_s']:.1f} ms | {1e3 * r['thermo_s']:.2f} ms | "
               f"{1e3 * r['packing_s']:.0f} ms (+{r['packing_floe_change']} floes) | {1e3 * r['welding_s']:.1f} ms "
-              f"({r['welding_floe_change']:+d}) | {1e3 * r['ridging_s']:.1f} ms ({r['ridging_floe_change']:+d}) |")
-    base, full = step_times(1000, args.steps, [[], WINTER])
-    packing_share = next(r["packing_s"] for r in rows if r["floes"] == min(args.sizes)) / 5500
-    ratio = (full + packing_share) / base
-    print(f"\n1000 floes, mean step: contacts alone {1e3 * base:.2f} ms; all processes at winter intervals "
-          f"{1e3 * full:.2f} ms + packing amortized {1e3 * packing_share:.3f} ms -> ratio {ratio:.2f}")
-    write_json(os.path.join(RESULTS, "growth.json"),
-               {"per_call": rows, "step_1000": {"contacts_alone_s": base, "all_processes_s": full,
-                                                "packing_amortized_s": packing_share, "ratio": ratio,
-                                                "steps": args.steps}}, machine)
+              f"({1e3 * r['welding_own_search_s']:.1f} ms; {r['welding_floe_change']:+d} floes) | "
+              f"{1e3 * r['ridging_s']:.1f} ms ({1e3 * r['ridging_own_search_s']:.1f} ms; "
+              f"{r['ridging_floe_change']:+d} floes) |")
+    packing_call = next(r["packing_s"] for r in rows if r["floes"] == min(args.sizes))
+    st = step_times(1000, args.steps, args.chunks, packing_call)
+    print(f"\n1000 floes, mean step (median over {st['chunks']} interleaved chunks; CPU / wall): contacts alone "
+          f"{1e3 * st['contacts_alone_cpu_s']['median']:.2f} / {1e3 * st['contacts_alone_wall_s']['median']:.2f} ms; "
+          f"all processes at winter intervals {1e3 * st['all_processes_cpu_s']['median']:.2f} / "
+          f"{1e3 * st['all_processes_wall_s']['median']:.2f} ms + packing amortized "
+          f"{1e3 * st['packing_amortized_s']:.3f} ms -> ratio {st['ratio_cpu']['median']:.2f} (CPU; quartiles "
+          f"{st['ratio_cpu']['q1']:.2f}-{st['ratio_cpu']['q3']:.2f}), {st['ratio_wall']['median']:.2f} (wall); "
+          f"inside the process hooks {1e3 * st['process_hooks_cpu_s']['median']:.2f} ms/step CPU = "
+          f"{100 * st['process_hooks_share_cpu']['median']:.0f} % of contacts alone "
+          f"({', '.join(f'{k} {1e3 * v:.2f}' for k, v in st['per_process_cpu_s'].items())} ms)")
+    write_json(os.path.join(RESULTS, "growth.json"), {"per_call": rows, "step_1000": st}, machine)
 
 
 if __name__ == "__main__":
