@@ -79,3 +79,20 @@ def summary(arr):
     """Median and quartiles of per-chunk values, as floats."""
     q1, med, q3 = np.percentile(arr, [25, 50, 75])
     return {"median": float(med), "q1": float(q1), "q3": float(q3)}
+
+
+def changed_scene_cost(base, full, chunks, per_chunk):
+    """Cost of the scene the processes left behind: contacts alone (``base``'s config) on a
+    copy of ``full``'s state, interleaved with ``base``.  Returns per-chunk CPU and wall
+    ratios (final-state contacts / base), summarized, and the final state's step times."""
+    import pickle
+
+    import floesim
+
+    same = floesim.Simulation(base.config, state=pickle.loads(pickle.dumps(full.state)), output=False)
+    for _ in range(2):
+        same.step()
+    b, s = interleaved_steps([base, same], chunks, per_chunk)
+    return {"ratio_cpu": summary(s["cpu"] / b["cpu"]), "ratio_wall": summary(s["wall"] / b["wall"]),
+            "final_state_cpu_s": summary(s["cpu"]), "final_state_wall_s": summary(s["wall"]),
+            "floes": same.state.n}

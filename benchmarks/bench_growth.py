@@ -24,12 +24,14 @@ settled for a few steps.
    runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``) so
    that load changes hit both; the ratio is taken per chunk, in process CPU
    time and in wall time, and its median reported.  The time inside the
-   four processes' hooks is summed too (their own overhead).
+   four processes' hooks is summed too (their own overhead), and contacts
+   alone are timed on a copy of the final state (the cost of the changed
+   scene: welding makes fewer, larger floes with more vertices).
 
 Timings on a shared machine are noisy (other jobs load the cores): compare
 runs made under the same load; the load average is in the JSON.  Single thread.
 
-    python benchmarks/bench_growth.py [--sizes 1000 10000] [--repeats 3] [--steps 400] [--chunks 20]
+    python benchmarks/bench_growth.py [--sizes 1000 10000] [--repeats 3] [--steps 500] [--chunks 10]
 
 Prints a markdown table and writes benchmarks/results/growth.json.
 """
@@ -50,7 +52,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, machine_description, machine_line, write_json  # noqa: E402
 from bench_contacts import packed_simulation  # noqa: E402
-from _step_timing import interleaved_steps, summary, time_hooks  # noqa: E402
+from _step_timing import changed_scene_cost, interleaved_steps, summary, time_hooks  # noqa: E402
 
 PROCESSES = {
     "thermo": ["thermo=semtner", "thermo.T_air=-20"],
@@ -109,8 +111,10 @@ def step_times(n, steps, chunks, packing_call_s):
             sim.step()
     keys = list(PROCESSES)
     hooks = [None, time_hooks(sims[1], keys)]
-    base, full = interleaved_steps(sims, chunks, max(1, steps // chunks), hooks)
+    per_chunk = max(1, steps // chunks)
+    base, full = interleaved_steps(sims, chunks, per_chunk, hooks)
     share = packing_call_s / 5500
+    scene = changed_scene_cost(sims[0], sims[1], max(3, chunks // 2), per_chunk)
     return {
         "floes": n, "steps": steps, "chunks": chunks, "packing_amortized_s": share,
         "contacts_alone_cpu_s": summary(base["cpu"]), "contacts_alone_wall_s": summary(base["wall"]),
@@ -119,8 +123,10 @@ def step_times(n, steps, chunks, packing_call_s):
         "ratio_wall": summary((full["wall"] + share) / base["wall"]),
         "process_hooks_cpu_s": summary(full["hook_cpu"]),
         "process_hooks_share_cpu": summary((full["hook_cpu"] + share) / base["cpu"]),
-        "per_process_cpu_s": {k: float(np.median(v)) for k, v in full["per_hook"].items()},
-        "floes_at_end": sims[1].state.n,
+        "per_process_cpu_s": {k: float(np.mean(v)) for k, v in full["per_hook"].items()},
+        "floes_at_end": sims[1].state.n, "vertices_at_end": int(sims[1].state.offsets[-1]),
+        "vertices_at_start": int(sims[0].state.offsets[-1]),
+        "contacts_alone_on_final_state": scene,
     }
 
 
@@ -128,8 +134,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=400)
-    ap.add_argument("--chunks", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=500)
+    ap.add_argument("--chunks", type=int, default=10)  # 50-step chunks: welding (25) and ridging (10) due alike in each
     args = ap.parse_args(argv)
     machine = machine_description()
     print(machine_line(machine))
@@ -152,7 +158,11 @@ def main(argv=None):
           f"{st['ratio_cpu']['q1']:.2f}-{st['ratio_cpu']['q3']:.2f}), {st['ratio_wall']['median']:.2f} (wall); "
           f"inside the process hooks {1e3 * st['process_hooks_cpu_s']['median']:.2f} ms/step CPU = "
           f"{100 * st['process_hooks_share_cpu']['median']:.0f} % of contacts alone "
-          f"({', '.join(f'{k} {1e3 * v:.2f}' for k, v in st['per_process_cpu_s'].items())} ms)")
+          f"({', '.join(f'{k} {1e3 * v:.2f}' for k, v in st['per_process_cpu_s'].items())} ms, means)")
+    sc = st["contacts_alone_on_final_state"]
+    print(f"contacts alone on the final state ({sc['floes']} floes, {st['vertices_at_end']} vertices vs "
+          f"{st['vertices_at_start']} at the start): {sc['ratio_cpu']['median']:.2f} x contacts alone on the "
+          f"initial scene (CPU; wall {sc['ratio_wall']['median']:.2f}): the cost of the changed scene")
     write_json(os.path.join(RESULTS, "growth.json"), {"per_call": rows, "step_1000": st}, machine)
 
 

@@ -1,20 +1,30 @@
 """Cost of the shape-changing processes (issue 8).
 
 1. Step time of the packed 1 000-floe scene of ``bench_contacts.py`` (drag,
-   contacts, AB2, periodic box) with contacts alone, and with fracture every
-   100 steps (``run.dt`` 1 s for both; Mohr–Coulomb, weak ice ``sigma_c = 2e4`` Pa so floes do
-   break), corner grinding every 10, simplification every 20 and small floes
-   (``min_area`` 0.5 km²) on: mean step time over ``--steps`` steps each.
-   Contacts alone are also timed on the final state of that run (same
-   floes), since the processes leave more, smaller floes behind.
+   contacts, AB2, periodic box; ``run.dt`` 1 s) with contacts alone, and
+   with fracture every 100 steps (Mohr–Coulomb, weak ice ``sigma_c = 2e4``
+   Pa so floes do break), corner grinding every 10, simplification every 20
+   and small floes (``min_area`` 0.5 km²) on.  The two runs' steps are
+   interleaved in ``--chunks`` chunks (``_step_timing``) so that load changes
+   hit both; per chunk, process CPU time and wall time per step are taken and
+   the medians over chunks reported.  The step time of the run with processes
+   is split in two:
+
+   * **process overhead**: the time inside the four processes' hooks
+     (their process phase, and corner grinding's contact copy in the force
+     phase), per step, against contacts alone;
+   * **changed scene**: fracture leaves more, smaller floes, which cost the
+     other plugins (contacts, drag) more — physics, not overhead.  Measured
+     as contacts alone on a copy of the final state, interleaved with
+     contacts alone on the initial scene.
 2. One fracture call splitting 100 floes of that scene (Voronoi pieces,
-   state update), median of ``--repeats``.
+   state update), median of ``--repeats`` (wall and CPU).
 
 Simplification's error against the overlap cost it saves is ``bench_simplification.py``.
 
 Single thread.  Timings on a shared machine are noisy: re-run on a quiet one.
 
-    python benchmarks/bench_processes.py [--steps 300] [--repeats 5]
+    python benchmarks/bench_processes.py [--steps 1000] [--chunks 10] [--repeats 7]
 
 Prints markdown tables and writes benchmarks/results/processes.json.
 """
@@ -35,6 +45,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, machine_description, machine_line, write_json  # noqa: E402
 from bench_contacts import packed_simulation  # noqa: E402
+from _step_timing import changed_scene_cost, interleaved_steps, summary, time_hooks  # noqa: E402
 
 
 PROCESSES = ["fracture=default", "fracture.every=100", "fracture.criterion=mohr_coulomb", "fracture.sigma_c=2e4",
@@ -43,32 +54,31 @@ PROCESSES = ["fracture=default", "fracture.every=100", "fracture.criterion=mohr_
              "small_floes=default", "small_floes.min_area=5e5", "small_floes.advect=none"]
 
 
-def mean_step(sim, steps):
-    for _ in range(3):
-        sim.step()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    return (time.perf_counter() - t0) / steps
-
-
 STEP = ["run.dt=1"]  # within the contact-stable bound of fresh fracture pieces
 
 
-def scene_costs(n, steps):
-    base = packed_simulation(n, extra=STEP)
-    t_base = mean_step(base, steps)
-    full = packed_simulation(n, extra=[*STEP, *PROCESSES])
-    t_full = mean_step(full, steps)
-    plugins = {p.key: p for p in full.plugins}
-    # Contacts alone on the final state of the full run: the same floes, no shape-changing process.
-    import floesim
+KEYS = ["fracture", "corner_grinding", "simplification", "small_floes"]
 
-    same = floesim.Simulation(base.config, state=pickle.loads(pickle.dumps(full.state)), output=False)
-    t_same = mean_step(same, steps // 3)
-    return {"floes": n, "steps": steps, "contacts_only_s": t_base, "all_processes_s": t_full,
-            "rise": t_full / t_base - 1.0, "floes_at_end": full.state.n,
-            "contacts_only_final_state_s": t_same,
+
+def scene_costs(n, steps, chunks):
+    sims = [packed_simulation(n, extra=STEP), packed_simulation(n, extra=[*STEP, *PROCESSES])]
+    for sim in sims:
+        for _ in range(3):
+            sim.step()
+    hooks = [None, time_hooks(sims[1], KEYS)]
+    per_chunk = max(1, steps // chunks)
+    base, full = interleaved_steps(sims, chunks, per_chunk, hooks)
+    plugins = {p.key: p for p in sims[1].plugins}
+    scene = changed_scene_cost(sims[0], sims[1], max(3, chunks // 2), per_chunk)
+    return {"floes": n, "steps": per_chunk * chunks, "chunks": chunks,
+            "contacts_only_cpu_s": summary(base["cpu"]), "contacts_only_wall_s": summary(base["wall"]),
+            "all_processes_cpu_s": summary(full["cpu"]), "all_processes_wall_s": summary(full["wall"]),
+            "rise_cpu": summary(full["cpu"] / base["cpu"] - 1.0), "rise_wall": summary(full["wall"] / base["wall"] - 1.0),
+            "process_overhead_cpu_s": summary(full["hook_cpu"]),
+            "process_overhead_cpu": summary(full["hook_cpu"] / base["cpu"]),
+            "process_overhead_wall": summary(full["hook_wall"] / base["wall"]),
+            "per_process_cpu_s": {k: float(np.mean(v)) for k, v in full["per_hook"].items()},
+            "changed_scene": scene, "floes_at_end": sims[1].state.n,
             "fractured": plugins["fracture"].count, "corners_broken": plugins["corner_grinding"].count,
             "simplified": plugins["simplification"].count, "dissolved": plugins["small_floes"].count}
 
@@ -82,37 +92,47 @@ def fracture_call(n_split, repeats):
 
     def call():
         state = pickle.loads(frozen)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         frac.split(state, rows, 0.0)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.process_time() - c0
 
     call()
     times = np.array([call() for _ in range(repeats)])
-    return {"floes_split": n_split, "median_s": float(np.median(times)), "min_s": float(times.min())}
+    return {"floes_split": n_split, "median_s": float(np.median(times[:, 0])), "min_s": float(times[:, 0].min()),
+            "median_cpu_s": float(np.median(times[:, 1]))}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--floes", type=int, default=1000)
-    ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--chunks", type=int, default=10)  # 100-step chunks: every process due alike in each
+    ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args(argv)
     machine = machine_description()
     print(machine_line(machine))
-    scene = scene_costs(args.floes, args.steps)
-    print(f"\n| floes | contacts only (ms/step) | + fracture/grinding/simplification/small floes (ms/step) | rise |"
-          f"\n|---|---|---|---|\n| {scene['floes']} | {1e3 * scene['contacts_only_s']:.2f} | "
-          f"{1e3 * scene['all_processes_s']:.2f} | {100 * scene['rise']:+.0f} % |")
-    print(f"contacts alone on the {scene['floes_at_end']} floes of the final state: "
-          f"{1e3 * scene['contacts_only_final_state_s']:.2f} ms/step")
-    print(f"(over {scene['steps']} steps: {scene['fractured']} floes fractured, {scene['corners_broken']} corners "
-          f"broken, {scene['simplified']} simplifications, {scene['dissolved']} floes dissolved, "
-          f"{scene['floes_at_end']} floes at the end)")
+    sc = scene_costs(args.floes, args.steps, args.chunks)
+    ch = sc["changed_scene"]
+    ms = lambda d: f"{1e3 * d['median']:.2f}"  # noqa: E731
+    pct = lambda d: f"{100 * d['median']:+.0f} %"  # noqa: E731
+    print(f"\nmedians over {sc['chunks']} interleaved chunks of {sc['steps'] // sc['chunks']} steps, CPU (wall)\n"
+          f"| floes | contacts only (ms/step) | with the processes (ms/step) | rise | inside the process hooks "
+          f"(ms/step) | process overhead | contacts alone on the final state | changed scene |\n"
+          f"|---|---|---|---|---|---|---|---|\n"
+          f"| {sc['floes']} | {ms(sc['contacts_only_cpu_s'])} ({ms(sc['contacts_only_wall_s'])}) | "
+          f"{ms(sc['all_processes_cpu_s'])} ({ms(sc['all_processes_wall_s'])}) | {pct(sc['rise_cpu'])} "
+          f"({pct(sc['rise_wall'])}) | {ms(sc['process_overhead_cpu_s'])} | {pct(sc['process_overhead_cpu'])} "
+          f"({pct(sc['process_overhead_wall'])}) | {ms(ch['final_state_cpu_s'])} ms, {ch['floes']} floes | "
+          f"{100 * (ch['ratio_cpu']['median'] - 1):+.0f} % ({100 * (ch['ratio_wall']['median'] - 1):+.0f} %) |")
+    print("per process (CPU ms/step, mean): " + ", ".join(f"{k} {1e3 * v:.3f}" for k, v in sc["per_process_cpu_s"].items()))
+    print(f"(over {sc['steps']} steps: {sc['fractured']} floes fractured, {sc['corners_broken']} corners "
+          f"broken, {sc['simplified']} simplifications, {sc['dissolved']} floes dissolved, "
+          f"{sc['floes_at_end']} floes at the end)")
     call = fracture_call(100, args.repeats)
-    print(f"\nfracture call splitting 100 floes: {1e3 * call['median_s']:.1f} ms (median), "
-          f"{1e3 * call['min_s']:.1f} ms (min)")
+    print(f"\nfracture call splitting 100 floes: {1e3 * call['median_s']:.1f} ms (median wall), "
+          f"{1e3 * call['min_s']:.1f} ms (min), {1e3 * call['median_cpu_s']:.1f} ms (median CPU)")
     write_json(os.path.join(RESULTS, "processes.json"),
-               {"scene": scene, "fracture_call": call}, machine)
+               {"scene": sc, "fracture_call": call}, machine)
 
 
 if __name__ == "__main__":

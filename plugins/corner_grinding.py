@@ -285,7 +285,8 @@ class CornerGrinding(Plugin):
         prow = rows[keep_ring]
         wx, wy = np.empty(ridx.size), np.empty(ridx.size)
         to_world(rx[ridx], ry[ridx], roff2, state.x[prow], state.y[prow], state.alpha[prow], wx, wy)
-        remainders = [np.column_stack((wx[s:e], wy[s:e])) for s, e in zip(roff2[:-1], roff2[1:])]
+        remainders = shapely.polygons(shapely.linearrings(np.column_stack((wx, wy)),
+                                                          indices=np.repeat(np.arange(prow.size), np.diff(roff2))))
         # Fragments: world frame, velocity of the parent's rigid motion at their centroids.
         trow = rows[tri_ring[tri_good]]
         tvx = tx.reshape(-1, 3)[tri_good].ravel()
@@ -295,11 +296,11 @@ class CornerGrinding(Plugin):
         to_world(tvx, tvy, toff, state.x[trow], state.y[trow], state.alpha[trow], fx, fy)
         _, tcx, tcy, _ = polygon_properties(fx, fy, toff)
         X, Y, U, V, W = state.x[trow], state.y[trow], state.u[trow], state.v[trow], state.omega[trow]
-        pieces = [np.column_stack((fx[3 * k:3 * k + 3], fy[3 * k:3 * k + 3])) for k in range(trow.size)]
-        ids = state.add(pieces, state.h[trow], u=U - W * (tcy - Y), v=V + W * (tcx - X), omega=W,
+        pieces = shapely.polygons(np.stack((fx.reshape(-1, 3), fy.reshape(-1, 3)), axis=-1))
+        ids = state.add(list(pieces), state.h[trow], u=U - W * (tcy - Y), v=V + W * (tcx - X), omega=W,
                         alpha=state.alpha[trow], time=time, parents=[[int(i)] for i in state.id[trow]],
                         process=self.key)
-        state.reshape(prow, remainders, motion="rigid")
+        state.reshape(prow, list(remainders), motion="rigid")
         moved = float(state.mass[state.n - ids.size:].sum())
         self.count += int(ids.size)
         self.mass_moved += moved
