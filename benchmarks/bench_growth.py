@@ -18,13 +18,14 @@ settled for a few steps.
    the paper's P_heat, ``ridging`` with the paper's probabilities.
 2. The mean step time of the 1 000-floe scene with all four processes at
    the paper's winter intervals (Table 3: thermo every step, welding every
-   25, ridging every 10 (no interval in the paper), packing every 5 500 —
-   never due in a short run, so its per-call cost / 5 500 is added as its
-   amortized share) against the same scene with contacts alone.  The two
-   runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``) so
+   25, ridging every 10 (no interval in the paper), packing every 5 500;
+   variants add Table 3's simplification every 20, and its fracture (75),
+   corner grinding (10) and 2 km² minimum area; packing is never due in a
+   short run, so its per-call cost / 5 500 is added as its amortized share)
+   against the same scene with contacts alone.  The runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``) so
    that load changes hit both; the ratio is taken per chunk, in process CPU
    time and in wall time, and its median reported.  The time inside the
-   four processes' hooks is summed too (their own overhead), and contacts
+   processes' hooks is summed too (their own overhead), and contacts
    alone are timed on a copy of the final state (the cost of the changed
    scene: welding makes fewer, larger floes with more vertices).
 
@@ -62,6 +63,16 @@ PROCESSES = {
 }
 WINTER = ["thermo=semtner", "thermo.every=1", "welding=default", "welding.every=25", "ridging=default",
           "ridging.every=10", "packing=default", "packing.every=5500"]
+# Table 3 also simplifies boundaries every 20 steps (N_simp), which bounds the vertex count of welded floes,
+# and fractures every 75 and grinds corners every 10 with a 2 km² minimum floe area.
+VARIANTS = {
+    "growth": WINTER,
+    "growth+simplification": [*WINTER, "simplification=default", "simplification.every=20"],
+    "table3": [*WINTER, "simplification=default", "simplification.every=20", "fracture=default", "fracture.every=75",
+               "corner_grinding=default", "corner_grinding.every=10", "small_floes=default",
+               "small_floes.advect=none"],
+}
+TIMED = ["thermo", "packing", "welding", "ridging", "simplification", "fracture", "corner_grinding", "small_floes"]
 
 
 def per_call(n, repeats):
@@ -104,30 +115,33 @@ def per_call(n, repeats):
 
 
 def step_times(n, steps, chunks, packing_call_s):
-    """Contacts alone vs all four processes at winter intervals, interleaved (see module doc)."""
-    sims = [packed_simulation(n, extra=extra) for extra in ([], WINTER)]
+    """Contacts alone vs each variant (all at winter intervals), interleaved (see module doc)."""
+    names = list(VARIANTS)
+    sims = [packed_simulation(n, extra=extra) for extra in ([], *VARIANTS.values())]
     for sim in sims:
         for _ in range(3):
             sim.step()
-    keys = list(PROCESSES)
-    hooks = [None, time_hooks(sims[1], keys)]
+    hooks = [None] + [time_hooks(sim, TIMED) for sim in sims[1:]]
     per_chunk = max(1, steps // chunks)
-    base, full = interleaved_steps(sims, chunks, per_chunk, hooks)
+    runs = interleaved_steps(sims, chunks, per_chunk, hooks)
+    base = runs[0]
     share = packing_call_s / 5500
-    scene = changed_scene_cost(sims[0], sims[1], max(3, chunks // 2), per_chunk)
-    return {
-        "floes": n, "steps": steps, "chunks": chunks, "packing_amortized_s": share,
-        "contacts_alone_cpu_s": summary(base["cpu"]), "contacts_alone_wall_s": summary(base["wall"]),
-        "all_processes_cpu_s": summary(full["cpu"]), "all_processes_wall_s": summary(full["wall"]),
-        "ratio_cpu": summary((full["cpu"] + share) / base["cpu"]),
-        "ratio_wall": summary((full["wall"] + share) / base["wall"]),
-        "process_hooks_cpu_s": summary(full["hook_cpu"]),
-        "process_hooks_share_cpu": summary((full["hook_cpu"] + share) / base["cpu"]),
-        "per_process_cpu_s": {k: float(np.mean(v)) for k, v in full["per_hook"].items()},
-        "floes_at_end": sims[1].state.n, "vertices_at_end": int(sims[1].state.offsets[-1]),
-        "vertices_at_start": int(sims[0].state.offsets[-1]),
-        "contacts_alone_on_final_state": scene,
-    }
+    out = {"floes": n, "steps": per_chunk * chunks, "chunks": chunks, "packing_amortized_s": share,
+           "contacts_alone_cpu_s": summary(base["cpu"]), "contacts_alone_wall_s": summary(base["wall"]),
+           "vertices_at_start": int(sims[0].state.offsets[-1]), "variants": {}}
+    for name, sim, full in zip(names, sims[1:], runs[1:]):
+        out["variants"][name] = {
+            "overrides": VARIANTS[name],
+            "all_processes_cpu_s": summary(full["cpu"]), "all_processes_wall_s": summary(full["wall"]),
+            "ratio_cpu": summary((full["cpu"] + share) / base["cpu"]),
+            "ratio_wall": summary((full["wall"] + share) / base["wall"]),
+            "process_hooks_cpu_s": summary(full["hook_cpu"]),
+            "process_hooks_share_cpu": summary((full["hook_cpu"] + share) / base["cpu"]),
+            "per_process_cpu_s": {k: float(np.mean(v)) for k, v in full["per_hook"].items() if np.any(v)},
+            "floes_at_end": sim.state.n, "vertices_at_end": int(sim.state.offsets[-1]),
+            "contacts_alone_on_final_state": changed_scene_cost(sims[0], sim, max(3, chunks // 2), per_chunk),
+        }
+    return out
 
 
 def main(argv=None):
@@ -150,19 +164,22 @@ def main(argv=None):
               f"{r['ridging_floe_change']:+d} floes) |")
     packing_call = next(r["packing_s"] for r in rows if r["floes"] == min(args.sizes))
     st = step_times(1000, args.steps, args.chunks, packing_call)
-    print(f"\n1000 floes, mean step (median over {st['chunks']} interleaved chunks; CPU / wall): contacts alone "
-          f"{1e3 * st['contacts_alone_cpu_s']['median']:.2f} / {1e3 * st['contacts_alone_wall_s']['median']:.2f} ms; "
-          f"all processes at winter intervals {1e3 * st['all_processes_cpu_s']['median']:.2f} / "
-          f"{1e3 * st['all_processes_wall_s']['median']:.2f} ms + packing amortized "
-          f"{1e3 * st['packing_amortized_s']:.3f} ms -> ratio {st['ratio_cpu']['median']:.2f} (CPU; quartiles "
-          f"{st['ratio_cpu']['q1']:.2f}-{st['ratio_cpu']['q3']:.2f}), {st['ratio_wall']['median']:.2f} (wall); "
-          f"inside the process hooks {1e3 * st['process_hooks_cpu_s']['median']:.2f} ms/step CPU = "
-          f"{100 * st['process_hooks_share_cpu']['median']:.0f} % of contacts alone "
-          f"({', '.join(f'{k} {1e3 * v:.2f}' for k, v in st['per_process_cpu_s'].items())} ms, means)")
-    sc = st["contacts_alone_on_final_state"]
-    print(f"contacts alone on the final state ({sc['floes']} floes, {st['vertices_at_end']} vertices vs "
-          f"{st['vertices_at_start']} at the start): {sc['ratio_cpu']['median']:.2f} x contacts alone on the "
-          f"initial scene (CPU; wall {sc['ratio_wall']['median']:.2f}): the cost of the changed scene")
+    print(f"\n1000 floes, mean step, medians over {st['chunks']} interleaved chunks of "
+          f"{st['steps'] // st['chunks']} steps, CPU (wall); contacts alone "
+          f"{1e3 * st['contacts_alone_cpu_s']['median']:.2f} ({1e3 * st['contacts_alone_wall_s']['median']:.2f}) "
+          f"ms/step, {st['vertices_at_start']} vertices; packing amortized {1e3 * st['packing_amortized_s']:.3f} ms\n")
+    print("| processes | ms/step | × contacts alone | inside the process hooks | process overhead | "
+          "floes, vertices at the end | contacts alone on the final state (changed scene) |")
+    print("|---|---|---|---|---|---|---|")
+    for name, v in st["variants"].items():
+        sc = v["contacts_alone_on_final_state"]
+        print(f"| {name} | {1e3 * v['all_processes_cpu_s']['median']:.2f} ({1e3 * v['all_processes_wall_s']['median']:.2f}) | "
+              f"×{v['ratio_cpu']['median']:.2f} (×{v['ratio_wall']['median']:.2f}) | "
+              f"{1e3 * v['process_hooks_cpu_s']['median']:.2f} ms | +{100 * v['process_hooks_share_cpu']['median']:.0f} % | "
+              f"{v['floes_at_end']}, {v['vertices_at_end']} | ×{sc['ratio_cpu']['median']:.2f} "
+              f"(×{sc['ratio_wall']['median']:.2f}) |")
+        print("    per process (CPU ms/step, mean): " + ", ".join(f"{k} {1e3 * t:.3f}"
+                                                               for k, t in v["per_process_cpu_s"].items()))
     write_json(os.path.join(RESULTS, "growth.json"), {"per_call": rows, "step_1000": st}, machine)
 
 
