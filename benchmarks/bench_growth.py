@@ -19,10 +19,10 @@ settled for a few steps.
 2. The mean step time of the 1 000-floe scene with all four processes at
    the paper's winter intervals (Table 3: thermo every step, welding every
    25, ridging every 10 (no interval in the paper), packing every 5 500;
-   variants add Table 3's simplification every 20, and its fracture (75),
+   a second variant adds Table 3's simplification every 20, fracture (75),
    corner grinding (10) and 2 km² minimum area; packing is never due in a
    short run, so its per-call cost / 5 500 is added as its amortized share)
-   against the same scene with contacts alone.  The runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``) so
+   against the same scene with contacts alone, all at ``run.dt`` 1 s.  The runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``) so
    that load changes hit both; the ratio is taken per chunk, in process CPU
    time and in wall time, and its median reported.  The time inside the
    processes' hooks is summed too (their own overhead), and contacts
@@ -67,7 +67,8 @@ WINTER = ["thermo=semtner", "thermo.every=1", "welding=default", "welding.every=
 # and fractures every 75 and grinds corners every 10 with a 2 km² minimum floe area.
 VARIANTS = {
     "growth": WINTER,
-    "growth+simplification": [*WINTER, "simplification=default", "simplification.every=20"],
+    # (growth + simplification alone goes unstable near step 200-300 at dt 1 s and 2 s, with or without
+    # the contact reuse: a floe runs away at 10 m/s; left out until that is understood.)
     "table3": [*WINTER, "simplification=default", "simplification.every=20", "fracture=default", "fracture.every=75",
                "corner_grinding=default", "corner_grinding.every=10", "small_floes=default",
                "small_floes.advect=none"],
@@ -117,7 +118,8 @@ def per_call(n, repeats):
 def step_times(n, steps, chunks, packing_call_s):
     """Contacts alone vs each variant (all at winter intervals), interleaved (see module doc)."""
     names = list(VARIANTS)
-    sims = [packed_simulation(n, extra=extra) for extra in ([], *VARIANTS.values())]
+    # dt = 1 s: within the contact-stable bound of fresh fracture pieces (dt = 2 s blew up the table3 variant).
+    sims = [packed_simulation(n, extra=["run.dt=1", *extra]) for extra in ([], *VARIANTS.values())]
     for sim in sims:
         for _ in range(3):
             sim.step()
