@@ -68,7 +68,8 @@ WINTER = ["thermo=semtner", "thermo.every=1", "welding=default", "welding.every=
 VARIANTS = {
     "growth": WINTER,
     # (growth + simplification alone goes unstable near step 200-300 at dt 1 s and 2 s, with or without
-    # the contact reuse: a floe runs away at 10 m/s; left out until that is understood.)
+    # the contact reuse: a floe runs away at 10 m/s; it runs with simplification.max_hausdorff=20, so
+    # uncapped simplification of large welded floes likely pushes boundaries into neighbours.)
     "table3": [*WINTER, "simplification=default", "simplification.every=20", "fracture=default", "fracture.every=75",
                "corner_grinding=default", "corner_grinding.every=10", "small_floes=default",
                "small_floes.advect=none"],
