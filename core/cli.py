@@ -3,6 +3,7 @@
     floesim                                   # default scene
     floesim scene=drift run.steps=100         # another scene, fewer steps
     floesim -m collision.E=5e7,1e8,1.5e8      # a multirun sweep
+    floesim scene=compression -m collision.E=5e7,1e8,1.5e8   # -m anywhere on the line
     floesim run.resume=outputs/.../floesim.ckpt run.steps=7200   # continue a run
 
 Exit codes: 0 success; 2 a configuration or input error, Hydra's own included
@@ -55,8 +56,21 @@ def _run(cfg: DictConfig) -> None:
         raise SystemExit(2) from None
 
 
+# Hydra's flags without a value: argparse stops taking them once the overrides (positional)
+# have started, so `floesim scene=x -m key=a,b` would fail; they are moved to the front.
+_VALUELESS_FLAGS = ("-m", "--multirun")
+
+
+def _flags_first(argv: list[str]) -> list[str]:
+    """``argv[1:]`` with Hydra's valueless flags (``-m``/``--multirun``) moved to the front."""
+    args = argv[1:]
+    flags = [a for a in args if a in _VALUELESS_FLAGS]
+    return [argv[0], *flags, *(a for a in args if a not in _VALUELESS_FLAGS)]
+
+
 def main() -> None:
     """Console-script entry point."""
+    sys.argv = _flags_first(sys.argv)
     user_full_error = "HYDRA_FULL_ERROR" in os.environ
     # Hydra then raises its composition errors instead of printing them and exiting with 1.
     os.environ["HYDRA_FULL_ERROR"] = "1"

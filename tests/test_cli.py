@@ -47,8 +47,13 @@ def test_cli_instability_exit_code_keeps_output(tmp_path):
     assert floesim.open_output(tmp_path / "x.zarr")["summary"].sizes["time"] >= 1
 
 
-def test_cli_multirun_sweep(tmp_path):
-    out = run(["-m", "run.seed=1,2", "run.steps=5", "floes.count=10"], tmp_path)
+@pytest.mark.parametrize("order", ["flag_first", "flag_after_overrides"])
+def test_cli_multirun_sweep(tmp_path, order):
+    """`floesim -m key=a,b` and `floesim other=x -m key=a,b` (the README's form) both sweep."""
+    args = ["run.steps=5", "-m", "run.seed=1,2", "floes.count=10"]
+    if order == "flag_first":
+        args = ["-m", "run.steps=5", "run.seed=1,2", "floes.count=10"]
+    out = run(args, tmp_path)
     assert out.returncode == 0, out.stderr
     stores = sorted(tmp_path.glob("multirun/*/*/*/floesim.zarr"))
     assert len(stores) == 2

@@ -11,17 +11,16 @@
 #   floesim scene=nares                       # 10 days
 #   floesim scene=nares run.steps=8640        # 1 day
 #
-# Floe size: the paper gives none ("relatively large floes", dozens of them).
-# Without fracture, 60 cells (~330 km2) jam at the mouth of Robeson Channel
-# and none enters in 3 days; 150 cells (~120 km2, ~11 km) enter and jam further
-# in.  With fracture on, try floes.count=60.
+# Collisions and Hibler-ellipse fracture only (Table 2: every 150 steps, 3 pieces,
+# P* = 1e5 N/m); floes under A_min = 2 km2 become dissolved ice on the grid (held:
+# the ocean is still).
 #
-# TODO(fracture): add `- override /fracture: default` (Table 2: every 150 steps,
-#   3 pieces, P* = 1e5 N/m) once the fracture process is on main.
-# TODO(small_floes): floes under A_min = 2 km2 go to the grid's dissolved mass
-#   (`small_floes.min_area: 2.0e6`) once that process is on main.
+# Floe size: the paper gives none ("relatively large floes", dozens of them).
+# 60 Voronoi cells (~330 km2, ~18 km): dozens of floes, as in the paper's Figure 11a.
 defaults:
   - override /atmos: uniform
+  - override /fracture: default
+  - override /small_floes: default
 run:
   dt: 10.0                  # Table 2; process intervals count these steps
   substeps: 2               # forces at 5 s: a 1 m floe on the (rigid) coast needs dt <= ~8 s
@@ -41,7 +40,7 @@ coast:
   source: ${floesim_data:nares_coast.geojson}
 floes:
   region: [-175000.0, -20000.0, 245000.0, 385000.0]   # Lincoln Sea, north of Robeson Channel
-  count: 150                # Voronoi cells (~120 km2); those touching land are dropped
+  count: 60                 # Voronoi cells (~330 km2); those touching land are dropped
   concentration: 0.9
   relax: 2
   h: 1.0                    # m, uniform (the paper gives no value)
@@ -54,6 +53,14 @@ collision:
   mu: 0.25
 drag:
   coriolis_parameter: 0.0   # Table 2 lists none
+fracture:
+  criterion: hibler
+  every: 150                # Table 2
+  pieces: 3
+  P_star: 1.0e5             # N/m (Table 2)
+small_floes:
+  min_area: 2.0e6           # Table 2
+  advect: none              # still ocean
 grid:
   nx: 14
   ny: 30
