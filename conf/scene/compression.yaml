@@ -11,7 +11,7 @@ defaults:
   - override /small_floes: default
 run:
   dt: 2.5
-  steps: 4000
+  steps: 10000             # 25 000 s: each wall moves 2.5 km (5 % strain); at 4000 steps the 5e7 run had not yet reached the envelope
 domain:
   x0: 0.0
   x1: 100000.0

@@ -23,7 +23,7 @@ defaults:
   - override /small_floes: default
 run:
   dt: 10.0                  # Table 2; process intervals count these steps
-  substeps: 2               # forces at 5 s: a 1 m floe on the (rigid) coast needs dt <= ~8 s
+  substeps: 4               # forces at 2.5 s: the contact-stable bound fell to 3.9 s once fracture made 2 km2 pieces (5 s went unstable at step 3908)
   steps: 86400              # 10 days
 output:
   every: 360                # hourly
