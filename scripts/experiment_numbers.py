@@ -1,0 +1,75 @@
+"""The README's reproduction-table numbers for the compression sweep and the winter run.
+
+    python scripts/experiment_numbers.py compression multirun/<date>/<time>   # the sweep directory
+    python scripts/experiment_numbers.py winter outputs/<date>/<time>/floesim.zarr
+    python scripts/nares_fluxes.py outputs/<date>/<time>/floesim.zarr        # nares
+
+Compression: per job, floe count (start, maximum and when, end), fractures and
+small-floe removals, ice area (sum of floe areas) start -> end, domain-mean sigma_yy
+from /grid (end and time mean).  Winter: per simulated day, floe count, FSD exponent
+(fit_powerlaw of floe areas), area-weighted mean and std thickness and the ITD's modes.
+Both print the mass budget residual (living + exported + dissolved - thermo - packing).
+"""
+
+import pathlib
+import sys
+
+import numpy as np
+
+import floesim
+from floesim import analysis
+
+SOURCES = ("thermo_mass_change", "packing_mass")
+SINKS = ("exported_mass", "dissolved_mass", "dissolved_exported_mass")
+
+
+def budget_residual(summary):
+    """Max relative drift of total + exported + dissolved - thermo - packing (kg / kg)."""
+    budget = summary.total_mass.values.copy()
+    for name in SINKS:
+        budget += summary[name].values if name in summary else 0.0
+    for name in SOURCES:
+        budget -= summary[name].values if name in summary else 0.0
+    return float(np.abs(budget - budget[0]).max() / np.abs(budget).max())
+
+
+def ice_area(tree):
+    """Sum of floe areas (m2) at every output time."""
+    return np.bincount(analysis._time_index(tree), weights=tree["floes"]["area"].values,
+                       minlength=tree["summary"].sizes["time"])
+
+
+def compression(sweep_dir):
+    for job in sorted(p for p in pathlib.Path(sweep_dir).iterdir() if p.name.isdigit()):
+        tree = floesim.open_output(job / "floesim.zarr")
+        s = analysis.summary_series(tree)
+        E = float(floesim.open_output(job / "floesim.zarr").attrs["config"].split("E: ")[1].split()[0])
+        n = s.floe_count.values
+        area = ice_area(tree)
+        syy = tree["grid"]["stress_yy"].mean(("x", "y")).values
+        print(f"E = {E:.2g} Pa: t = 0..{s.time.values[-1]:.0f} s; floes {n[0]} -> max {n.max()} at "
+              f"{s.time.values[n.argmax()]:.0f} s -> {n[-1]}; fractures {s.fracture_count.values[-1]:.0f}, "
+              f"small floes removed {s.small_floes_count.values[-1]:.0f}; ice area {area[0] / 1e6:.1f} -> "
+              f"{area[-1] / 1e6:.1f} km2; mean sigma_yy {syy[-1] / 1e3:.0f} kPa at the end, "
+              f"{syy.mean() / 1e3:.0f} kPa time mean; budget residual {budget_residual(s):.1e}")
+
+
+def winter(path):
+    tree = floesim.open_output(path)
+    s = analysis.summary_series(tree)
+    itd = analysis.thickness_distribution(tree, bins=np.arange(0.0, 3.0001, 0.05))
+    fsd = analysis.floe_size_distribution(tree)
+    days = s.days.values
+    picks = np.unique([np.searchsorted(days, d) for d in np.arange(0, days[-1] + 1e-9, 0.25)])
+    for k in picks:
+        g = itd.g.values[k]
+        modes = [f"{itd.h.values[i]:.2f}" for i in range(1, g.size - 1)
+                 if g[i] >= g[i - 1] and g[i] > g[i + 1] and itd.area_fraction.values[k, i] > 0.03]
+        print(f"day {days[k]:.2f}: floes {int(s.floe_count[k])}, alpha {float(fsd.alpha[k]):.2f} ± "
+              f"{float(fsd.sigma[k]):.2f} (x_min {float(fsd.x_min[k]) / 1e6:.1f} km2, n_tail {int(fsd.n_tail[k])}), "
+              f"h mean {float(itd['mean'][k]):.3f} m std {float(itd['std'][k]):.3f} m, ITD modes (m) {modes}")
+    print(f"budget residual {budget_residual(s):.1e}")
+
+
+if __name__ == "__main__":
+    {"compression": compression, "winter": winter}[sys.argv[1]](sys.argv[2])
