@@ -20,7 +20,9 @@ below ``min_area`` are rubble on the ridge: they go onto the winner with
 the overlap (so mass and momentum stay exact and no ice leaves the floe
 arrays; with ``min_area: 0`` every part stays a floe and the ``small_floes``
 process, when on, dissolves the small ones by its own rule).  A loser lying
-wholly inside the winner moves all its mass.
+wholly inside the winner moves all its mass; a winner wholly inside the loser
+(the difference would have a hole) is no event: refused, counted in
+``/summary/ridging_refused_holes`` (floes carry no holes).
 
 Momentum rule: every part of the loser keeps the loser's rigid-body motion
 (``U + ω ẑ × (X_part − X)``, ``ω``), so the removed ice carries exactly its
@@ -78,6 +80,7 @@ class RidgingRafting(Plugin):
             raise ConfigError(f"min_area: must be >= 0, got {p.min_area}")
         self.events = 0
         self.moved_mass = 0.0
+        self.refused_holes = 0
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -119,9 +122,13 @@ class RidgingRafting(Plugin):
         poly_part = (shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)
         parts, event = parts[poly_part], event[poly_part]
         p_area = shapely.area(parts)
-        # Events whose difference removed nothing (round-off contacts) are skipped whole.
+        # Events whose difference removed nothing (round-off contacts) are skipped whole, and so
+        # are those whose difference has a hole (a winner lying inside the loser): floes carry no
+        # holes, and the loser keeps its ice (counted in /summary/ridging_refused_holes).
         removed_area = state.area[loser] - np.bincount(event, weights=p_area, minlength=loser.size)
-        real = removed_area > 0
+        holed = np.bincount(event, weights=shapely.get_num_interior_rings(parts) > 0, minlength=loser.size) > 0
+        self.refused_holes += int((holed & (removed_area > 0)).sum())
+        real = (removed_area > 0) & ~holed
         if not real.any():
             return
         index = np.cumsum(real) - 1
@@ -192,6 +199,8 @@ class RidgingRafting(Plugin):
     def floesim_summary(self, state, clock):
         return {
             "ridging_count": (float(self.events), {"units": "1", "long_name": "cumulative count of ridging/rafting events"}),
+            "ridging_refused_holes": (float(self.refused_holes), {
+                "units": "1", "long_name": "cumulative count of events refused because the loser would have a hole"}),
             "ridging_mass": (self.moved_mass, {"units": "kg",
                                                      "long_name": "cumulative mass moved by ridging/rafting"}),
         }

@@ -73,6 +73,19 @@ def test_a_loser_inside_the_winner_moves_all_its_mass():
     assert_conserved(before, budgets(sim.state))
 
 
+def test_a_winner_inside_the_loser_is_refused_not_holed():
+    """A thick floe wholly inside a thin one: loser - winner would have a hole (floes carry
+    none; the winter scene stopped on it at step 22 020).  No event, nothing moves, counted."""
+    sim, ridge = ridging_sim([square(0, 0, 2000), square(100, 0, 500)], h=[0.2, 0.6], u=[0.0, 0.3])
+    s = sim.state
+    area0, h0, before = s.area.copy(), s.h.copy(), budgets(s)
+    ridge.floesim_process(state=s, clock=sim.clock)
+    assert s.n == 2 and ridge.events == 0 and ridge.refused_holes == 1
+    assert np.array_equal(s.area, area0) and np.array_equal(s.h, h0)
+    assert np.array_equal(budgets(s), before)
+    assert ridge.floesim_summary(state=s, clock=sim.clock)["ridging_refused_holes"][0] == 1.0
+
+
 def test_parts_below_min_area_go_onto_the_winner():
     bar = np.array([[-3000, -200], [600, -200], [600, 200], [-3000, 200]], dtype=float)
     sim, ridge = ridging_sim([bar, square(0, 0, 1000)], ["ridging.min_area=1e5"], h=[0.2, 0.6], v=[0.1, 0.0],
