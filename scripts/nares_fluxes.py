@@ -34,7 +34,12 @@ def main(path):
     print(f"northern gate: cumulative area {float(gate.cumulative_area[-1]) / 1e6:.0f} km2, "
           f"mass {float(gate.cumulative_mass[-1]) / 1e12:.3f} Gt")
     print("area flux per day (km2/day): " + ", ".join(f"{v / 1e6:.0f}" for v in per_day))
-    print(f"mass budget residual (relative): {float(abs(summary.mass_budget_residual).max() / summary.total_mass[0]):.1e}")
+    # Living + exported + dissolved (held on the grid or gone through an open side).
+    budget = summary.total_mass + summary.exported_mass
+    for name in ("dissolved_mass", "dissolved_exported_mass"):
+        if name in summary:
+            budget = budget + summary[name]
+    print(f"mass budget residual (relative): {float(abs(budget - budget[0]).max() / budget[0]):.1e}")
 
 
 if __name__ == "__main__":
