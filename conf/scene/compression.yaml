@@ -14,7 +14,7 @@ defaults:
 run:
   dt: 2.5           # s, the largest step; substeps=auto splits a step when contacts need it
   substeps: auto
-  steps: 4000
+  steps: 10000      # 25 000 s: each wall moves 2.5 km (5 % strain); at 4000 steps the 5e7 run had not yet reached the envelope
 domain:
   x0: 0.0
   x1: 100000.0
