@@ -82,8 +82,8 @@ def _ab2_step(dt, ratio, x, y, alpha, u, v, omega, force_x, force_y, torque, mas
         previous[i, 5] = t5
 
 
-class AdamsBashforth2(Plugin):
-    """AB2 with a forward-Euler first step per floe."""
+class _Integrator(Plugin):
+    """What every integrator shares: it owns the kinematic fields and has no parameters."""
 
     owns = ("x", "y", "alpha", "u", "v", "omega")
 
@@ -91,9 +91,17 @@ class AdamsBashforth2(Plugin):
     class Params:
         pass
 
+
+class _MultistepIntegrator(_Integrator):
+    """An integrator that remembers the previous step ``previous_dt`` (s) for variable steps."""
+
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
         self.previous_dt = None
+
+
+class AdamsBashforth2(_MultistepIntegrator):
+    """AB2 with a forward-Euler first step per floe."""
 
     @floesim.hookimpl
     def floesim_state_fields(self):
@@ -126,14 +134,8 @@ def _kick_drift(dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, in
         alpha[i] += dt * omega[i]
 
 
-class SymplecticEuler(Plugin):
+class SymplecticEuler(_Integrator):
     """Semi-implicit (symplectic) Euler: velocities first, then positions with the new velocities."""
-
-    owns = ("x", "y", "alpha", "u", "v", "omega")
-
-    @dataclass
-    class Params:
-        pass
 
     @floesim.hookimpl
     def floesim_integrate(self, state, clock):
@@ -182,18 +184,8 @@ def _verlet_step(dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, to
         predicted[i, 2] = omega[i]
 
 
-class VelocityVerlet(Plugin):
+class VelocityVerlet(_MultistepIntegrator):
     """Velocity Verlet with a second-order velocity predictor for velocity-dependent forces."""
-
-    owns = ("x", "y", "alpha", "u", "v", "omega")
-
-    @dataclass
-    class Params:
-        pass
-
-    def __init__(self, params, *, key):
-        super().__init__(params, key=key)
-        self.previous_dt = None
 
     @floesim.hookimpl
     def floesim_state_fields(self):

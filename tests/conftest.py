@@ -10,6 +10,22 @@ def compose():
     return floesim.compose
 
 
+class StepCounter(floesim.Plugin):
+    """Counts steps (its own data, restored from checkpoints) and reports them in /summary."""
+
+    def __init__(self, params, *, key):
+        super().__init__(params, key=key)
+        self.steps = 0
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        self.steps += 1
+
+    @floesim.hookimpl
+    def floesim_summary(self, state, clock):
+        return {"counted_steps": (self.steps, {"units": "1", "long_name": "steps counted"})}
+
+
 def square(cx, cy, side):
     h = side / 2
     return np.array([[cx - h, cy - h], [cx + h, cy - h], [cx + h, cy + h], [cx - h, cy + h]])

@@ -116,26 +116,10 @@ def test_killed_run_leaves_readable_store(tmp_path):
     assert os.path.exists(path / "zarr.json")
 
 
-class _Counter(floesim.Plugin):
-    """Reports a cumulative step count through the floesim_summary hook."""
-
-    def __init__(self, params, *, key):
-        super().__init__(params, key=key)
-        self.steps = 0
-
-    @floesim.hookimpl
-    def floesim_process(self, state, clock):
-        self.steps += 1
-
-    @floesim.hookimpl
-    def floesim_summary(self, state, clock):
-        return {"counted_steps": (self.steps, {"units": "1", "long_name": "steps counted"})}
-
-
 def test_plugin_summary_scalars_are_stored(tmp_path):
     cfg = floesim.compose(["floes.count=10", "run.steps=30", "output.every=10", "output.buffer=2",
                            f"output.path={tmp_path / 'run.zarr'}", "pipeline=[drag,integrator,counter]",
-                           f"+counter={{_target_: {__name__}._Counter}}"])
+                           "+counter={_target_: conftest.StepCounter}"])
     sim = floesim.Simulation(cfg)
     sim.run(progress=False)
     summary = floesim.open_output(sim.output_path)["summary"].to_dataset()

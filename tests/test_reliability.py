@@ -15,23 +15,7 @@ import zarr
 import floesim
 from floesim.errors import ConfigError, FloeError
 
-from conftest import square
-
-
-class _Counter(floesim.Plugin):
-    """Counts steps (its own data, restored from checkpoints) and reports them in /summary."""
-
-    def __init__(self, params, *, key):
-        super().__init__(params, key=key)
-        self.steps = 0
-
-    @floesim.hookimpl
-    def floesim_process(self, state, clock):
-        self.steps += 1
-
-    @floesim.hookimpl
-    def floesim_summary(self, state, clock):
-        return {"counted_steps": (self.steps, {"units": "1", "long_name": "steps counted"})}
+from conftest import StepCounter as _Counter, square
 
 
 class _Poison(floesim.Plugin):
