@@ -29,6 +29,14 @@ TOL_ADJ = 1e-12  # shared-diagonal test, zero-length edges, point matching
 
 
 @numba.njit(cache=True)
+def boxes_apart(box_a, a, box_b, b, sx, sy):
+    """Whether bounding box ``a`` of ``box_a`` and box ``b`` of ``box_b`` shifted by
+    ``(sx, sy)`` are disjoint (rows are ``x0, y0, x1, y1``, m)."""
+    return (box_a[a, 2] < box_b[b, 0] + sx or box_b[b, 2] + sx < box_a[a, 0]
+            or box_a[a, 3] < box_b[b, 1] + sy or box_b[b, 3] + sy < box_a[a, 1])
+
+
+@numba.njit(cache=True)
 def clip(W, K, n, cx, cy, ck, m, dbuf, tol_in, tol_flag):
     """Clip the ring in buffer 0 by the convex CCW ring (cx, cy, ck)[:m].
 

@@ -90,7 +90,7 @@ import numba
 import numpy as np
 
 from .boundary_trace import trace_regions, trace_scratch, write_traced
-from .convex_clip import TOL_ADJ, TOL_FLAG, TOL_IN, clip, clipped_moments, edge_sums, walk_crossings
+from .convex_clip import TOL_ADJ, TOL_FLAG, TOL_IN, boxes_apart, clip, clipped_moments, edge_sums, walk_crossings
 from .convex_pieces import (Decomposition, decompose_kernel, decompose_polygons, empty_decomposition,
                             polygon_is_convex)
 from .parallel import parallel_chunks
@@ -210,12 +210,7 @@ def _overlap_kernel(
         if ni < 3 or nj < 3:
             continue
         # bounding boxes (j shifted)
-        if (
-            pbb[i, 2] < pbb[j, 0] + sx
-            or pbb[j, 2] + sx < pbb[i, 0]
-            or pbb[i, 3] < pbb[j, 1] + sy
-            or pbb[j, 3] + sy < pbb[i, 1]
-        ):
+        if boxes_apart(pbb, i, pbb, j, sx, sy):
             continue
         ox = px[si]
         oy = py[si]

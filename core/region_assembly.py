@@ -26,7 +26,7 @@ import math
 import numba
 import numpy as np
 
-from .convex_clip import clip, clipped_moments, edge_sums, walk_crossings
+from .convex_clip import boxes_apart, clip, clipped_moments, edge_sums, walk_crossings
 
 
 @numba.njit(cache=True)
@@ -135,24 +135,14 @@ def piece_regions(px, py, i, j, sx, sy, ox, oy, pbb, dpoff, dvoff, dvidx, dvbnd,
     nst = 0
     sused = 0
     for a in range(dpoff[i], dpoff[i + 1]):
-        if (
-            qbb[a, 2] < pbb[j, 0] + sx
-            or pbb[j, 2] + sx < qbb[a, 0]
-            or qbb[a, 3] < pbb[j, 1] + sy
-            or pbb[j, 3] + sy < qbb[a, 1]
-        ):
+        if boxes_apart(qbb, a, pbb, j, sx, sy):
             continue
         va = dvoff[a]
         na = dvoff[a + 1] - va
         if na < 3:
             continue
         for b in range(dpoff[j], dpoff[j + 1]):
-            if (
-                qbb[a, 2] < qbb[b, 0] + sx
-                or qbb[b, 2] + sx < qbb[a, 0]
-                or qbb[a, 3] < qbb[b, 1] + sy
-                or qbb[b, 3] + sy < qbb[a, 1]
-            ):
+            if boxes_apart(qbb, a, qbb, b, sx, sy):
                 continue
             vb = dvoff[b]
             nb_ = dvoff[b + 1] - vb
