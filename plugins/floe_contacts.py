@@ -30,9 +30,11 @@ import weakref
 import numba
 import numpy as np
 
+import floesim
 from floesim.broad_phase import candidate_pairs
 from floesim.clock import IterationInterval
 from floesim.overlap import overlap_regions, polygon_is_convex
+from floesim.plugin import Plugin
 
 # The collision plugin each process reads, kept outside the process's __dict__ so a
 # checkpoint (which pickles plugin __dict__s) never replaces the live plugin by a copy.
@@ -74,6 +76,33 @@ def overlap_areas_now(state, pi, pj, sx, sy):
     convex = polygon_is_convex(state.vx, state.vy, state.offsets)
     regions = overlap_regions(px, py, state.offsets, pi, pj, sx, sy, is_convex=convex)
     return np.bincount(regions.pair, weights=regions.area, minlength=pi.size)
+
+
+class PairProcess(Plugin):
+    """Base of the processes that act on pairs of touching floes (welding, ridging).
+
+    Call :meth:`link_contacts` from ``floesim_initialize``; the force-phase hook
+    copies collision's contacts on due steps, and :meth:`take_pairs` in
+    ``floesim_process`` returns this step's pairs (see :func:`contact_pairs`).
+    """
+
+    def link_contacts(self, simulation) -> None:
+        """Domain, own random stream, and the link to collision's contacts."""
+        self.domain = simulation.domain
+        self.rng = simulation.rng_for(self.key)
+        self._contacts = None
+        link_collision(self, simulation)
+
+    @floesim.hookimpl
+    def floesim_add_forces(self, state, clock):
+        """Copy this step's contacts from collision (adds no force)."""
+        self._contacts = capture_contacts(self, state)
+
+    def take_pairs(self, state):
+        """``(i, j, shift_x, shift_y, overlap_area), from_collision`` of this step (once)."""
+        pairs = contact_pairs(self._contacts, state, self.domain)
+        self._contacts = None
+        return pairs
 
 
 def link_collision(owner, simulation):

@@ -50,14 +50,13 @@ import shapely
 
 import floesim
 from floesim.errors import ConfigError
-from floesim.plugin import Plugin
 
-from .floe_contacts import capture_contacts, contact_pairs, greedy_matching, link_collision, overlap_areas_now
+from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
 from .shapes import checked_overlay, floe_polygons, polygon_moments, translated
 from .welding import cross
 
 
-class RidgingRafting(Plugin):
+class RidgingRafting(PairProcess):
     """Move overlapping ice onto the winning floe's thickness; ``ridging=default``."""
 
     @dataclass
@@ -84,20 +83,11 @@ class RidgingRafting(Plugin):
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
-        self.domain = simulation.domain
-        self.rng = simulation.rng_for(self.key)
-        self._contacts = None
-        link_collision(self, simulation)
-
-    @floesim.hookimpl
-    def floesim_add_forces(self, state, clock):
-        """Copy this step's contacts from collision (adds no force; see ``floe_contacts``)."""
-        self._contacts = capture_contacts(self, state)
+        self.link_contacts(simulation)
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
-        (pi, pj, sx, sy, overlap), from_collision = contact_pairs(self._contacts, state, self.domain)
-        self._contacts = None
+        (pi, pj, sx, sy, overlap), from_collision = self.take_pairs(state)
         if pi.size == 0:
             return
         p = self.params

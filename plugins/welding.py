@@ -43,9 +43,8 @@ import shapely
 
 import floesim
 from floesim.errors import ConfigError
-from floesim.plugin import Plugin
 
-from .floe_contacts import capture_contacts, contact_pairs, greedy_matching, link_collision, overlap_areas_now
+from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
 from .shapes import checked_overlay, floe_polygons, polygon_moments, translated
 
 WHEN = ("freezing", "always")
@@ -55,7 +54,7 @@ def cross(ax, ay, bx, by):
     return ax * by - ay * bx
 
 
-class Welding(Plugin):
+class Welding(PairProcess):
     """Fuse touching floes, conserving mass, momentum and angular momentum; ``welding=default``."""
 
     @dataclass
@@ -80,10 +79,7 @@ class Welding(Plugin):
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
-        self.domain = simulation.domain
-        self.rng = simulation.rng_for(self.key)
-        self._contacts = None
-        link_collision(self, simulation)
+        self.link_contacts(simulation)
         self.thermo = None
         if self.params.when == "freezing":
             found = [p for p in simulation.plugins if callable(getattr(p, "freezing", None))]
@@ -93,14 +89,8 @@ class Welding(Plugin):
             self.thermo = found[0]
 
     @floesim.hookimpl
-    def floesim_add_forces(self, state, clock):
-        """Copy this step's contacts from collision (adds no force; see ``floe_contacts``)."""
-        self._contacts = capture_contacts(self, state)
-
-    @floesim.hookimpl
     def floesim_process(self, state, clock):
-        (pi, pj, sx, sy, overlap), from_collision = contact_pairs(self._contacts, state, self.domain)
-        self._contacts = None
+        (pi, pj, sx, sy, overlap), from_collision = self.take_pairs(state)
         if pi.size == 0:
             return
         p = self.params
