@@ -49,12 +49,14 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
+import shapely
 
 import floesim
 from floesim.errors import ConfigError
 from floesim.fracture_criterion import FractureCriterion
 from floesim.plugin import Plugin
 
+from . import neighbour_overlap
 from .fracture_criteria import CRITERIA, Hibler, MohrCoulomb
 from .voronoi_split import row_polygons, voronoi_pieces
 
@@ -138,6 +140,8 @@ class Fracture(Plugin):
         self.calls = 0
         self.last_call = 0
         self.per_call = []
+        self.overlap_relieved = 0.0
+        self.unrelieved = 0
         self._recent = deque(maxlen=max(p.child_wait, 1))
 
     @floesim.hookimpl
@@ -154,6 +158,7 @@ class Fracture(Plugin):
             self.min_area = float(small.get("min_area", 0.0)) if small is not None and \
                 small.get("plugin", "none") != "none" else 0.0
         self.rng = simulation.rng_for(self.key)
+        neighbour_overlap.register(self, simulation)
         self.criterion.setup(simulation)
 
     def eligible(self, state) -> np.ndarray:
@@ -181,8 +186,42 @@ class Fracture(Plugin):
             self.per_call.append([float(clock.time), int(rows.size)])
         self._recent.append(children)
 
+    def relieve(self, state, rows) -> None:
+        """Cut the overlaps with their neighbours (floes, walls, coasts) out of the failed floes ``rows``.
+
+        A failed floe yields: the elastic energy its contacts store goes into
+        the fracture, and its pieces start without overlap.  Left in place,
+        each piece would carry its share of the parent's overlap with a
+        stiffer contact (``K`` grows as ``1/sqrt(area)``) and a third of the
+        mass: in the ``ALL_PROCESSES`` set-up of ``tests/test_small_floes.py``
+        a call raised the overlap energy ``Σ K A²/2c`` from 1.0e12 to 1.8e12 J
+        and pieces shot off at 4-5 m/s within 4 steps (walls at 1 m/s).  The
+        mass is kept by the thickness fix ``h' = m / (ρ A')`` and the floe is
+        reshaped with ``motion="conserve"`` (momentum and angular momentum
+        exact) before it is split.  A floe whose clipped shape would fall
+        apart, hold a hole or lose more than half its area (deep or
+        pathological contact) is split unclipped, counted in ``fracture_unrelieved``.
+        """
+        collision = neighbour_overlap.collision_of(self)
+        if collision is None:
+            return
+        before = row_polygons(state, rows)
+        after = neighbour_overlap.clip_to_neighbours(collision, state, rows, before)
+        area = shapely.area(after)
+        whole = (shapely.get_type_id(after) == shapely.GeometryType.POLYGON) & shapely.is_valid(after)
+        whole[whole] &= shapely.get_num_interior_rings(after[whole]) == 0
+        ok = whole & (area >= 0.5 * state.area[rows])
+        cut = ok & (area < state.area[rows])
+        self.unrelieved += int((~ok).sum())
+        take = rows[cut]
+        if take.size:
+            self.overlap_relieved += float((state.area[take] - area[cut]).sum())
+            h = state.mass[take] / (state.ice_density * area[cut])
+            state.reshape(take, list(after[cut]), h=h, motion="conserve")
+
     def split(self, state, rows, time) -> np.ndarray:
         """Replace floes ``rows`` by their Voronoi pieces moving with the rigid parent; return the new ids."""
+        self.relieve(state, rows)
         polys = row_polygons(state, rows)
         pieces, parent = voronoi_pieces(polys, self.params.pieces, self.rng)
         prow = rows[parent]
@@ -213,6 +252,10 @@ class Fracture(Plugin):
             f"{k}_count": (self.count, {"units": "1", "long_name": "floes fractured (cumulative)"}),
             f"{k}_pieces": (self.pieces_made, {"units": "1", "long_name": "floes created by fracture (cumulative)"}),
             f"{k}_mass": (self.mass_fractured, {"units": "kg", "long_name": "mass of fractured floes (cumulative)"}),
+            f"{k}_overlap_relieved": (self.overlap_relieved, {
+                "units": "m2", "long_name": "overlap with neighbours cut out of fractured floes (cumulative)"}),
+            f"{k}_unrelieved": (self.unrelieved, {
+                "units": "1", "long_name": "fractured floes split without cutting their overlaps (cumulative)"}),
             f"{k}_calls": (self.calls, {"units": "1", "long_name": "fracture calls (cumulative)"}),
             f"{k}_last_call": (self.last_call, {"units": "1",
                                                 "long_name": "floes fractured at the latest call (not cumulative)"}),

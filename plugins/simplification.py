@@ -56,6 +56,9 @@ from floesim.plugin import Plugin
 from floesim.ragged import offsets_from_counts, replace_slices, take_slices
 from floesim.simplify import douglas_peucker_rings, hausdorff_bound, restore_area
 
+from . import neighbour_overlap
+from .voronoi_split import row_polygons
+
 log = logging.getLogger("floesim.simplification")
 
 
@@ -64,6 +67,21 @@ def _shapely_rings(px, py, offsets):
     counts = np.diff(offsets)
     ring_of = np.repeat(np.arange(counts.size), counts)
     return shapely.polygons(shapely.linearrings(np.column_stack((px, py)), indices=ring_of))
+
+
+def _world_rings(state, rows, bx, by, offsets):
+    """World-frame vertex arrays (one per row) of body-frame rings about the rows' centroids."""
+    wx, wy = np.empty_like(bx), np.empty_like(by)
+    to_world(bx, by, offsets, state.x[rows], state.y[rows], state.alpha[rows], wx, wy)
+    return [np.column_stack((wx[s:e], wy[s:e])) for s, e in zip(offsets[:-1], offsets[1:])]
+
+
+def _shapely(rings):
+    """Shapely polygons of a list of vertex arrays."""
+    if not rings:
+        return np.zeros(0, dtype=object)
+    counts = np.array([len(ring) for ring in rings])
+    return _shapely_rings(*np.concatenate(rings).T, offsets_from_counts(counts))
 
 
 @dataclass
@@ -182,6 +200,12 @@ class Simplification(Plugin):
         self.area_change = 0.0  # m², sum |A' - A| before the thickness fix
         self.mass_moved = 0.0  # kg, rho h |A' - A|: mass the thickness fix redistributes
         self.max_hausdorff = 0.0  # m
+        self.offset_declined = 0  # area-preserving offsets replaced by the plain ring (contact)
+        self.declined = 0  # simplifications not made (they would push into a neighbour)
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        neighbour_overlap.register(self, simulation)
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
@@ -210,20 +234,69 @@ class Simplification(Plugin):
         changed = rows[res.changed]
         if changed.size == 0:
             return changed
-        # New rings are body-frame about the old centroid: to the world frame at the floe's angle.
-        wx, wy = np.empty_like(res.x), np.empty_like(res.y)
-        to_world(res.x, res.y, res.offsets, state.x[changed], state.y[changed], state.alpha[changed], wx, wy)
-        rings = [np.column_stack((wx[s:e], wy[s:e])) for s, e in zip(res.offsets[:-1], res.offsets[1:])]
-        dA = res.area_before_fix - state.area[changed]
-        new_h = state.mass[changed] / (state.ice_density * res.area_before_fix)
+        rings = _world_rings(state, changed, res.x, res.y, res.offsets)
+        area_new, hausdorff = res.area_before_fix.copy(), res.hausdorff.copy()
+        keep = self._no_new_overlap(state, changed, rings, area_new, hausdorff, res.area_restored)
+        changed, area_new, hausdorff = changed[keep], area_new[keep], hausdorff[keep]
+        rings = [ring for ring, k in zip(rings, keep) if k]
+        if changed.size == 0:
+            return changed
+        counts = np.array([len(ring) for ring in rings])
+        dA = area_new - state.area[changed]
+        new_h = state.mass[changed] / (state.ice_density * area_new)
         self.count += changed.size
-        self.over_bound += int(np.sum(np.diff(res.offsets) > p.max_vertices))
-        self.vertices_removed += int(np.diff(state.offsets)[changed].sum() - res.offsets[-1])
+        self.over_bound += int(np.sum(counts > p.max_vertices))
+        self.vertices_removed += int(np.diff(state.offsets)[changed].sum() - counts.sum())
         self.area_change += float(np.abs(dA).sum())
         self.mass_moved += float((state.ice_density * state.h[changed] * np.abs(dA)).sum())
-        self.max_hausdorff = max(self.max_hausdorff, float(res.hausdorff.max()))
+        self.max_hausdorff = max(self.max_hausdorff, float(hausdorff.max()))
         state.reshape(changed, rings, h=new_h, motion="conserve")
         return changed
+
+    def _no_new_overlap(self, state, rows, rings, area_new, hausdorff, restored) -> np.ndarray:
+        """Which simplified rings may replace floes ``rows``: those that overlap the
+        floe's neighbours (floes, walls, coasts) no more than its shape does now.
+
+        Overlap area is contact energy (``K A²/2c`` per region): a ring pushed
+        into a neighbour creates it.  The area-preserving offset pushes every
+        edge outward, also the edges in contact (and a fracture piece's cut
+        edges into its siblings): in the ``ALL_PROCESSES`` set-up of
+        ``tests/test_small_floes.py`` one call raised the overlap energy from
+        1.8e12 to 1.7e13 J and pieces ran away.  A restored ring that adds
+        overlap is replaced by the plain Douglas–Peucker ring (mass kept by
+        the thickness fix); a ring that still adds overlap (a concave notch
+        filled in) is not used this call (``simplification_declined``) and
+        the floe is examined again at the next call.  ``rings``, ``area_new``
+        and ``hausdorff`` are updated in place for the rows switched to the
+        plain ring; returns a bool per row.
+        """
+        collision = neighbour_overlap.collision_of(self)
+        keep = np.ones(rows.size, dtype=bool)
+        if collision is None:
+            return keep
+        slack = 1e-9 * state.area[rows]
+        now = neighbour_overlap.overlap_areas(collision, state, rows, row_polygons(state, rows))
+        after = neighbour_overlap.overlap_areas(collision, state, rows, _shapely(rings))
+        grew = after > now + slack
+        swap = np.flatnonzero(grew & restored)
+        if swap.size:
+            p = self.params
+            idx, off = take_slices(state.offsets, rows[swap])
+            plain = simplify_rings(state.vx[idx], state.vy[idx], off, state.area[rows[swap]],
+                                   max_vertices=p.max_vertices, tolerance=p.tolerance, area_preserving=False,
+                                   max_hausdorff=self.cap)
+            got = swap[plain.changed]
+            plain_rings = _world_rings(state, rows[got], plain.x, plain.y, plain.offsets)
+            plain_after = neighbour_overlap.overlap_areas(collision, state, rows[got], _shapely(plain_rings))
+            for k, ring in zip(got, plain_rings):
+                rings[k] = ring
+            area_new[got] = plain.area_before_fix
+            hausdorff[got] = plain.hausdorff
+            grew[got] = plain_after > now[got] + slack[got]
+            self.offset_declined += int(got.size)
+        keep = ~grew
+        self.declined += int(grew.sum())
+        return keep
 
     @floesim.hookimpl
     def floesim_summary(self, state, clock):
@@ -237,6 +310,10 @@ class Simplification(Plugin):
                 "units": "m2", "long_name": "sum of |area change| of simplified floes before the thickness fix"}),
             f"{k}_mass": (self.mass_moved, {
                 "units": "kg", "long_name": "mass redistributed within floes by the thickness fix"}),
+            f"{k}_offset_declined": (float(self.offset_declined), {
+                "units": "1", "long_name": "area-preserving offsets not used because they pushed into a neighbour"}),
+            f"{k}_declined": (float(self.declined), {
+                "units": "1", "long_name": "simplifications not made because they pushed into a neighbour"}),
             f"{k}_over_bound": (float(self.over_bound), {
                 "units": "1", "long_name": "simplified floes left above max_vertices by max_hausdorff"}),
             f"{k}_max_hausdorff": (self.max_hausdorff, {
