@@ -205,3 +205,58 @@ def test_compression_scene_fractures_and_floe_count_rises(tmp_path):
     assert sum(n for _, n in per_call) == float(s.fracture_count[-1])
     newest = int(floesim.floes_at(tree, -1).floe_id.max())
     assert floesim.ancestors(tree, newest)  # a fracture piece knows its parent
+
+
+def _pressed_floe(extra=()):
+    """A 10 km square floe (fails: ``Always``) pressed 40 m into a smaller neighbour (below
+    ``min_area``: it does not fail) and 30 m into the north wall, moving and spinning."""
+    cfg = floesim.compose([*FREE, "collision=default", "integrator=ab2", "run.substeps=1",
+                           "fracture.min_area=5e7", "domain.y1=4970.0", "domain.north.type=wall", "domain.south.type=wall", *extra])
+    state = floesim.FloeState(RHO)
+    state.add([square(0.0, 0.0, 10000.0), square(8160.0, 0.0, 6400.0)], [1.5, 2.0],
+              u=[0.3, -0.1], v=[0.05, 0.0], omega=[2e-5, 0.0])
+    return floesim.Simulation(cfg, state=state, output=False)
+
+
+def _overlap_with_others(s, rows, wall_y):
+    """Overlap area (m²) of floes ``rows`` with every other floe and with the wall y > wall_y (shapely)."""
+    polys = [shapely.Polygon(s.polygon(r)) for r in range(s.n)]
+    wall = shapely.box(-1e6, wall_y, 1e6, 2e6)
+    return sum(polys[r].intersection(polys[k]).area for r in rows for k in range(s.n) if k not in rows) + \
+        sum(polys[r].intersection(wall).area for r in rows)
+
+
+def test_fracture_pieces_are_born_without_the_parents_overlap():
+    """A failed floe yields: its pieces do not inherit its overlaps, whose stiffer, lighter
+    contacts would release more energy than the parent's (contact energy K A²/2c, K ∝ 1/sqrt(area)).
+
+    Mass, momentum and angular momentum stay exact through the cut and the split."""
+    sim = _pressed_floe()
+    s = sim.state
+    frac = next(p for p in sim.plugins if p.key == "fracture")
+    before = _overlap_with_others(s, [0], 4970.0)
+    assert before == pytest.approx(40.0 * 6400.0 + 30.0 * 10000.0, rel=1e-9)  # neighbour strip + wall strip
+    budget = (s.total_mass(), *s.momentum(), s.angular_momentum(), s.angular_momentum(-4e4, 7e4))
+    frac.floesim_process(state=s, clock=sim.clock)
+    pieces = np.flatnonzero(s.id >= 2)
+    assert pieces.size >= 3 and frac.count == 1 and frac.unrelieved == 0
+    assert _overlap_with_others(s, pieces, 4970.0) <= 1e-9 * before
+    assert frac.overlap_relieved == pytest.approx(before, rel=1e-9)
+    # The pieces tile the cut floe (no overlap among them); the thickness took up the cut area.
+    polys = [shapely.Polygon(s.polygon(r)) for r in pieces]
+    assert sum(a.intersection(b).area for k, a in enumerate(polys) for b in polys[k + 1:]) <= 1e-6
+    assert np.allclose(s.h[pieces], 1.5 * 1e8 / (1e8 - before), rtol=1e-12)
+    after = (s.total_mass(), *s.momentum(), s.angular_momentum(), s.angular_momentum(-4e4, 7e4))
+    for b, a, name in zip(budget, after, ["mass", "px", "py", "L", "L about another point"]):
+        assert abs(a - b) <= 1e-12 * abs(b), name
+
+
+def test_fracture_without_collision_cuts_nothing():
+    """No contact forces, no contact energy: the pieces tile the parent as it is."""
+    sim = _pressed_floe(["collision=none"])
+    s = sim.state
+    area0 = s.area[0]
+    frac = next(p for p in sim.plugins if p.key == "fracture")
+    frac.floesim_process(state=s, clock=sim.clock)
+    assert frac.overlap_relieved == 0.0
+    assert s.area[s.id >= 2].sum() == pytest.approx(area0, rel=1e-12)
