@@ -215,3 +215,59 @@ def test_every_schedules_the_process():
     assert np.all(np.diff(sim.state.offsets) == 400)
     sim.step()
     assert np.all(np.diff(sim.state.offsets) <= 30)
+
+
+def _contact_sim(overrides, polygons, h=1.3):
+    cfg = floesim.compose(["floes.count=0", "drag=none", "simplification=default", "domain.x0=-1e5",
+                           "domain.x1=1e5", "domain.y0=-1e5", "domain.y1=1e5", *overrides])
+    state = floesim.FloeState(cfg.ice.density)
+    state.add(polygons, h, u=0.21, v=-0.13, omega=3e-5)
+    return floesim.Simulation(cfg, state=state, output=False)
+
+
+def _overlap(s, row=0):
+    polys = [shapely.Polygon(s.polygon(r)) for r in range(s.n)]
+    return sum(polys[row].intersection(p).area for k, p in enumerate(polys) if k != row)
+
+
+@pytest.mark.parametrize("collision", ["default", "none"])
+def test_area_preserving_offset_does_not_push_into_a_neighbour(collision):
+    """The area-restoring offset moves every edge outward, into a neighbour pressed against the
+    floe too (overlap is contact energy K A²/2c): with contacts on, the plain Douglas–Peucker
+    ring is used instead, mass and momenta exact; without contact forces the offset is kept."""
+    disc = rough_disc(n=40, bump=20.0, centre=(0.0, 0.0))
+    right = disc[:, 0].max()
+    neighbour = square(right + 2000.0 - 20.0, 0.0, 4000.0)  # 20 m into the disc's rightmost bump
+    sim = _contact_sim([f"collision={collision}", "simplification.max_vertices=8"], [disc, neighbour])
+    s = sim.state
+    before = _overlap(s)
+    assert before > 0
+    m0, p0, L0 = _budget(s)
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    plug = _plugin(sim)
+    assert plug.count == 1 and len(s.polygon(0)) <= 8
+    m1, p1, L1 = _budget(s)
+    assert abs(m1 - m0) <= 1e-14 * m0 and np.allclose(p1, p0, rtol=1e-13, atol=0)
+    if collision == "default":
+        assert _overlap(s) <= before * (1 + 1e-9)
+        assert plug.offset_declined == 1 and plug.area_change > 0
+    else:
+        assert _overlap(s) > 1.5 * before  # the mechanism: the offset pushes the edges in contact in
+        assert plug.offset_declined == 0 and plug.area_change < 1e-6
+
+
+def test_simplification_that_fills_a_notch_holding_a_neighbour_is_declined():
+    """Dropping the vertices of a notch fills it; a neighbour pressed 10 m into its bottom would
+    then overlap 1.02 km²: the floe keeps its shape this call (and is examined again later)."""
+    k = 1000.0
+    notched = k * np.array([[-5, -5], [5, -5], [5, -1], [4.5, -1], [4.5, 1], [5, 1], [5, 5], [-5, 5]])
+    neighbour = square(5.49 * k, 0.0, 2 * k)
+    sim = _contact_sim(["simplification.max_vertices=4"], [notched, neighbour, rough_disc(n=12, centre=(4e4, 0.0))])
+    s = sim.state
+    before, keys = s.polygon(0).copy(), s.shape_key.copy()
+    assert _overlap(s) == pytest.approx(10.0 * 2 * k, rel=1e-9)
+    plug = _plugin(sim)
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    assert plug.declined == 1 and plug.count == 1  # the notched floe declined, the free disc simplified
+    assert np.array_equal(s.polygon(0), before) and s.shape_key[0] == keys[0] and len(s.polygon(2)) == 4
+    assert keys[0] not in plug._settled
