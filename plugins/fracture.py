@@ -10,7 +10,10 @@ failed floe of area at least ``min_area`` splits into ``pieces`` Voronoi
 pieces of random seeds drawn from the plugin's own random stream, clipped to
 the floe (:mod:`.split`; concave floes may give more pieces).
 
-Pieces move as parts of the rigid parent: piece ``k`` with centroid
+A failed floe first yields: its overlaps with its neighbours (floes,
+walls, coasts) are cut out of it, mass kept by the thickness, momenta
+exact (:meth:`Fracture.relieve`), so the pieces do not start with more
+contact energy than the parent had.  Pieces move as parts of the rigid parent: piece ``k`` with centroid
 ``c_k`` gets ``U_k = U + ω ẑ × (c_k − X)`` and ``ω_k = ω``, its own exact
 area, centroid and inertia, the parent's thickness and angle.  Because the
 pieces tile the parent, their masses, momenta and angular momenta (spin +
@@ -35,7 +38,8 @@ has one owner and nothing is counted twice.
 
 ``/summary``: ``fracture_count`` (floes fractured), ``fracture_pieces``
 (floes created), ``fracture_mass`` (kg of ice in fractured floes), all
-cumulative, ``fracture_calls`` and ``fracture_last_call`` (floes fractured
+cumulative, ``fracture_overlap_relieved`` (m² of overlap cut out of failed floes),
+``fracture_unrelieved`` (failed floes split uncut), ``fracture_calls`` and ``fracture_last_call`` (floes fractured
 at the latest call).  The store's root attribute ``fracture_per_call`` lists
 ``[time (s), floes fractured]`` for every call that fractured something.
 """

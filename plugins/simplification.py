@@ -34,6 +34,11 @@ change of orbital angular momentum, ``ω' = (I ω + m (c − c') × U) / I'``, s
 momentum and angular momentum (spin + orbital about any fixed point) are
 unchanged to round-off.  Plugin fields keep their values.
 
+With a collision process, a simplified ring never overlaps the floe's
+neighbours more than its shape does (overlap is contact energy): an
+area-restored ring that would is replaced by the plain ring, a plain ring
+that would is not used this call (:meth:`Simplification._no_new_overlap`).
+
 Only the floes that need it are touched: with ``tolerance`` = 0 only floes
 over the bound are examined; with ``tolerance`` > 0 a floe whose shape was
 examined and needed nothing (or was refused) is remembered by its

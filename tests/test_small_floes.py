@@ -92,12 +92,12 @@ def test_config_errors():
 
 
 ALL_PROCESSES = [
-    # Packed floes squeezed between moving north/south walls, open east/west sides.
-    # This harsh set-up (walls at 1 m/s, weak ice, 6-vertex floes) runs away near step 80-160 with
-    # spring or no friction, whatever the integrator or sub-steps (an open contact-law defect,
-    # noted on the contacts issue); the paper's damping friction keeps it bounded.  The test is
-    # about the mass budget and restart, so it keeps the set-up it was written with.
-    "scene=compression", "integrator=ab2", "run.substeps=1", "collision.friction=paper",
+    # Packed floes squeezed between moving north/south walls, open east/west sides, weak ice
+    # fracturing every 20 steps, corner grinding, simplification to 6 vertices, small floes
+    # removed; the scene's contact law (spring friction), integrator (verlet) and substeps=auto.
+    # Before fracture cut a failed floe's overlaps and simplification stopped pushing floes into
+    # their neighbours, fresh pieces ran away here to 10-13 m/s by step 80-160.
+    "scene=compression",
     "floes.count=80", "domain.north.velocity=1.0", "domain.south.velocity=1.0",
     "domain.east.type=open", "domain.west.type=open", "ocean=uniform", "ocean.u=0.2", "ocean.v=0.0",
     "fracture.every=20", "fracture.sigma_c=5e4",
@@ -105,6 +105,28 @@ ALL_PROCESSES = [
     "simplification=default", "simplification.every=20", "simplification.max_vertices=6",
     "small_floes.min_area=8e6", "small_floes.advect=ocean",
 ]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", [[], ["collision.friction=none", "integrator=ab2", "run.substeps=1"]],
+                         ids=["spring-verlet-auto", "frictionless-ab2"])
+def test_every_process_on_under_compression_stays_at_the_speed_of_the_walls(law):
+    """Walls closing at 1 m/s each, ice leaving through the open sides: no floe (centroid or rim,
+    ``|ω| r_max``) faster than 3 m/s, and kinetic energy never above that of all the ice moving at
+    the wall speed (rms speed <= 1 m/s).  Measured: centroids 1.7-2.1 m/s, rims 1.6-2.7 m/s;
+    before the fix a floe passed 10 m/s (run.max_speed) near steps 80-160."""
+    sim = floesim.Simulation(floesim.compose([*ALL_PROCESSES, *law, "run.steps=300"]), output=False)
+    bound = 0.5 * sim.state.total_mass() * 1.0**2
+    fastest, energy = 0.0, 0.0
+    for _ in range(300):
+        sim.step()
+        s = sim.state
+        fastest = max(fastest, float(np.sqrt(np.max(s.u**2 + s.v**2))), float(np.max(np.abs(s.omega) * s.rmax)))
+        energy = max(energy, s.kinetic_energy())
+    assert fastest < 3.0, fastest
+    assert energy < bound, energy / bound
+    fracture = _plugin(sim, "fracture")
+    assert fracture.count > 20 and fracture.overlap_relieved > 0
 
 
 def test_mass_budget_closes_with_every_process_on(tmp_path):
@@ -132,7 +154,8 @@ def test_mass_budget_closes_with_every_process_on(tmp_path):
 
 def test_checkpoint_restore_with_every_process_on(tmp_path):
     """A run with fracture, grinding, simplification and small floes continues bit-for-bit."""
-    over = [*ALL_PROCESSES, "floes.count=40"]
+    # Grinding examines a floe with probability ~ overlap / area: scaled up so 40 floes grind in 130 steps.
+    over = [*ALL_PROCESSES, "floes.count=40", "corner_grinding.examine_scale=20"]
     straight = floesim.Simulation(floesim.compose(over), output=False)
     straight.run(130, progress=False)
     first = floesim.Simulation(floesim.compose(over), output=False)
