@@ -215,7 +215,7 @@ class Fracture(Plugin):
         whole = (shapely.get_type_id(after) == shapely.GeometryType.POLYGON) & shapely.is_valid(after)
         whole[whole] &= shapely.get_num_interior_rings(after[whole]) == 0
         ok = whole & (area >= 0.5 * state.area[rows])
-        cut = ok & (area < state.area[rows])
+        cut = ok & (area < (1.0 - 1e-9) * state.area[rows])  # an overlap, not a touch or round-off
         self.unrelieved += int((~ok).sum())
         take = rows[cut]
         if take.size:
