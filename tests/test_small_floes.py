@@ -113,8 +113,9 @@ ALL_PROCESSES = [
 def test_every_process_on_under_compression_stays_at_the_speed_of_the_walls(law):
     """Walls closing at 1 m/s each, ice leaving through the open sides: no floe (centroid or rim,
     ``|ω| r_max``) faster than 3 m/s, and kinetic energy never above that of all the ice moving at
-    the wall speed (rms speed <= 1 m/s).  Measured: centroids 1.7-2.1 m/s, rims 1.6-2.7 m/s;
-    before the fix a floe passed 10 m/s (run.max_speed) near steps 80-160."""
+    the wall speed (rms speed <= 1 m/s).  Measured: centroids 1.7-2.1 m/s, rims 1.6-2.7 m/s, peak
+    KE 0.50 / 0.74 of the bound; before the fix a floe passed run.max_speed (10 m/s) at step 163
+    (spring) or reached 8.5 m/s (frictionless), KE 2.1x the bound."""
     sim = floesim.Simulation(floesim.compose([*ALL_PROCESSES, *law, "run.steps=300"]), output=False)
     bound = 0.5 * sim.state.total_mass() * 1.0**2
     fastest, energy = 0.0, 0.0
