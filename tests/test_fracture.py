@@ -260,3 +260,23 @@ def test_fracture_without_collision_cuts_nothing():
     frac.floesim_process(state=s, clock=sim.clock)
     assert frac.overlap_relieved == 0.0
     assert s.area[s.id >= 2].sum() == pytest.approx(area0, rel=1e-12)
+
+
+def test_neighbour_overlap_sees_periodic_images():
+    """A floe 40 m through the east side overlaps the image of a floe at the west side by
+    40 m x 6 km; the overlap and the cut are the same seen from either floe."""
+    from floesim.plugins import neighbour_overlap
+    from floesim.plugins.voronoi_split import row_polygons
+
+    cfg = floesim.compose(["drag=none", "floes.count=0", "domain.x0=0", "domain.x1=1e5", "domain.y0=0",
+                           "domain.y1=1e5", "domain.east.type=periodic", "domain.west.type=periodic"])
+    state = floesim.FloeState(RHO)
+    state.add([square(95040.0, 5e4, 10000.0), square(3000.0, 5e4, 6000.0)], 1.0)
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    collision = next(p for p in sim.plugins if p.key == "collision")
+    s = sim.state
+    for row in (0, 1):
+        polys = row_polygons(s, [row])
+        assert neighbour_overlap.overlap_areas(collision, s, [row], polys)[0] == pytest.approx(2.4e5, rel=1e-9)
+        cut = neighbour_overlap.clip_to_neighbours(collision, s, [row], polys)
+        assert shapely.area(cut[0]) == pytest.approx(s.area[row] - 2.4e5, rel=1e-12)
