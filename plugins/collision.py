@@ -75,6 +75,7 @@ from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
 from floesim.plugin import Plugin
+from floesim.row_match import match_rows
 from floesim.shape_cache import ShapeCache
 from floesim.state import FieldSpec
 
@@ -107,7 +108,7 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
 def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
-                   E, G, mu, dt, friction, tangential, safety,
+                   E, G, mu, dt, friction, tangential, safety, bound_only,
                    region_f, region_n, region_dt, region_torque):
     """Contact force of every overlap region; writes only per-region arrays.
 
@@ -116,6 +117,7 @@ def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
     ``region_f`` (Fx, Fy on floe i, |F_n|, F_t; N), ``region_n`` (nx, ny),
     ``region_dt`` (the stable step of that contact, s) and ``region_torque``
     (torque of the region's force on i and on j about their centroids, N m).
+    ``bound_only``: write ``region_dt`` only (the stable step needs no force).
     Regions are independent and the loop writes only row ``r`` of each
     output, so it is written as a ``prange``: compiled with ``parallel=True``
     it threads with results bit-identical to the serial build (the sums onto
@@ -182,6 +184,8 @@ def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
         if friction == 1 and kt * inv_mass_t > stiff:
             stiff = kt * inv_mass_t
         region_dt[r] = safety / math.sqrt(stiff)
+        if bound_only:
+            continue
         vt = (vjx - vix) * tx + (vjy - viy) * ty
         limit = mu * fn
         ft = 0.0
@@ -252,6 +256,48 @@ def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, 
             sxy = -(fx * rjy + rjx * fy) / vol
             stress[j, 0, 1] += sxy
             stress[j, 1, 0] += sxy
+
+
+@numba.njit(cache=True)
+def _contact_keys_kernel(pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
+                         periodic_x, periodic_y, width, height, keys):
+    """Rows ``(lo, hi, tag)`` of :meth:`Collision._contact_keys`, one per region (regions grouped by pair)."""
+    first = 0
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        if r == 0 or p != pair[r - 1]:
+            first = r
+        i = pair_i[p]
+        j = pair_j[p]
+        id_i = ids[i]
+        image_x = 0
+        image_y = 0
+        if j < n_floes:
+            id_j = ids[j]
+            if periodic_x:
+                image_x = np.int64(np.rint(shift_x[p] / width) - np.rint((x[i] - x[j]) / width))
+            if periodic_y:
+                image_y = np.int64(np.rint(shift_y[p] / height) - np.rint((y[i] - y[j]) / height))
+        else:
+            id_j = -1 - (j - n_floes)
+        sign = 1
+        if j < n_floes and id_j < id_i:
+            keys[r, 0] = id_j
+            keys[r, 1] = id_i
+            sign = -1
+        else:
+            keys[r, 0] = id_i
+            keys[r, 1] = id_j
+        keys[r, 2] = ((sign * image_x + 512) * 1024 + sign * image_y + 512) * 16 + min(r - first, 15)
+
+
+@numba.njit(cache=True)
+def _touching_pairs(pair, n_pairs):
+    """Mask of the pairs that have at least one overlap region."""
+    touching = np.zeros(n_pairs, dtype=np.bool_)
+    for r in range(pair.shape[0]):
+        touching[pair[r]] = True
+    return touching
 
 
 class Collision(Plugin):
@@ -409,9 +455,13 @@ class Collision(Plugin):
                                   min_area=self.params.min_overlap_area)
         return regions, pairs, ovel
 
-    def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x, force_y, torque, stress):
+    def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x=None, force_y=None, torque=None,
+                stress=None, bound_only=False):
         """Run the contact kernels; return per-region (force, normal, stable dt) and per-pair
-        (area gradient x, y; total area)."""
+        (area gradient x, y; total area).
+
+        ``bound_only``: only the stable step of each region (``tangential`` and the
+        accumulators are not used; forces and normals are left zero)."""
         nreg = regions.n_regions
         n_pairs = pairs[0].shape[0]
         pair_gx, pair_gy, pair_area = np.empty(n_pairs), np.empty(n_pairs), np.empty(n_pairs)
@@ -419,6 +469,8 @@ class Collision(Plugin):
         region_n = np.zeros((nreg, 2))
         region_dt = np.full(nreg, np.inf)
         region_torque = np.zeros((nreg, 2))
+        if tangential is None:
+            tangential = np.zeros(nreg)
         _pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
                       regions.area, pair_gx, pair_gy, pair_area)
         _region_forces(regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy,
@@ -426,10 +478,11 @@ class Collision(Plugin):
                        state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
                        state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
                        self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
-                       tangential, self.params.stable_dt_safety,
+                       tangential, self.params.stable_dt_safety, bound_only,
                        region_f, region_n, region_dt, region_torque)
-        _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h,
-                           state.area, region_f, region_torque, force_x, force_y, torque, stress)
+        if not bound_only:
+            _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h,
+                               state.area, region_f, region_torque, force_x, force_y, torque, stress)
         return region_f, region_n, region_dt, (pair_gx, pair_gy, pair_area)
 
     @floesim.hookimpl
@@ -471,31 +524,11 @@ class Collision(Plugin):
         0 unless floes are comparable in size with the domain.  Ids are not
         packed into one integer, so no two contacts alias whatever the ids.
         """
-        p = regions.pair
-        n = state.n
-        i = pair_i[p]
-        j = pair_j[p]
-        floe_j = j < n
-        jj = np.where(floe_j, j, 0)
-        id_i = state.id[i]
-        id_j = np.where(floe_j, state.id[jj], -1 - (j - n))
         d = self.domain
-        image = []
-        for shift, pos, periodic, length in ((shift_x, state.x, d.periodic_x, d.width),
-                                             (shift_y, state.y, d.periodic_y, d.height)):
-            if periodic:
-                k = np.rint(shift[p] / length) - np.rint((pos[i] - pos[jj]) / length)
-                image.append(np.where(floe_j, k, 0).astype(np.int64))
-            else:
-                image.append(np.zeros(p.size, dtype=np.int64))
-        swap = floe_j & (id_j < id_i)
-        lo = np.where(swap, id_j, id_i)
-        hi = np.where(swap, id_i, id_j)
-        sign = np.where(swap, -1, 1)
-        first = np.r_[True, p[1:] != p[:-1]] if p.size else np.zeros(0, dtype=bool)
-        ordinal = np.arange(p.size) - np.maximum.accumulate(np.where(first, np.arange(p.size), 0))
-        tag = ((sign * image[0] + 512) * 1024 + sign * image[1] + 512) * 16 + np.minimum(ordinal, 15)
-        return np.stack([lo, hi, tag], axis=1)
+        keys = np.empty((regions.n_regions, 3), dtype=np.int64)
+        _contact_keys_kernel(regions.pair, pair_i, pair_j, shift_x, shift_y, state.n, state.id, state.x, state.y,
+                             d.periodic_x, d.periodic_y, float(d.width), float(d.height), keys)
+        return keys
 
     def _spring_history(self, state, regions, pair_i, pair_j, shift_x, shift_y):
         """Previous tangential displacement of each region's contact (0 for a new contact)."""
@@ -578,13 +611,11 @@ class Collision(Plugin):
         """
         if state.n == 0:
             return None
-        found = self._contacts_for(state)
-        regions, pairs, ovel = found
+        regions, pairs, ovel = self._contacts_for(state)
         bound = self._approach_bound(state, regions, pairs)
         if regions.n_regions == 0:
             return None if bound == math.inf else bound
-        scratch = [np.zeros(state.n) for _ in range(3)] + [np.zeros((state.n, 2, 2))]
-        _, _, region_dt, _ = self._forces(state, 0.0, regions, pairs, ovel, np.zeros(regions.n_regions), *scratch)
+        region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
         return min(float(region_dt.min()), bound)
 
     def _approach_bound(self, state, regions, pairs):
@@ -608,11 +639,12 @@ class Collision(Plugin):
         d = self.domain
         pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
                                          periodic_x=d.periodic_x, periodic_y=d.periodic_y)
+        touching = _touching_pairs(regions.pair, pairs[0].size)
         if pi.size:
-            touching = np.unique(regions.pair)
+            now = touching & (pairs[1] < state.n)
             near = np.stack([pi, pj, np.rint(sx).astype(np.int64), np.rint(sy).astype(np.int64)], axis=1)
-            now = np.stack([pairs[0][touching], pairs[1][touching], np.rint(pairs[2][touching]).astype(np.int64),
-                            np.rint(pairs[3][touching]).astype(np.int64)], axis=1)
+            now = np.stack([pairs[0][now], pairs[1][now], np.rint(pairs[2][now]).astype(np.int64),
+                            np.rint(pairs[3][now]).astype(np.int64)], axis=1)
             # Only pairs that close: centre-line approach speed plus rim speeds of spin.
             dx = state.x[pj] + sx - state.x[pi]
             dy = state.y[pj] + sy - state.y[pi]
@@ -635,8 +667,7 @@ class Collision(Plugin):
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
         walls = fi[oj - n < len(self._walls()[0])]
         if walls.size:
-            touching = pairs[0][regions.pair][pairs[1][regions.pair] >= n]
-            walls = np.setdiff1d(walls, touching)
+            walls = np.setdiff1d(walls, pairs[0][touching & (pairs[1] >= n)])
         if walls.size:
             K = E * state.h[walls] / np.sqrt(state.area[walls])
             inv_mass = 1 / state.mass[walls]
@@ -697,21 +728,6 @@ class Collision(Plugin):
                                         deep_contacts=self.deep_count,
                                         unstable_dt_steps=self.unstable_dt_steps,
                                         contact_force_steps=self.force_steps)
-
-
-def match_rows(new, old):
-    """Indices ``(a, b)`` with ``new[a] == old[b]`` row-wise (rows unique in each; int64 (n, k) arrays).
-
-    One lexsort of both tables; equal rows end up adjacent.
-    """
-    both = np.concatenate((old, new))
-    source = np.r_[np.zeros(old.shape[0], dtype=np.int64), np.ones(new.shape[0], dtype=np.int64)]
-    index = np.r_[np.arange(old.shape[0]), np.arange(new.shape[0])]
-    order = np.lexsort((source,) + tuple(both[:, c] for c in range(both.shape[1] - 1, -1, -1)))
-    s = both[order]
-    same = np.all(s[1:] == s[:-1], axis=1) & (source[order][1:] == 1) & (source[order][:-1] == 0)
-    k = np.flatnonzero(same)
-    return index[order][k + 1], index[order][k]
 
 
 class RateLimitedLog:
