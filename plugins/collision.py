@@ -74,6 +74,7 @@ import floesim
 from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
+from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
 from floesim.row_match import match_rows
 from floesim.shape_cache import ShapeCache
@@ -105,7 +106,7 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
 
 
 @numba.njit(cache=True)
-def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
+def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
                    E, G, mu, dt, friction, tangential, safety, bound_only,
@@ -118,15 +119,13 @@ def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
     ``region_dt`` (the stable step of that contact, s) and ``region_torque``
     (torque of the region's force on i and on j about their centroids, N m).
     ``bound_only``: write ``region_dt`` only (the stable step needs no force).
-    Regions are independent and the loop writes only row ``r`` of each
-    output, so it is written as a ``prange``: compiled with ``parallel=True``
-    it threads with results bit-identical to the serial build (the sums onto
-    floes happen in :func:`_accumulate_forces`).  It is compiled serial here:
-    on the shared 2-core machine a thread launch per call cost more than it
-    saved at a few thousand regions (5.5 ms against 1 ms per step, 2 regions).
+    Regions ``lo:hi``; they are independent and each writes only its own row of
+    each output, so :func:`_region_forces_chunks` runs chunks of them in
+    parallel with results bit-identical to one serial call (the sums onto
+    floes happen in :func:`_accumulate_forces`).
     """
     g_over_e = G / E
-    for r in numba.prange(pair.shape[0]):
+    for r in range(lo, hi):
         p = pair[r]
         i = pair_i[p]
         j = pair_j[p]
@@ -219,43 +218,111 @@ def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
         region_torque[r, 1] = -(rjx * fy - rjy * fx)
 
 
+_REGION_CHUNK = 512  # regions per parallel chunk of the force kernels (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True)
+def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
+                          pair_i, pair_j, shift_x, shift_y, n_floes,
+                          x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
+                          E, G, mu, dt, friction, tangential, safety, bound_only,
+                          region_f, region_n, region_dt, region_torque):
+    n = pair.shape[0]
+    for c in numba.prange(n_chunks):
+        _region_forces(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, n), pair, area, cx, cy, chord, pair_gx,
+                       pair_gy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, u, v, omega, h, floe_area, mass,
+                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, friction, tangential, safety, bound_only,
+                       region_f, region_n, region_dt, region_torque)
+
+
+@numba.njit(cache=True, inline="always")
+def _add_region(f, r, side, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                region_f, region_torque, force_x, force_y, torque, stress):
+    """Add region ``r``'s force, torque and stress onto floe ``f``, its floe i (``side`` 0) or j (1).
+
+    Floe stress (eq. 9) ``σ += (f ⊗ r + r ⊗ f) / (2 V)``, ``V = A h``; floe j
+    takes the opposite force (``a - b`` and ``a + (-b)`` are the same number).
+    """
+    p = pair[r]
+    fx = region_f[r, 0]
+    fy = region_f[r, 1]
+    if side == 0:
+        rx = cx[r] - x[f]
+        ry = cy[r] - y[f]
+        force_x[f] += fx
+        force_y[f] += fy
+        torque[f] += region_torque[r, 0]
+        vol = 2.0 * floe_area[f] * h[f]
+        stress[f, 0, 0] += 2.0 * fx * rx / vol
+        stress[f, 1, 1] += 2.0 * fy * ry / vol
+        sxy = (fx * ry + rx * fy) / vol
+    else:
+        rx = cx[r] - (x[f] + shift_x[p])
+        ry = cy[r] - (y[f] + shift_y[p])
+        force_x[f] -= fx
+        force_y[f] -= fy
+        torque[f] += region_torque[r, 1]
+        vol = 2.0 * floe_area[f] * h[f]
+        stress[f, 0, 0] -= 2.0 * fx * rx / vol
+        stress[f, 1, 1] -= 2.0 * fy * ry / vol
+        sxy = -(fx * ry + rx * fy) / vol
+    stress[f, 0, 1] += sxy
+    stress[f, 1, 0] += sxy
+
+
 @numba.njit(cache=True)
 def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
                        region_f, region_torque, force_x, force_y, torque, stress):
-    """Add the region forces onto both floes, sequentially in region order
-    (bit-identical whatever the thread count of :func:`_region_forces`).
+    """Add the region forces onto both floes, sequentially in region order."""
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        _add_region(pair_i[p], r, 0, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                    region_f, region_torque, force_x, force_y, torque, stress)
+        if pair_j[p] < n_floes:
+            _add_region(pair_j[p], r, 1, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                        region_f, region_torque, force_x, force_y, torque, stress)
 
-    Floe stress (eq. 9) ``σ += (f ⊗ r + r ⊗ f) / (2 V)``, ``V = A h``.
-    """
+
+@numba.njit(cache=True)
+def _regions_by_floe(pair, pair_i, pair_j, n_floes):
+    """The regions acting on each floe, in region order: entries ``start[f]:start[f + 1]``
+    of ``entry`` (``2 r + side``, side 0 for floe i of the region's pair, 1 for floe j)."""
+    start = np.zeros(n_floes + 1, np.int64)
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        start[pair_i[p] + 1] += 1
+        if pair_j[p] < n_floes:
+            start[pair_j[p] + 1] += 1
+    for f in range(n_floes):
+        start[f + 1] += start[f]
+    entry = np.empty(start[n_floes], np.int64)
+    fill = start[:n_floes].copy()
     for r in range(pair.shape[0]):
         p = pair[r]
         i = pair_i[p]
+        entry[fill[i]] = 2 * r
+        fill[i] += 1
         j = pair_j[p]
-        fx = region_f[r, 0]
-        fy = region_f[r, 1]
-        rix = cx[r] - x[i]
-        riy = cy[r] - y[i]
-        force_x[i] += fx
-        force_y[i] += fy
-        torque[i] += region_torque[r, 0]
-        vol = 2.0 * floe_area[i] * h[i]
-        stress[i, 0, 0] += 2.0 * fx * rix / vol
-        stress[i, 1, 1] += 2.0 * fy * riy / vol
-        sxy = (fx * riy + rix * fy) / vol
-        stress[i, 0, 1] += sxy
-        stress[i, 1, 0] += sxy
         if j < n_floes:
-            rjx = cx[r] - (x[j] + shift_x[p])
-            rjy = cy[r] - (y[j] + shift_y[p])
-            force_x[j] -= fx
-            force_y[j] -= fy
-            torque[j] += region_torque[r, 1]
-            vol = 2.0 * floe_area[j] * h[j]
-            stress[j, 0, 0] -= 2.0 * fx * rjx / vol
-            stress[j, 1, 1] -= 2.0 * fy * rjy / vol
-            sxy = -(fx * rjy + rjx * fy) / vol
-            stress[j, 0, 1] += sxy
-            stress[j, 1, 0] += sxy
+            entry[fill[j]] = 2 * r + 1
+            fill[j] += 1
+    return start, entry
+
+
+_FLOE_CHUNK = 256  # floes per parallel chunk of the force accumulation
+
+
+@numba.njit(cache=True, parallel=True)
+def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                              region_f, region_torque, force_x, force_y, torque, stress):
+    """:func:`_accumulate_forces` per floe: each floe adds its regions in region order, so the
+    sums are bit-identical to the sequential loop whatever the thread count."""
+    n_floes = start.shape[0] - 1
+    for c in numba.prange(n_chunks):
+        for f in range(c * _FLOE_CHUNK, min((c + 1) * _FLOE_CHUNK, n_floes)):
+            for k in range(start[f], start[f + 1]):
+                _add_region(f, entry[k] >> 1, entry[k] & 1, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                            region_f, region_torque, force_x, force_y, torque, stress)
 
 
 @numba.njit(cache=True)
@@ -289,6 +356,50 @@ def _contact_keys_kernel(pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x
             keys[r, 0] = id_i
             keys[r, 1] = id_j
         keys[r, 2] = ((sign * image_x + 512) * 1024 + sign * image_y + 512) * 16 + min(r - first, 15)
+
+
+@numba.njit(cache=True)
+def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
+    """Per pair: do the circles ``r`` of i and of j's image overlap (the broad phase's exact test)."""
+    out = np.empty(pair_i.shape[0], dtype=np.bool_)
+    for k in range(pair_i.shape[0]):
+        a = pair_i[k]
+        b = pair_j[k]
+        dx = x[b] + shift_x[k] - x[a]
+        dy = y[b] + shift_y[k] - y[a]
+        rr = r[a] + r[b]
+        out[k] = dx * dx + dy * dy < rr * rr
+    return out
+
+
+@numba.njit(cache=True)
+def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area, mass,
+                           E, safety):
+    """Smallest ``safety / sqrt(K chord (1/m_i + 1/m_j))`` over the floe pairs not ``skip``ped that
+    close (centre-line approach speed plus the rim speeds of spin > 0), ``chord = 2 min(r_max)``;
+    inf if none (see :meth:`Collision._approach_bound`)."""
+    bound = np.inf
+    for k in range(pair_i.shape[0]):
+        if skip[k]:
+            continue
+        i = pair_i[k]
+        j = pair_j[k]
+        dx = x[j] + shift_x[k] - x[i]
+        dy = y[j] + shift_y[k] - y[i]
+        dist = max(math.hypot(dx, dy), 1e-300)
+        closing = -((u[j] - u[i]) * dx + (v[j] - v[i]) * dy) / dist \
+            + abs(omega[i]) * rmax[i] + abs(omega[j]) * rmax[j]
+        if not closing > 0:
+            continue
+        hi = h[i]
+        hj = h[j]
+        K = E * hi * hj / (hi * math.sqrt(area[j]) + hj * math.sqrt(area[i]))
+        chord = 2 * min(rmax[i], rmax[j])
+        inv_mass = 1 / mass[i] + 1 / mass[j]
+        b = safety / math.sqrt(K * chord * inv_mass)
+        if b < bound:
+            bound = b
+    return bound
 
 
 @numba.njit(cache=True)
@@ -434,15 +545,31 @@ class Collision(Plugin):
                 offsets, velocities, convex)
 
     # --------------------------------------------------------------- forces
-    def _find_contacts(self, state):
-        """Overlap regions of all floe–floe (ghosts included) and floe–obstacle candidate pairs."""
+    def _find_contacts(self, state, grow=None):
+        """Overlap regions of all floe–floe (ghosts included) and floe–obstacle candidate pairs.
+
+        ``grow`` (m per floe, or None): the broad phase runs with the bounding
+        circles grown by it, and the floe pairs whose grown circles overlap but
+        whose bounding circles do not are returned too, as ``(i, j, shift_x,
+        shift_y)`` (for the approach bound; one broad phase serves both).  The
+        contact pairs are the same either way; only their order may differ."""
         n = state.n
         d = self.domain
         px, py = state.world_vertices()
         shapes = self._shapes
         shapes.update(state.vx, state.vy, state.offsets, state.shape_key, state.rmax)
-        pi, pj, sx, sy = candidate_pairs(state.x, state.y, state.rmax, domain=(d.x0, d.x1, d.y0, d.y1),
+        r = state.rmax if grow is None else state.rmax + grow
+        pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
                                          periodic_x=d.periodic_x, periodic_y=d.periodic_y, cell_size=shapes.cell_size)
+        approaching = None
+        if grow is not None:
+            within = _circles_overlap(state.x, state.y, state.rmax, pi, pj, sx, sy)
+            if within.all():
+                approaching = (pi[:0], pj[:0], sx[:0], sy[:0])
+            else:
+                beyond = ~within
+                approaching = (pi[beyond], pj[beyond], sx[beyond], sy[beyond])
+                pi, pj, sx, sy = pi[within], pj[within], sx[within], sy[within]
         fi, oj, osx, osy, ox, oy, ooff, ovel, oconvex = self._obstacle_pairs(state, n)
         # One polygon list: floes, then obstacles (walls, coasts).
         all_x = np.concatenate((px, ox)) if ox.size else px
@@ -453,7 +580,7 @@ class Collision(Plugin):
         convex = np.concatenate((shapes.is_convex, oconvex[:len(offsets) - 1 - n]))
         regions = overlap_regions(all_x, all_y, offsets, *pairs, is_convex=convex, decomposition=shapes.decomposition,
                                   min_area=self.params.min_overlap_area)
-        return regions, pairs, ovel
+        return regions, pairs, ovel, approaching
 
     def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x=None, force_y=None, torque=None,
                 stress=None, bound_only=False):
@@ -473,16 +600,27 @@ class Collision(Plugin):
             tangential = np.zeros(nreg)
         _pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
                       regions.area, pair_gx, pair_gy, pair_area)
-        _region_forces(regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy,
-                       *pairs, state.n,
-                       state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
-                       state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
-                       self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
-                       tangential, self.params.stable_dt_safety, bound_only,
-                       region_f, region_n, region_dt, region_torque)
+        args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
+                state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
+                state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
+                self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
+                tangential, self.params.stable_dt_safety, bound_only,
+                region_f, region_n, region_dt, region_torque)
+        n_chunks = parallel_chunks(nreg, _REGION_CHUNK)
+        if n_chunks:
+            _region_forces_chunks(n_chunks, *args)
+        else:
+            _region_forces(0, nreg, *args)
         if not bound_only:
-            _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h,
-                               state.area, region_f, region_torque, force_x, force_y, torque, stress)
+            n_chunks = parallel_chunks(state.n, _FLOE_CHUNK) if nreg >= 2 * _REGION_CHUNK else 0
+            if n_chunks:
+                start, entry = _regions_by_floe(regions.pair, pairs[0], pairs[1], state.n)
+                _accumulate_forces_chunks(n_chunks, start, entry, regions.pair, regions.cx, regions.cy, pairs[2],
+                                          pairs[3], state.x, state.y, state.h, state.area, region_f, region_torque,
+                                          force_x, force_y, torque, stress)
+            else:
+                _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y,
+                                   state.h, state.area, region_f, region_torque, force_x, force_y, torque, stress)
         return region_f, region_n, region_dt, (pair_gx, pair_gy, pair_area)
 
     @floesim.hookimpl
@@ -492,7 +630,7 @@ class Collision(Plugin):
         if state.n == 0:
             self.contacts = None
             return
-        regions, pairs, ovel = self._contacts_for(state)
+        regions, pairs, ovel, _ = self._contacts_for(state)
         self._cached_contacts = None
         pair_i, pair_j = pairs[0], pairs[1]
         tangential = self._spring_history(state, regions, *pairs)
@@ -611,14 +749,22 @@ class Collision(Plugin):
         """
         if state.n == 0:
             return None
-        regions, pairs, ovel = self._contacts_for(state)
-        bound = self._approach_bound(state, regions, pairs)
+        grow = self._approach_growth(state)
+        regions, pairs, ovel, approaching = self._contacts_for(state, grow)
+        bound = self._approach_bound(state, regions, pairs, approaching, grow)
         if regions.n_regions == 0:
             return None if bound == math.inf else bound
         region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
         return min(float(region_dt.min()), bound)
 
-    def _approach_bound(self, state, regions, pairs):
+    def _approach_growth(self, state):
+        """Largest rim displacement ``(|U| + |ω| r_max) clock.dt`` of each floe within the next step (m)."""
+        grow = (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) * self.clock.dt
+        # A non-finite velocity is the instability guard's to report, after this step.
+        grow[~np.isfinite(grow)] = 0.0
+        return grow
+
+    def _approach_bound(self, state, regions, pairs, approaching, grow):
         """Bound for contacts that may form within the next step ``clock.dt``.
 
         Pairs not in contact now that close (centre-line approach plus spin
@@ -630,39 +776,21 @@ class Collision(Plugin):
         lever arm would only be a guess; most contacts form edge-on), once
         the contact exists its own bound takes over.  Walls likewise (coasts:
         only once touching).
+
+        The candidates come from the contacts' own broad phase, run with the
+        grown circles (:meth:`_find_contacts`): ``approaching`` holds the pairs
+        whose grown circles overlap but whose bounding circles do not; the
+        candidate pairs without an overlap region are the rest.
         """
-        dt = self.clock.dt
-        grow = (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) * dt
-        # A non-finite velocity is the instability guard's to report, after this step.
-        grow[~np.isfinite(grow)] = 0.0
-        r = state.rmax + grow
-        d = self.domain
-        pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
-                                         periodic_x=d.periodic_x, periodic_y=d.periodic_y)
+        n = state.n
         touching = _touching_pairs(regions.pair, pairs[0].size)
-        if pi.size:
-            now = touching & (pairs[1] < state.n)
-            near = np.stack([pi, pj, np.rint(sx).astype(np.int64), np.rint(sy).astype(np.int64)], axis=1)
-            now = np.stack([pairs[0][now], pairs[1][now], np.rint(pairs[2][now]).astype(np.int64),
-                            np.rint(pairs[3][now]).astype(np.int64)], axis=1)
-            # Only pairs that close: centre-line approach speed plus rim speeds of spin.
-            dx = state.x[pj] + sx - state.x[pi]
-            dy = state.y[pj] + sy - state.y[pi]
-            dist = np.maximum(np.hypot(dx, dy), 1e-300)
-            closing = -((state.u[pj] - state.u[pi]) * dx + (state.v[pj] - state.v[pi]) * dy) / dist \
-                + np.abs(state.omega[pi]) * state.rmax[pi] + np.abs(state.omega[pj]) * state.rmax[pj]
-            keep = closing > 0
-            if now.shape[0]:
-                keep[match_rows(near, now)[0]] = False
-            pi, pj = pi[keep], pj[keep]
         E, safety = self.params.E, self.params.stable_dt_safety
-        bound = math.inf
-        if pi.size:
-            hi, hj = state.h[pi], state.h[pj]
-            K = E * hi * hj / (hi * np.sqrt(state.area[pj]) + hj * np.sqrt(state.area[pi]))
-            chord = 2 * np.minimum(state.rmax[pi], state.rmax[pj])
-            inv_mass = 1 / state.mass[pi] + 1 / state.mass[pj]
-            bound = float((safety / np.sqrt(K * chord * inv_mass)).min())
+        args = (state.x, state.y, state.u, state.v, state.omega, state.rmax, state.h, state.area, state.mass,
+                E, safety)
+        floe_pairs = np.flatnonzero(pairs[1] < n) if pairs[1].size and pairs[1][-1] >= n else slice(None)
+        bound = min(_approach_bound_kernel(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
+                    _approach_bound_kernel(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
+        r = state.rmax + grow
         n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
         walls = fi[oj - n < len(self._walls()[0])]
@@ -674,22 +802,23 @@ class Collision(Plugin):
             bound = min(bound, float((safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)).min()))
         return bound
 
-    def _fingerprint(self, state):
-        return (state.n, state.topology_version, state.x.copy(), state.y.copy(), state.alpha.copy(),
-                state.shape_key.copy(), self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
+    def _fingerprint(self, state, grow):
+        return (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1,
+                state.x.copy(), state.y.copy(), state.alpha.copy(), state.shape_key.copy(), grow)
 
-    def _contacts_for(self, state):
-        """Contacts of the current state, reusing those found by :meth:`floesim_stable_dt` if unchanged."""
+    def _contacts_for(self, state, grow=None):
+        """Contacts of the current state, reusing those :meth:`floesim_stable_dt` found if the floes
+        have not moved since (with ``grow``: also the approaching pairs, see :meth:`_find_contacts`)."""
         cached = self._cached_contacts
         if cached is not None:
             fp = cached[0]
             now = (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
-            if (fp[0], fp[1], *fp[6:]) == now and np.array_equal(fp[2], state.x) and \
-                    np.array_equal(fp[3], state.y) and np.array_equal(fp[4], state.alpha) and \
-                    np.array_equal(fp[5], state.shape_key):
+            if fp[:6] == now and np.array_equal(fp[6], state.x) and np.array_equal(fp[7], state.y) and \
+                    np.array_equal(fp[8], state.alpha) and np.array_equal(fp[9], state.shape_key) and \
+                    (grow is None or (fp[10] is not None and np.array_equal(fp[10], grow))):
                 return cached[1]
-        found = self._find_contacts(state)
-        self._cached_contacts = (self._fingerprint(state), found)
+        found = self._find_contacts(state, grow)
+        self._cached_contacts = (self._fingerprint(state, grow), found)
         return found
 
     @floesim.hookimpl
