@@ -5,12 +5,17 @@ thickness 1 m), 10 % of them removed at random and the rest enlarged by
 0.5 % about their centroids, so the concentration is ≈ 0.9 and neighbouring
 floes overlap slightly: contacts are active from the first step.  Drag on
 (a uniform current, or the four-gyre field with ``--ocean gyres``; 10 m/s
-wind; 100 Gauss points per floe), collision on (paper
-friction), AB2, periodic boundaries; no output.
+wind; 100 Gauss points per floe), collision on (the default spring
+friction), the default scene's velocity Verlet and ``run.substeps=auto``
+with ``run.dt = 2 s`` (contacts bound the step near 1 s, so a step takes
+two force evaluations; ``--substeps 1`` with ``--dt 1`` measures one force
+evaluation per step), periodic boundaries; no output.
 
 Per-step time is split into broad phase, narrow phase (overlap regions),
 contact forces (the force kernel and its bookkeeping), drag, integration and
-the rest of the step; candidate pairs and contact regions are counted; the
+the rest of the step; candidate pairs and contact regions are counted, and
+the sub-steps per step (``substep_ms``: the step time per force evaluation);
+the
 scaling exponent is fitted on the whole step (one thread); and the
 throughput of the contact pipeline is compared with the raw overlap
 (clipping) kernel on the same candidate pairs.
@@ -23,6 +28,7 @@ output: on a shared machine treat the figures as upper bounds and compare
 per-kernel times rather than whole steps.
 
     python benchmarks/bench_contacts.py [--sizes 1000 4000 16000] [--steps 20] [--threads 1 2] [--repeats 3]
+                                        [--substeps auto] [--dt 2]
 
 Prints markdown tables and writes benchmarks/results/contacts_<ocean>.json.
 """
@@ -62,12 +68,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, machine_description, machine_line, write_json  # noqa: E402
 
 
-def packed_simulation(n, seed=0, ocean="uniform", extra=()):
+def packed_simulation(n, seed=0, ocean="uniform", extra=(), dt=2.0):
     side = np.sqrt(n / 0.9 * 4e6)
     currents = ["ocean=gyres"] if ocean == "gyres" else ["ocean=uniform", "ocean.u=0.1", "ocean.v=-0.05"]
     cfg = floesim.compose([
         "floes.count=0", "domain.x0=0", f"domain.x1={side}", "domain.y0=0", f"domain.y1={side}",
-        *currents, "atmos=westerly", "run.dt=2", f"run.seed={seed}", "grid=none", "stress_history=exponential",
+        *currents, "atmos=westerly", f"run.dt={dt}", f"run.seed={seed}", "grid=none", "stress_history=exponential",
         *extra,
     ])
     from floesim.domain import Domain
@@ -120,7 +126,9 @@ def measure(sim, steps, ocean):
     d = sim.domain
     box = (d.x0, d.x1, d.y0, d.y1)
 
+    substeps0 = sim.substeps.total
     t_step, _ = timed(sim.step, steps, "step")
+    substeps = (sim.substeps.total - substeps0) / steps
     t_broad, pairs = timed(lambda: candidate_pairs(state.x, state.y, state.rmax, domain=box, periodic_x=True,
                                                    periodic_y=True), steps, "broad")
     px, py = state.world_vertices()
@@ -150,6 +158,8 @@ def measure(sim, steps, ocean):
         "candidates": int(pairs[0].size),
         "regions": int(regions.n_regions),
         "step_ms": 1e3 * t_step,
+        "substeps": substeps,
+        "substep_ms": 1e3 * t_step / substeps,
         "broad_ms": 1e3 * t_broad,
         "narrow_ms": 1e3 * t_narrow,
         "contact_forces_ms": 1e3 * t_forces,
@@ -157,6 +167,7 @@ def measure(sim, steps, ocean):
         "integrate_ms": 1e3 * t_integrate,
         "other_ms": 1e3 * max(t_step - t_collision - t_drag - t_integrate, 0.0),
         "step_cpu_ms": 1e3 * _CPU["step"],
+        "substep_cpu_ms": 1e3 * _CPU["step"] / substeps,
         "broad_cpu_ms": 1e3 * _CPU["broad"],
         "narrow_cpu_ms": 1e3 * _CPU["narrow"],
         "contact_forces_cpu_ms": 1e3 * max(_CPU["collision"] - _CPU["broad"] - _CPU["narrow"], 0.0),
@@ -166,13 +177,13 @@ def measure(sim, steps, ocean):
     }
 
 
-COLS = ["step_ms", "broad_ms", "narrow_ms", "contact_forces_ms", "drag_ms", "integrate_ms", "other_ms"]
-CPU_COLS = ["step_cpu_ms", "broad_cpu_ms", "narrow_cpu_ms", "contact_forces_cpu_ms", "drag_cpu_ms"]
+COLS = ["step_ms", "substeps", "substep_ms", "broad_ms", "narrow_ms", "contact_forces_ms", "drag_ms", "integrate_ms", "other_ms"]
+CPU_COLS = ["step_cpu_ms", "substep_cpu_ms", "broad_cpu_ms", "narrow_cpu_ms", "contact_forces_cpu_ms", "drag_cpu_ms"]
 
 
-def measure_threads(n, steps, ocean, threads, repeats):
+def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
     """Median over ``repeats`` interleaved rounds of :func:`measure` at each thread count."""
-    sim = packed_simulation(n, ocean=ocean)
+    sim = packed_simulation(n, ocean=ocean, extra=(f"run.substeps={substeps}",), dt=dt)
     runs = {t: [] for t in threads}
     for _ in range(repeats):
         for t in threads:
@@ -207,13 +218,15 @@ def main():
     ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds per thread count")
     ap.add_argument("--ocean", choices=["uniform", "gyres"], default="uniform",
                     help="uniform current (drag without field evaluation) or the four-gyre field")
+    ap.add_argument("--substeps", default="auto", help="run.substeps (auto: split each step to the contact bound)")
+    ap.add_argument("--dt", type=float, default=2.0, help="run.dt, s")
     ap.add_argument("--output", default=None, help="results file (default benchmarks/results/contacts_<ocean>.json)")
     args = ap.parse_args()
     machine = machine_description()
     print(machine_line(machine), flush=True)
     rows = []
     for n in args.sizes:
-        rows.extend(measure_threads(n, args.steps, args.ocean, args.threads, args.repeats))
+        rows.extend(measure_threads(n, args.steps, args.ocean, args.threads, args.repeats, args.substeps, args.dt))
     single = [r for r in rows if r["threads"] == args.threads[0]]
     logn = np.log([r["floes"] for r in single])
     exponent = (float(np.polyfit(logn, np.log([r["step_ms"] for r in single]), 1)[0]) if len(single) > 1
@@ -244,6 +257,8 @@ def main():
         r = pick(n, 1)
         if r is not None:
             targets[f"{n} floes, 1 thread <= {limit} ms"] = bool(r["step_ms"] <= limit)
+            targets[f"{n} floes, 1 thread <= {limit} ms per force evaluation (CPU)"] = bool(
+                r["substep_cpu_ms"] <= limit)
         r = pick(n, 2)
         if r is not None:
             targets[f"{n} floes, 2 threads >= 1.6x"] = bool(r["speedup_step"] >= 1.6)

@@ -18,6 +18,7 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numba
 import numpy as np
 import pluggy
 from omegaconf import DictConfig, OmegaConf
@@ -209,8 +210,10 @@ class Simulation:
         """Stop with :class:`InstabilityError` on a non-finite state, runaway speed or a
         non-positive thickness, area or mass."""
         s = self.state
-        speed2 = s.u * s.u + s.v * s.v
         vmax = self.core.run.max_speed
+        if not _any_unstable(s.x, s.y, s.u, s.v, s.omega, s.alpha, s.h, s.area, s.mass, s.rmax, float(vmax)):
+            return
+        speed2 = s.u * s.u + s.v * s.v
         finite = (np.isfinite(s.x) & np.isfinite(s.y) & np.isfinite(speed2) & np.isfinite(s.omega)
                   & np.isfinite(s.alpha))
         # NaN fails every comparison, so a non-finite h, area or mass lands here too.
@@ -457,6 +460,21 @@ def _resume_overrides(overrides):
             raise ConfigError(f"{key}: a resumed run keeps its checkpoint's config; only {', '.join(RESUME_KEYS)} "
                               f"may be given with run.resume")
     return items
+@numba.njit(cache=True)
+def _any_unstable(x, y, u, v, omega, alpha, h, area, mass, rmax, vmax):
+    """One pass of :meth:`Simulation.check_stability`'s test: is any floe bad?"""
+    for i in range(x.shape[0]):
+        speed2 = u[i] * u[i] + v[i] * v[i]
+        if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(speed2) and np.isfinite(omega[i])
+                and np.isfinite(alpha[i])):
+            return True
+        if not (h[i] > 0 and area[i] > 0 and mass[i] > 0 and np.isfinite(h[i]) and np.isfinite(mass[i])):
+            return True
+        if speed2 > vmax * vmax or abs(omega[i]) * rmax[i] > vmax:
+            return True
+    return False
+
+
 def _set_threads(threads: int | None) -> None:
     """Apply ``run.threads`` to numba's parallel kernels (None: numba's default, all cores).
 

@@ -403,6 +403,25 @@ def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, o
 
 
 @numba.njit(cache=True)
+def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, pair_gx, pair_gy, pair_area,
+                      bad, deep):
+    """Mark regions larger than ``fraction`` of the smaller floe (``bad``) and pairs whose
+    total overlap exceeds their squared chord ``|g|²`` (``deep``); True if any is marked."""
+    found = False
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        smaller = floe_area[pair_i[p]]
+        if pair_j[p] < n_floes:
+            smaller = min(smaller, floe_area[pair_j[p]])
+        bad[r] = area[r] > fraction * smaller
+        found |= bad[r]
+    for p in range(pair_area.shape[0]):
+        deep[p] = pair_area[p] > 0 and pair_area[p] > pair_gx[p] * pair_gx[p] + pair_gy[p] * pair_gy[p]
+        found |= deep[p]
+    return found
+
+
+@numba.njit(cache=True)
 def _touching_pairs(pair, n_pairs):
     """Mask of the pairs that have at least one overlap region."""
     touching = np.zeros(n_pairs, dtype=np.bool_)
@@ -696,14 +715,16 @@ class Collision(Plugin):
         """
         if regions.n_regions == 0:
             return
+        gx, gy, pair_area = pair_grad
+        bad = np.empty(regions.n_regions, dtype=np.bool_)
+        deep = np.empty(pair_area.size, dtype=np.bool_)
+        if not _suspect_contacts(regions.pair, regions.area, pair_i, pair_j, n, state.area,
+                                 self.params.pathological_fraction, gx, gy, pair_area, bad, deep):
+            return  # the usual case: nothing to count or name
         i = pair_i[regions.pair]
         j = pair_j[regions.pair]
         floe_j = j < n
-        smaller = np.where(floe_j, np.minimum(state.area[i], state.area[np.where(floe_j, j, 0)]), state.area[i])
-        bad = regions.area > self.params.pathological_fraction * smaller
-        gx, gy, pair_area = pair_grad
-        chord2 = gx * gx + gy * gy
-        deep_pairs = np.flatnonzero((pair_area > 0) & (pair_area > chord2))
+        deep_pairs = np.flatnonzero(deep)
         if deep_pairs.size:
             self.deep_count += int(deep_pairs.size)
             ids = sorted(set(state.id[pair_i[deep_pairs]].tolist())

@@ -10,6 +10,7 @@ from floesim import broad_phase, geometry, overlap, rasterize
 from floesim.broad_phase import _grid_geometry
 from floesim.domain import Domain
 from floesim.parallel import parallel_chunks
+from floesim.plugins import collision as collision_plugin
 from floesim.plugins import drag
 from floesim.floe_field import voronoi_floes
 
@@ -79,6 +80,8 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         assert parallel_chunks(state.n, drag._CHUNK) > 0
         assert parallel_chunks(state.n, rasterize._CHUNK) > 0
         assert parallel_chunks(state.n, geometry._WORLD_CHUNK) > 0
+        assert parallel_chunks(collision.contacts["regions"].n_regions, collision_plugin._REGION_CHUNK) > 0
+        assert parallel_chunks(state.n, collision_plugin._FLOE_CHUNK) > 0
     finally:
         numba.set_num_threads(default)
     assert collision.contacts["regions"].n_regions > 1000
@@ -119,3 +122,52 @@ def test_uniform_drag_kernel_thread_independent():
     finally:
         numba.set_num_threads(default)
     assert out[0].tobytes() == out[1].tobytes()
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_contact_force_kernels_thread_independent():
+    """Region forces in parallel chunks and the per-floe accumulation give the bits of the
+    sequential loops (each floe adds its regions in region order), at 1 and 2 threads."""
+    C = collision_plugin
+    rng = np.random.default_rng(5)
+    n, n_pairs = 3000, 9000
+    pair_i = rng.integers(0, n, n_pairs)
+    pair_j = rng.integers(0, n + 2, n_pairs)  # the last two: obstacles
+    pair_j[pair_j == pair_i] = n
+    pair_i, pair_j = pair_i.astype(np.int64), pair_j.astype(np.int64)
+    shift_x = rng.choice([0.0, 1e4], n_pairs)
+    shift_y = np.zeros(n_pairs)
+    pair = np.sort(rng.integers(0, n_pairs, 12000)).astype(np.int64)
+    nreg = pair.size
+    area, chord = rng.uniform(1e2, 1e4, nreg), rng.uniform(10, 300, nreg)
+    cx, cy = rng.normal(size=nreg) * 1e3, rng.normal(size=nreg) * 1e3
+    gx, gy = rng.normal(size=n_pairs) * 100, rng.normal(size=n_pairs) * 100
+    x, y = rng.normal(size=n) * 1e3, rng.normal(size=n) * 1e3
+    u, v, omega = rng.normal(size=n) * 0.1, rng.normal(size=n) * 0.1, rng.normal(size=n) * 1e-4
+    h, floe_area = rng.uniform(0.5, 2, n), rng.uniform(1e5, 1e6, n)
+    mass, inertia = 920 * h * floe_area, 920 * h * floe_area ** 2 / 6
+    default = numba.get_num_threads()
+    results = []
+    try:
+        for threads, parallel in ((1, False), (1, True), (2, True)):
+            numba.set_num_threads(threads)
+            tangential = np.full(nreg, 0.01)  # spring displacements (m), updated in place
+            region = [np.zeros((nreg, 4)), np.zeros((nreg, 2)), np.zeros(nreg), np.zeros((nreg, 2))]
+            args = (pair, area, cx, cy, chord, gx, gy, pair_i, pair_j, shift_x, shift_y, n, x, y, u, v, omega, h,
+                    floe_area, mass, inertia, np.zeros(2), np.zeros(2), 5e7, 1.9e7, 0.25, 1.0, 1, tangential, 0.3,
+                    False, *region)
+            floe = [np.ones(n), np.ones(n), np.ones(n), np.ones((n, 2, 2))]
+            if parallel:
+                C._region_forces_chunks(-(-nreg // C._REGION_CHUNK), *args)
+                start, entry = C._regions_by_floe(pair, pair_i, pair_j, n)
+                C._accumulate_forces_chunks(-(-n // C._FLOE_CHUNK), start, entry, pair, cx, cy, shift_x, shift_y,
+                                            x, y, h, floe_area, region[0], region[3], *floe)
+            else:
+                C._region_forces(0, nreg, *args)
+                C._accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n, x, y, h, floe_area,
+                                     region[0], region[3], *floe)
+            results.append(np.concatenate([a.ravel() for a in region + floe + [tangential]]))
+    finally:
+        numba.set_num_threads(default)
+    assert np.isfinite(results[0]).all() and np.abs(results[0][-n:]).max() > 0
+    assert results[0].tobytes() == results[1].tobytes() == results[2].tobytes()
