@@ -12,6 +12,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .parallel import parallel_chunks
+
 _EMPTY = -1
 
 
@@ -41,8 +43,8 @@ def _rows_equal(a, ra, b, rb):
 
 
 @numba.njit(cache=True)
-def _match_rows_kernel(new, old):
-    """Open-addressing table (linear probing, load <= 1/2) of ``old``, probed with every row of ``new``."""
+def _build_table(old):
+    """Open-addressing table of the rows of ``old`` (linear probing, load <= 1/2): row index per slot."""
     n_old = old.shape[0]
     size = 2
     while size < 2 * n_old:
@@ -54,20 +56,31 @@ def _match_rows_kernel(new, old):
         while slots[s] != _EMPTY:
             s = (s + 1) & (size - 1)
         slots[s] = b
-    hit_new = np.empty(min(new.shape[0], n_old), np.int64)
-    hit_old = np.empty(min(new.shape[0], n_old), np.int64)
-    m = 0
-    for a in range(new.shape[0]):
+    return slots
+
+
+@numba.njit(cache=True)
+def _probe(lo, hi, new, old, slots, hit):
+    """``hit[a]``: the row of ``old`` equal to ``new[a]``, or -1, for ``a`` in ``lo:hi``."""
+    mask = numba.uint64(slots.shape[0] - 1)
+    for a in range(lo, hi):
+        hit[a] = -1
         s = np.int64(_row_hash(new, a) & mask)
         while slots[s] != _EMPTY:
             b = slots[s]
             if _rows_equal(new, a, old, b):
-                hit_new[m] = a
-                hit_old[m] = b
-                m += 1
+                hit[a] = b
                 break
-            s = (s + 1) & (size - 1)
-    return hit_new[:m], hit_old[:m]
+            s = (s + 1) & (slots.shape[0] - 1)
+
+
+_CHUNK = 2048  # rows of ``new`` per parallel chunk (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True)
+def _probe_chunks(n_chunks, new, old, slots, hit):
+    for c in numba.prange(n_chunks):
+        _probe(c * _CHUNK, min((c + 1) * _CHUNK, new.shape[0]), new, old, slots, hit)
 
 
 def match_rows(new, old):
@@ -84,4 +97,12 @@ def match_rows(new, old):
     if new.shape[0] == 0 or old.shape[0] == 0:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty.copy()
-    return _match_rows_kernel(new, old)
+    slots = _build_table(old)
+    hit = np.empty(new.shape[0], dtype=np.int64)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK)
+    if n_chunks:
+        _probe_chunks(n_chunks, new, old, slots, hit)
+    else:
+        _probe(0, new.shape[0], new, old, slots, hit)
+    a = np.flatnonzero(hit >= 0)
+    return a, hit[a]

@@ -476,6 +476,7 @@ class Collision(Plugin):
         self._deep_log = RateLimitedLog(log)
         self.contacts = None
         self._cached_contacts = None
+        self._no_obstacles = None
         self.min_contact_dt = math.inf
 
     @floesim.hookimpl
@@ -524,6 +525,14 @@ class Collision(Plugin):
         (``r``: bounding radii to use, default ``state.rmax``)."""
         d = self.domain
         slabs, vel = self._walls()
+        n_coast = len(self.coast_offsets) - 1
+        if not slabs and not n_coast:
+            # No obstacles (a periodic or open domain without coast): the same empty answer every step.
+            if self._no_obstacles is None:
+                empty = np.zeros(0, dtype=np.int64)
+                self._no_obstacles = (empty, empty, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+                                      np.zeros(1, np.int64), np.zeros((0, 2)), np.zeros(0, dtype=bool))
+            return self._no_obstacles
         x, y = state.x, state.y
         r = state.rmax if r is None else r
         fi, oj, sx, sy = [], [], [], []
@@ -539,7 +548,6 @@ class Collision(Plugin):
             oy.append(np.array([b, b, e, e]))
             counts.append(4)
         n_slabs = len(slabs)
-        n_coast = len(self.coast_offsets) - 1
         cvel = np.zeros((n_coast, 2))
         if n_coast:
             f, o, csx, csy = candidate_obstacle_pairs(
@@ -594,9 +602,13 @@ class Collision(Plugin):
         all_x = np.concatenate((px, ox)) if ox.size else px
         all_y = np.concatenate((py, oy)) if oy.size else py
         offsets = np.concatenate((state.offsets, state.offsets[-1] + ooff[1:])) if ooff.size > 1 else state.offsets
-        pairs = (np.concatenate((pi, fi)), np.concatenate((pj, oj)), np.concatenate((sx, osx)),
-                 np.concatenate((sy, osy)))
-        convex = np.concatenate((shapes.is_convex, oconvex[:len(offsets) - 1 - n]))
+        if fi.size:
+            pairs = (np.concatenate((pi, fi)), np.concatenate((pj, oj)), np.concatenate((sx, osx)),
+                     np.concatenate((sy, osy)))
+        else:
+            pairs = (pi, pj, sx, sy)
+        convex = np.concatenate((shapes.is_convex, oconvex[:len(offsets) - 1 - n])) if len(offsets) - 1 > n \
+            else shapes.is_convex
         regions = overlap_regions(all_x, all_y, offsets, *pairs, is_convex=convex, decomposition=shapes.decomposition,
                                   min_area=self.params.min_overlap_area)
         return regions, pairs, ovel, approaching
