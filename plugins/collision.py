@@ -326,14 +326,15 @@ def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shi
 
 
 @numba.njit(cache=True)
-def _contact_keys_kernel(pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
+def _contact_keys_kernel(lo, hi, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
                          periodic_x, periodic_y, width, height, keys):
-    """Rows ``(lo, hi, tag)`` of :meth:`Collision._contact_keys`, one per region (regions grouped by pair)."""
-    first = 0
-    for r in range(pair.shape[0]):
+    """Rows ``(lo, hi, tag)`` of :meth:`Collision._contact_keys` for regions ``lo:hi`` (regions grouped
+    by pair; each row depends only on its own region and the up to 15 before it)."""
+    for r in range(lo, hi):
         p = pair[r]
-        if r == 0 or p != pair[r - 1]:
-            first = r
+        ordinal = 0
+        while ordinal < 15 and r - ordinal > 0 and pair[r - ordinal - 1] == p:
+            ordinal += 1
         i = pair_i[p]
         j = pair_j[p]
         id_i = ids[i]
@@ -355,7 +356,15 @@ def _contact_keys_kernel(pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x
         else:
             keys[r, 0] = id_i
             keys[r, 1] = id_j
-        keys[r, 2] = ((sign * image_x + 512) * 1024 + sign * image_y + 512) * 16 + min(r - first, 15)
+        keys[r, 2] = ((sign * image_x + 512) * 1024 + sign * image_y + 512) * 16 + ordinal
+
+
+@numba.njit(cache=True, parallel=True)
+def _contact_keys_chunks(n_chunks, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
+                         periodic_x, periodic_y, width, height, keys):
+    for c in numba.prange(n_chunks):
+        _contact_keys_kernel(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, pair.shape[0]), pair, pair_i, pair_j,
+                             shift_x, shift_y, n_floes, ids, x, y, periodic_x, periodic_y, width, height, keys)
 
 
 @numba.njit(cache=True)
@@ -695,8 +704,13 @@ class Collision(Plugin):
         """
         d = self.domain
         keys = np.empty((regions.n_regions, 3), dtype=np.int64)
-        _contact_keys_kernel(regions.pair, pair_i, pair_j, shift_x, shift_y, state.n, state.id, state.x, state.y,
-                             d.periodic_x, d.periodic_y, float(d.width), float(d.height), keys)
+        args = (regions.pair, pair_i, pair_j, shift_x, shift_y, state.n, state.id, state.x, state.y,
+                d.periodic_x, d.periodic_y, float(d.width), float(d.height), keys)
+        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK)
+        if n_chunks:
+            _contact_keys_chunks(n_chunks, *args)
+        else:
+            _contact_keys_kernel(0, regions.n_regions, *args)
         return keys
 
     def _spring_history(self, state, regions, pair_i, pair_j, shift_x, shift_y):
