@@ -136,6 +136,11 @@ def measure(sim, steps, ocean):
     t_narrow, regions = timed(lambda: overlap_regions(px, py, state.offsets, *pairs, is_convex=shapes.is_convex,
                                                       decomposition=shapes.decomposition), steps, "narrow")
 
+    def stable_only():
+        collision._cached_contacts = None  # as at the start of a step: the floes have moved
+        collision.floesim_stable_dt(state=state)
+        collision._cached_contacts = None
+
     def forces_only():
         state.force_x[:] = 0
         state.force_y[:] = 0
@@ -143,10 +148,11 @@ def measure(sim, steps, ocean):
         collision.floesim_add_forces(state=state, clock=sim.clock)
 
     t_collision, _ = timed(forces_only, steps, "collision")
+    t_stable, _ = timed(stable_only, steps, "stable_dt")
     t_drag, _ = timed(lambda: drag.floesim_add_forces(state=state, clock=sim.clock), steps, "drag")
     saved = {k: getattr(state, k).copy() for k in ("x", "y", "alpha", "u", "v", "omega")}
     history = {k: v.copy() for k, v in state.fields.items()}
-    t_integrate, _ = timed(lambda: integrator.floesim_integrate(state=state, clock=sim.clock), steps)
+    t_integrate, _ = timed(lambda: integrator.floesim_integrate(state=state, clock=sim.clock), steps, "integrate")
     for k, v in saved.items():
         getattr(state, k)[:] = v
     for k, v in history.items():
@@ -164,21 +170,30 @@ def measure(sim, steps, ocean):
         "narrow_ms": 1e3 * t_narrow,
         "contact_forces_ms": 1e3 * t_forces,
         "drag_ms": 1e3 * t_drag,
+        "stable_dt_extra_ms": 1e3 * max(t_stable - t_broad - t_narrow, 0.0),
         "integrate_ms": 1e3 * t_integrate,
-        "other_ms": 1e3 * max(t_step - t_collision - t_drag - t_integrate, 0.0),
+        # Each sub-step runs collision, drag and integration; the rest of the step is the
+        # stable-step query (approach bound, bound-only force pass) and the other phases.
+        "other_ms": 1e3 * max(t_step - substeps * (t_collision + t_drag + t_integrate), 0.0),
         "step_cpu_ms": 1e3 * _CPU["step"],
         "substep_cpu_ms": 1e3 * _CPU["step"] / substeps,
         "broad_cpu_ms": 1e3 * _CPU["broad"],
         "narrow_cpu_ms": 1e3 * _CPU["narrow"],
         "contact_forces_cpu_ms": 1e3 * max(_CPU["collision"] - _CPU["broad"] - _CPU["narrow"], 0.0),
         "drag_cpu_ms": 1e3 * _CPU["drag"],
+        "stable_dt_extra_cpu_ms": 1e3 * max(_CPU["stable_dt"] - _CPU["broad"] - _CPU["narrow"], 0.0),
+        "integrate_cpu_ms": 1e3 * _CPU["integrate"],
+        "other_cpu_ms": 1e3 * max(_CPU["step"] - substeps * (_CPU["collision"] + _CPU["drag"] + _CPU["integrate"]),
+                                  0.0),
         "raw_clip_pairs_per_s": pairs[0].size / t_narrow,
         "pipeline_pairs_per_s": pairs[0].size / t_collision,
     }
 
 
-COLS = ["step_ms", "substeps", "substep_ms", "broad_ms", "narrow_ms", "contact_forces_ms", "drag_ms", "integrate_ms", "other_ms"]
-CPU_COLS = ["step_cpu_ms", "substep_cpu_ms", "broad_cpu_ms", "narrow_cpu_ms", "contact_forces_cpu_ms", "drag_cpu_ms"]
+COLS = ["step_ms", "substeps", "substep_ms", "broad_ms", "narrow_ms", "contact_forces_ms", "drag_ms", "integrate_ms",
+        "stable_dt_extra_ms", "other_ms"]
+CPU_COLS = ["step_cpu_ms", "substep_cpu_ms", "broad_cpu_ms", "narrow_cpu_ms", "contact_forces_cpu_ms", "drag_cpu_ms",
+            "integrate_cpu_ms", "stable_dt_extra_cpu_ms", "other_cpu_ms"]
 
 
 def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
