@@ -52,12 +52,20 @@ counts go to ``/summary`` (``floesim_summary``) and the end-of-run line
 (``floesim_report``); repeated warnings are rate-limited and say how many
 were suppressed.  ``floesim_stable_dt`` evaluates the contacts of the state
 as it is (reused by the next force evaluation) plus approaching pairs, for
-``run.substeps=auto``.
+``run.substeps=auto``: one broad phase with the bounding circles grown by
+each floe's rim travel in ``clock.dt`` serves both (its pairs whose actual
+circles overlap go to the narrow phase), and the bound of the current
+contacts comes from the force kernel run in its ``bound_only`` mode.
 
 Kernels: ``_pair_normals`` (per pair), ``_region_forces`` (per region, writes
-only per-region arrays: a ``prange`` loop whose results do not depend on the
-thread count), ``_accumulate_forces`` (onto floes, sequential in region
-order: deterministic).
+only per-region arrays), ``_accumulate_forces`` (onto floes in region order),
+``_contact_keys_kernel`` (spring-history keys, matched to the previous step's
+by the exact hash join :func:`floesim.row_match.match_rows`).  With two or
+more threads and enough regions the per-region kernels run in fixed-size
+chunks (``_REGION_CHUNK``) and the accumulation per floe
+(``_accumulate_forces_chunks``: each floe adds its regions in region order,
+listed by ``_regions_by_floe``), so every sum has the sequential loop's
+order and the results are bit-identical whatever the thread count.
 """
 
 from __future__ import annotations
