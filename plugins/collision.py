@@ -865,7 +865,7 @@ class Collision(Plugin):
         """Contacts of the current state, reusing those :meth:`floesim_stable_dt` found if the floes
         have not moved since (with ``grow``: also the approaching pairs, see :meth:`_find_contacts`)."""
         cached = self._cached_contacts
-        if cached is not None:
+        if cached is not None and len(cached[0]) == 11:  # (a checkpoint of an older layout: recompute)
             fp = cached[0]
             now = (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
             if fp[:6] == now and np.array_equal(fp[6], state.x) and np.array_equal(fp[7], state.y) and \

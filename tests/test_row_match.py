@@ -37,7 +37,8 @@ def test_keys_never_alias():
 
 
 def test_many_colliding_slots():
-    """A table of 50 000 rows differing only in one column, matched against its reverse."""
+    """A table of 50 000 rows differing only in one column, matched against its reverse: a
+    comparison that skipped that column would take the first row on each probe path (checked)."""
     old = np.zeros((50000, 4), dtype=np.int64)
     old[:, 2] = np.arange(50000) * 1024
     a, b = match_rows(old[::-1], old)
