@@ -52,12 +52,20 @@ counts go to ``/summary`` (``floesim_summary``) and the end-of-run line
 (``floesim_report``); repeated warnings are rate-limited and say how many
 were suppressed.  ``floesim_stable_dt`` evaluates the contacts of the state
 as it is (reused by the next force evaluation) plus approaching pairs, for
-``run.substeps=auto``.
+``run.substeps=auto``: one broad phase with the bounding circles grown by
+each floe's rim travel in ``clock.dt`` serves both (its pairs whose actual
+circles overlap go to the narrow phase), and the bound of the current
+contacts comes from the force kernel run in its ``bound_only`` mode.
 
 Kernels: ``_pair_normals`` (per pair), ``_region_forces`` (per region, writes
-only per-region arrays: a ``prange`` loop whose results do not depend on the
-thread count), ``_accumulate_forces`` (onto floes, sequential in region
-order: deterministic).
+only per-region arrays), ``_accumulate_forces`` (onto floes in region order),
+``_contact_keys_kernel`` (spring-history keys, matched to the previous step's
+by the exact hash join :func:`floesim.row_match.match_rows`).  With two or
+more threads and enough regions the per-region kernels run in fixed-size
+chunks (``_REGION_CHUNK``) and the accumulation per floe
+(``_accumulate_forces_chunks``: each floe adds its regions in region order,
+listed by ``_regions_by_floe``), so every sum has the sequential loop's
+order and the results are bit-identical whatever the thread count.
 """
 
 from __future__ import annotations
@@ -74,7 +82,9 @@ import floesim
 from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
+from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
+from floesim.row_match import match_rows
 from floesim.shape_cache import ShapeCache
 from floesim.state import FieldSpec
 
@@ -104,10 +114,10 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
 
 
 @numba.njit(cache=True)
-def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
+def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
-                   E, G, mu, dt, friction, tangential, safety,
+                   E, G, mu, dt, friction, tangential, safety, bound_only,
                    region_f, region_n, region_dt, region_torque):
     """Contact force of every overlap region; writes only per-region arrays.
 
@@ -116,15 +126,14 @@ def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
     ``region_f`` (Fx, Fy on floe i, |F_n|, F_t; N), ``region_n`` (nx, ny),
     ``region_dt`` (the stable step of that contact, s) and ``region_torque``
     (torque of the region's force on i and on j about their centroids, N m).
-    Regions are independent and the loop writes only row ``r`` of each
-    output, so it is written as a ``prange``: compiled with ``parallel=True``
-    it threads with results bit-identical to the serial build (the sums onto
-    floes happen in :func:`_accumulate_forces`).  It is compiled serial here:
-    on the shared 2-core machine a thread launch per call cost more than it
-    saved at a few thousand regions (5.5 ms against 1 ms per step, 2 regions).
+    ``bound_only``: write ``region_dt`` only (the stable step needs no force).
+    Regions ``lo:hi``; they are independent and each writes only its own row of
+    each output, so :func:`_region_forces_chunks` runs chunks of them in
+    parallel with results bit-identical to one serial call (the sums onto
+    floes happen in :func:`_accumulate_forces`).
     """
     g_over_e = G / E
-    for r in numba.prange(pair.shape[0]):
+    for r in range(lo, hi):
         p = pair[r]
         i = pair_i[p]
         j = pair_j[p]
@@ -182,6 +191,8 @@ def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
         if friction == 1 and kt * inv_mass_t > stiff:
             stiff = kt * inv_mass_t
         region_dt[r] = safety / math.sqrt(stiff)
+        if bound_only:
+            continue
         vt = (vjx - vix) * tx + (vjy - viy) * ty
         limit = mu * fn
         ft = 0.0
@@ -215,43 +226,225 @@ def _region_forces(pair, area, cx, cy, chord, pair_gx, pair_gy,
         region_torque[r, 1] = -(rjx * fy - rjy * fx)
 
 
+_REGION_CHUNK = 512  # regions per parallel chunk of the force kernels (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True)
+def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
+                          pair_i, pair_j, shift_x, shift_y, n_floes,
+                          x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
+                          E, G, mu, dt, friction, tangential, safety, bound_only,
+                          region_f, region_n, region_dt, region_torque):
+    n = pair.shape[0]
+    for c in numba.prange(n_chunks):
+        _region_forces(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, n), pair, area, cx, cy, chord, pair_gx,
+                       pair_gy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, u, v, omega, h, floe_area, mass,
+                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, friction, tangential, safety, bound_only,
+                       region_f, region_n, region_dt, region_torque)
+
+
+@numba.njit(cache=True, inline="always")
+def _add_region(f, r, side, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                region_f, region_torque, force_x, force_y, torque, stress):
+    """Add region ``r``'s force, torque and stress onto floe ``f``, its floe i (``side`` 0) or j (1).
+
+    Floe stress (eq. 9) ``σ += (f ⊗ r + r ⊗ f) / (2 V)``, ``V = A h``; floe j
+    takes the opposite force (``a - b`` and ``a + (-b)`` are the same number).
+    """
+    p = pair[r]
+    fx = region_f[r, 0]
+    fy = region_f[r, 1]
+    if side == 0:
+        rx = cx[r] - x[f]
+        ry = cy[r] - y[f]
+        force_x[f] += fx
+        force_y[f] += fy
+        torque[f] += region_torque[r, 0]
+        vol = 2.0 * floe_area[f] * h[f]
+        stress[f, 0, 0] += 2.0 * fx * rx / vol
+        stress[f, 1, 1] += 2.0 * fy * ry / vol
+        sxy = (fx * ry + rx * fy) / vol
+    else:
+        rx = cx[r] - (x[f] + shift_x[p])
+        ry = cy[r] - (y[f] + shift_y[p])
+        force_x[f] -= fx
+        force_y[f] -= fy
+        torque[f] += region_torque[r, 1]
+        vol = 2.0 * floe_area[f] * h[f]
+        stress[f, 0, 0] -= 2.0 * fx * rx / vol
+        stress[f, 1, 1] -= 2.0 * fy * ry / vol
+        sxy = -(fx * ry + rx * fy) / vol
+    stress[f, 0, 1] += sxy
+    stress[f, 1, 0] += sxy
+
+
 @numba.njit(cache=True)
 def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
                        region_f, region_torque, force_x, force_y, torque, stress):
-    """Add the region forces onto both floes, sequentially in region order
-    (bit-identical whatever the thread count of :func:`_region_forces`).
+    """Add the region forces onto both floes, sequentially in region order."""
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        _add_region(pair_i[p], r, 0, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                    region_f, region_torque, force_x, force_y, torque, stress)
+        if pair_j[p] < n_floes:
+            _add_region(pair_j[p], r, 1, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                        region_f, region_torque, force_x, force_y, torque, stress)
 
-    Floe stress (eq. 9) ``σ += (f ⊗ r + r ⊗ f) / (2 V)``, ``V = A h``.
-    """
+
+@numba.njit(cache=True)
+def _regions_by_floe(pair, pair_i, pair_j, n_floes):
+    """The regions acting on each floe, in region order: entries ``start[f]:start[f + 1]``
+    of ``entry`` (``2 r + side``, side 0 for floe i of the region's pair, 1 for floe j)."""
+    start = np.zeros(n_floes + 1, np.int64)
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        start[pair_i[p] + 1] += 1
+        if pair_j[p] < n_floes:
+            start[pair_j[p] + 1] += 1
+    for f in range(n_floes):
+        start[f + 1] += start[f]
+    entry = np.empty(start[n_floes], np.int64)
+    fill = start[:n_floes].copy()
     for r in range(pair.shape[0]):
         p = pair[r]
         i = pair_i[p]
+        entry[fill[i]] = 2 * r
+        fill[i] += 1
         j = pair_j[p]
-        fx = region_f[r, 0]
-        fy = region_f[r, 1]
-        rix = cx[r] - x[i]
-        riy = cy[r] - y[i]
-        force_x[i] += fx
-        force_y[i] += fy
-        torque[i] += region_torque[r, 0]
-        vol = 2.0 * floe_area[i] * h[i]
-        stress[i, 0, 0] += 2.0 * fx * rix / vol
-        stress[i, 1, 1] += 2.0 * fy * riy / vol
-        sxy = (fx * riy + rix * fy) / vol
-        stress[i, 0, 1] += sxy
-        stress[i, 1, 0] += sxy
         if j < n_floes:
-            rjx = cx[r] - (x[j] + shift_x[p])
-            rjy = cy[r] - (y[j] + shift_y[p])
-            force_x[j] -= fx
-            force_y[j] -= fy
-            torque[j] += region_torque[r, 1]
-            vol = 2.0 * floe_area[j] * h[j]
-            stress[j, 0, 0] -= 2.0 * fx * rjx / vol
-            stress[j, 1, 1] -= 2.0 * fy * rjy / vol
-            sxy = -(fx * rjy + rjx * fy) / vol
-            stress[j, 0, 1] += sxy
-            stress[j, 1, 0] += sxy
+            entry[fill[j]] = 2 * r + 1
+            fill[j] += 1
+    return start, entry
+
+
+_FLOE_CHUNK = 256  # floes per parallel chunk of the force accumulation
+
+
+@numba.njit(cache=True, parallel=True)
+def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                              region_f, region_torque, force_x, force_y, torque, stress):
+    """:func:`_accumulate_forces` per floe: each floe adds its regions in region order, so the
+    sums are bit-identical to the sequential loop whatever the thread count."""
+    n_floes = start.shape[0] - 1
+    for c in numba.prange(n_chunks):
+        for f in range(c * _FLOE_CHUNK, min((c + 1) * _FLOE_CHUNK, n_floes)):
+            for k in range(start[f], start[f + 1]):
+                _add_region(f, entry[k] >> 1, entry[k] & 1, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                            region_f, region_torque, force_x, force_y, torque, stress)
+
+
+@numba.njit(cache=True)
+def _contact_keys_kernel(lo, hi, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
+                         periodic_x, periodic_y, width, height, keys):
+    """Rows ``(lo, hi, tag)`` of :meth:`Collision._contact_keys` for regions ``lo:hi`` (regions grouped
+    by pair; each row depends only on its own region and the up to 15 before it)."""
+    for r in range(lo, hi):
+        p = pair[r]
+        ordinal = 0
+        while ordinal < 15 and r - ordinal > 0 and pair[r - ordinal - 1] == p:
+            ordinal += 1
+        i = pair_i[p]
+        j = pair_j[p]
+        id_i = ids[i]
+        image_x = 0
+        image_y = 0
+        if j < n_floes:
+            id_j = ids[j]
+            if periodic_x:
+                image_x = np.int64(np.rint(shift_x[p] / width) - np.rint((x[i] - x[j]) / width))
+            if periodic_y:
+                image_y = np.int64(np.rint(shift_y[p] / height) - np.rint((y[i] - y[j]) / height))
+        else:
+            id_j = -1 - (j - n_floes)
+        sign = 1
+        if j < n_floes and id_j < id_i:
+            keys[r, 0] = id_j
+            keys[r, 1] = id_i
+            sign = -1
+        else:
+            keys[r, 0] = id_i
+            keys[r, 1] = id_j
+        keys[r, 2] = ((sign * image_x + 512) * 1024 + sign * image_y + 512) * 16 + ordinal
+
+
+@numba.njit(cache=True, parallel=True)
+def _contact_keys_chunks(n_chunks, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
+                         periodic_x, periodic_y, width, height, keys):
+    for c in numba.prange(n_chunks):
+        _contact_keys_kernel(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, pair.shape[0]), pair, pair_i, pair_j,
+                             shift_x, shift_y, n_floes, ids, x, y, periodic_x, periodic_y, width, height, keys)
+
+
+@numba.njit(cache=True)
+def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
+    """Per pair: do the circles ``r`` of i and of j's image overlap (the broad phase's exact test)."""
+    out = np.empty(pair_i.shape[0], dtype=np.bool_)
+    for k in range(pair_i.shape[0]):
+        a = pair_i[k]
+        b = pair_j[k]
+        dx = x[b] + shift_x[k] - x[a]
+        dy = y[b] + shift_y[k] - y[a]
+        rr = r[a] + r[b]
+        out[k] = dx * dx + dy * dy < rr * rr
+    return out
+
+
+@numba.njit(cache=True)
+def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area, mass,
+                           E, safety):
+    """Smallest ``safety / sqrt(K chord (1/m_i + 1/m_j))`` over the floe pairs not ``skip``ped that
+    close (centre-line approach speed plus the rim speeds of spin > 0), ``chord = 2 min(r_max)``;
+    inf if none (see :meth:`Collision._approach_bound`)."""
+    bound = np.inf
+    for k in range(pair_i.shape[0]):
+        if skip[k]:
+            continue
+        i = pair_i[k]
+        j = pair_j[k]
+        dx = x[j] + shift_x[k] - x[i]
+        dy = y[j] + shift_y[k] - y[i]
+        dist = max(math.hypot(dx, dy), 1e-300)
+        closing = -((u[j] - u[i]) * dx + (v[j] - v[i]) * dy) / dist \
+            + abs(omega[i]) * rmax[i] + abs(omega[j]) * rmax[j]
+        if not closing > 0:
+            continue
+        hi = h[i]
+        hj = h[j]
+        K = E * hi * hj / (hi * math.sqrt(area[j]) + hj * math.sqrt(area[i]))
+        chord = 2 * min(rmax[i], rmax[j])
+        inv_mass = 1 / mass[i] + 1 / mass[j]
+        b = safety / math.sqrt(K * chord * inv_mass)
+        if b < bound:
+            bound = b
+    return bound
+
+
+@numba.njit(cache=True)
+def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, pair_gx, pair_gy, pair_area,
+                      bad, deep):
+    """Mark regions larger than ``fraction`` of the smaller floe (``bad``) and pairs whose
+    total overlap exceeds their squared chord ``|g|²`` (``deep``); True if any is marked."""
+    found = False
+    for r in range(pair.shape[0]):
+        p = pair[r]
+        smaller = floe_area[pair_i[p]]
+        if pair_j[p] < n_floes:
+            smaller = min(smaller, floe_area[pair_j[p]])
+        bad[r] = area[r] > fraction * smaller
+        found |= bad[r]
+    for p in range(pair_area.shape[0]):
+        deep[p] = pair_area[p] > 0 and pair_area[p] > pair_gx[p] * pair_gx[p] + pair_gy[p] * pair_gy[p]
+        found |= deep[p]
+    return found
+
+
+@numba.njit(cache=True)
+def _touching_pairs(pair, n_pairs):
+    """Mask of the pairs that have at least one overlap region."""
+    touching = np.zeros(n_pairs, dtype=np.bool_)
+    for r in range(pair.shape[0]):
+        touching[pair[r]] = True
+    return touching
 
 
 class Collision(Plugin):
@@ -300,6 +493,7 @@ class Collision(Plugin):
         self._deep_log = RateLimitedLog(log)
         self.contacts = None
         self._cached_contacts = None
+        self._no_obstacles = None
         self.min_contact_dt = math.inf
 
     @floesim.hookimpl
@@ -348,6 +542,14 @@ class Collision(Plugin):
         (``r``: bounding radii to use, default ``state.rmax``)."""
         d = self.domain
         slabs, vel = self._walls()
+        n_coast = len(self.coast_offsets) - 1
+        if not slabs and not n_coast:
+            # No obstacles (a periodic or open domain without coast): the same empty answer every step.
+            if self._no_obstacles is None:
+                empty = np.zeros(0, dtype=np.int64)
+                self._no_obstacles = (empty, empty, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+                                      np.zeros(1, np.int64), np.zeros((0, 2)), np.zeros(0, dtype=bool))
+            return self._no_obstacles
         x, y = state.x, state.y
         r = state.rmax if r is None else r
         fi, oj, sx, sy = [], [], [], []
@@ -363,7 +565,6 @@ class Collision(Plugin):
             oy.append(np.array([b, b, e, e]))
             counts.append(4)
         n_slabs = len(slabs)
-        n_coast = len(self.coast_offsets) - 1
         cvel = np.zeros((n_coast, 2))
         if n_coast:
             f, o, csx, csy = candidate_obstacle_pairs(
@@ -388,30 +589,54 @@ class Collision(Plugin):
                 offsets, velocities, convex)
 
     # --------------------------------------------------------------- forces
-    def _find_contacts(self, state):
-        """Overlap regions of all floe–floe (ghosts included) and floe–obstacle candidate pairs."""
+    def _find_contacts(self, state, grow=None):
+        """Overlap regions of all floe–floe (ghosts included) and floe–obstacle candidate pairs.
+
+        ``grow`` (m per floe, or None): the broad phase runs with the bounding
+        circles grown by it, and the floe pairs whose grown circles overlap but
+        whose bounding circles do not are returned too, as ``(i, j, shift_x,
+        shift_y)`` (for the approach bound; one broad phase serves both).  The
+        contact pairs are the same either way; only their order may differ."""
         n = state.n
         d = self.domain
         px, py = state.world_vertices()
         shapes = self._shapes
         shapes.update(state.vx, state.vy, state.offsets, state.shape_key, state.rmax)
-        pi, pj, sx, sy = candidate_pairs(state.x, state.y, state.rmax, domain=(d.x0, d.x1, d.y0, d.y1),
+        r = state.rmax if grow is None else state.rmax + grow
+        pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
                                          periodic_x=d.periodic_x, periodic_y=d.periodic_y, cell_size=shapes.cell_size)
+        approaching = None
+        if grow is not None:
+            within = _circles_overlap(state.x, state.y, state.rmax, pi, pj, sx, sy)
+            if within.all():
+                approaching = (pi[:0], pj[:0], sx[:0], sy[:0])
+            else:
+                beyond = ~within
+                approaching = (pi[beyond], pj[beyond], sx[beyond], sy[beyond])
+                pi, pj, sx, sy = pi[within], pj[within], sx[within], sy[within]
         fi, oj, osx, osy, ox, oy, ooff, ovel, oconvex = self._obstacle_pairs(state, n)
         # One polygon list: floes, then obstacles (walls, coasts).
         all_x = np.concatenate((px, ox)) if ox.size else px
         all_y = np.concatenate((py, oy)) if oy.size else py
         offsets = np.concatenate((state.offsets, state.offsets[-1] + ooff[1:])) if ooff.size > 1 else state.offsets
-        pairs = (np.concatenate((pi, fi)), np.concatenate((pj, oj)), np.concatenate((sx, osx)),
-                 np.concatenate((sy, osy)))
-        convex = np.concatenate((shapes.is_convex, oconvex[:len(offsets) - 1 - n]))
+        if fi.size:
+            pairs = (np.concatenate((pi, fi)), np.concatenate((pj, oj)), np.concatenate((sx, osx)),
+                     np.concatenate((sy, osy)))
+        else:
+            pairs = (pi, pj, sx, sy)
+        convex = np.concatenate((shapes.is_convex, oconvex[:len(offsets) - 1 - n])) if len(offsets) - 1 > n \
+            else shapes.is_convex
         regions = overlap_regions(all_x, all_y, offsets, *pairs, is_convex=convex, decomposition=shapes.decomposition,
                                   min_area=self.params.min_overlap_area)
-        return regions, pairs, ovel
+        return regions, pairs, ovel, approaching
 
-    def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x, force_y, torque, stress):
+    def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x=None, force_y=None, torque=None,
+                stress=None, bound_only=False):
         """Run the contact kernels; return per-region (force, normal, stable dt) and per-pair
-        (area gradient x, y; total area)."""
+        (area gradient x, y; total area).
+
+        ``bound_only``: only the stable step of each region (``tangential`` and the
+        accumulators are not used; forces and normals are left zero)."""
         nreg = regions.n_regions
         n_pairs = pairs[0].shape[0]
         pair_gx, pair_gy, pair_area = np.empty(n_pairs), np.empty(n_pairs), np.empty(n_pairs)
@@ -419,17 +644,31 @@ class Collision(Plugin):
         region_n = np.zeros((nreg, 2))
         region_dt = np.full(nreg, np.inf)
         region_torque = np.zeros((nreg, 2))
+        if tangential is None:
+            tangential = np.zeros(nreg)
         _pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
                       regions.area, pair_gx, pair_gy, pair_area)
-        _region_forces(regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy,
-                       *pairs, state.n,
-                       state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
-                       state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
-                       self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
-                       tangential, self.params.stable_dt_safety,
-                       region_f, region_n, region_dt, region_torque)
-        _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h,
-                           state.area, region_f, region_torque, force_x, force_y, torque, stress)
+        args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
+                state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
+                state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
+                self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
+                tangential, self.params.stable_dt_safety, bound_only,
+                region_f, region_n, region_dt, region_torque)
+        n_chunks = parallel_chunks(nreg, _REGION_CHUNK)
+        if n_chunks:
+            _region_forces_chunks(n_chunks, *args)
+        else:
+            _region_forces(0, nreg, *args)
+        if not bound_only:
+            n_chunks = parallel_chunks(state.n, _FLOE_CHUNK) if nreg >= 2 * _REGION_CHUNK else 0
+            if n_chunks:
+                start, entry = _regions_by_floe(regions.pair, pairs[0], pairs[1], state.n)
+                _accumulate_forces_chunks(n_chunks, start, entry, regions.pair, regions.cx, regions.cy, pairs[2],
+                                          pairs[3], state.x, state.y, state.h, state.area, region_f, region_torque,
+                                          force_x, force_y, torque, stress)
+            else:
+                _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y,
+                                   state.h, state.area, region_f, region_torque, force_x, force_y, torque, stress)
         return region_f, region_n, region_dt, (pair_gx, pair_gy, pair_area)
 
     @floesim.hookimpl
@@ -439,7 +678,7 @@ class Collision(Plugin):
         if state.n == 0:
             self.contacts = None
             return
-        regions, pairs, ovel = self._contacts_for(state)
+        regions, pairs, ovel, _ = self._contacts_for(state)
         self._cached_contacts = None
         pair_i, pair_j = pairs[0], pairs[1]
         tangential = self._spring_history(state, regions, *pairs)
@@ -471,31 +710,16 @@ class Collision(Plugin):
         0 unless floes are comparable in size with the domain.  Ids are not
         packed into one integer, so no two contacts alias whatever the ids.
         """
-        p = regions.pair
-        n = state.n
-        i = pair_i[p]
-        j = pair_j[p]
-        floe_j = j < n
-        jj = np.where(floe_j, j, 0)
-        id_i = state.id[i]
-        id_j = np.where(floe_j, state.id[jj], -1 - (j - n))
         d = self.domain
-        image = []
-        for shift, pos, periodic, length in ((shift_x, state.x, d.periodic_x, d.width),
-                                             (shift_y, state.y, d.periodic_y, d.height)):
-            if periodic:
-                k = np.rint(shift[p] / length) - np.rint((pos[i] - pos[jj]) / length)
-                image.append(np.where(floe_j, k, 0).astype(np.int64))
-            else:
-                image.append(np.zeros(p.size, dtype=np.int64))
-        swap = floe_j & (id_j < id_i)
-        lo = np.where(swap, id_j, id_i)
-        hi = np.where(swap, id_i, id_j)
-        sign = np.where(swap, -1, 1)
-        first = np.r_[True, p[1:] != p[:-1]] if p.size else np.zeros(0, dtype=bool)
-        ordinal = np.arange(p.size) - np.maximum.accumulate(np.where(first, np.arange(p.size), 0))
-        tag = ((sign * image[0] + 512) * 1024 + sign * image[1] + 512) * 16 + np.minimum(ordinal, 15)
-        return np.stack([lo, hi, tag], axis=1)
+        keys = np.empty((regions.n_regions, 3), dtype=np.int64)
+        args = (regions.pair, pair_i, pair_j, shift_x, shift_y, state.n, state.id, state.x, state.y,
+                d.periodic_x, d.periodic_y, float(d.width), float(d.height), keys)
+        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK)
+        if n_chunks:
+            _contact_keys_chunks(n_chunks, *args)
+        else:
+            _contact_keys_kernel(0, regions.n_regions, *args)
+        return keys
 
     def _spring_history(self, state, regions, pair_i, pair_j, shift_x, shift_y):
         """Previous tangential displacement of each region's contact (0 for a new contact)."""
@@ -525,14 +749,16 @@ class Collision(Plugin):
         """
         if regions.n_regions == 0:
             return
+        gx, gy, pair_area = pair_grad
+        bad = np.empty(regions.n_regions, dtype=np.bool_)
+        deep = np.empty(pair_area.size, dtype=np.bool_)
+        if not _suspect_contacts(regions.pair, regions.area, pair_i, pair_j, n, state.area,
+                                 self.params.pathological_fraction, gx, gy, pair_area, bad, deep):
+            return  # the usual case: nothing to count or name
         i = pair_i[regions.pair]
         j = pair_j[regions.pair]
         floe_j = j < n
-        smaller = np.where(floe_j, np.minimum(state.area[i], state.area[np.where(floe_j, j, 0)]), state.area[i])
-        bad = regions.area > self.params.pathological_fraction * smaller
-        gx, gy, pair_area = pair_grad
-        chord2 = gx * gx + gy * gy
-        deep_pairs = np.flatnonzero((pair_area > 0) & (pair_area > chord2))
+        deep_pairs = np.flatnonzero(deep)
         if deep_pairs.size:
             self.deep_count += int(deep_pairs.size)
             ids = sorted(set(state.id[pair_i[deep_pairs]].tolist())
@@ -578,16 +804,22 @@ class Collision(Plugin):
         """
         if state.n == 0:
             return None
-        found = self._contacts_for(state)
-        regions, pairs, ovel = found
-        bound = self._approach_bound(state, regions, pairs)
+        grow = self._approach_growth(state)
+        regions, pairs, ovel, approaching = self._contacts_for(state, grow)
+        bound = self._approach_bound(state, regions, pairs, approaching, grow)
         if regions.n_regions == 0:
             return None if bound == math.inf else bound
-        scratch = [np.zeros(state.n) for _ in range(3)] + [np.zeros((state.n, 2, 2))]
-        _, _, region_dt, _ = self._forces(state, 0.0, regions, pairs, ovel, np.zeros(regions.n_regions), *scratch)
+        region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
         return min(float(region_dt.min()), bound)
 
-    def _approach_bound(self, state, regions, pairs):
+    def _approach_growth(self, state):
+        """Largest rim displacement ``(|U| + |ω| r_max) clock.dt`` of each floe within the next step (m)."""
+        grow = (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) * self.clock.dt
+        # A non-finite velocity is the instability guard's to report, after this step.
+        grow[~np.isfinite(grow)] = 0.0
+        return grow
+
+    def _approach_bound(self, state, regions, pairs, approaching, grow):
         """Bound for contacts that may form within the next step ``clock.dt``.
 
         Pairs not in contact now that close (centre-line approach plus spin
@@ -599,66 +831,49 @@ class Collision(Plugin):
         lever arm would only be a guess; most contacts form edge-on), once
         the contact exists its own bound takes over.  Walls likewise (coasts:
         only once touching).
+
+        The candidates come from the contacts' own broad phase, run with the
+        grown circles (:meth:`_find_contacts`): ``approaching`` holds the pairs
+        whose grown circles overlap but whose bounding circles do not; the
+        candidate pairs without an overlap region are the rest.
         """
-        dt = self.clock.dt
-        grow = (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) * dt
-        # A non-finite velocity is the instability guard's to report, after this step.
-        grow[~np.isfinite(grow)] = 0.0
-        r = state.rmax + grow
-        d = self.domain
-        pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
-                                         periodic_x=d.periodic_x, periodic_y=d.periodic_y)
-        if pi.size:
-            touching = np.unique(regions.pair)
-            near = np.stack([pi, pj, np.rint(sx).astype(np.int64), np.rint(sy).astype(np.int64)], axis=1)
-            now = np.stack([pairs[0][touching], pairs[1][touching], np.rint(pairs[2][touching]).astype(np.int64),
-                            np.rint(pairs[3][touching]).astype(np.int64)], axis=1)
-            # Only pairs that close: centre-line approach speed plus rim speeds of spin.
-            dx = state.x[pj] + sx - state.x[pi]
-            dy = state.y[pj] + sy - state.y[pi]
-            dist = np.maximum(np.hypot(dx, dy), 1e-300)
-            closing = -((state.u[pj] - state.u[pi]) * dx + (state.v[pj] - state.v[pi]) * dy) / dist \
-                + np.abs(state.omega[pi]) * state.rmax[pi] + np.abs(state.omega[pj]) * state.rmax[pj]
-            keep = closing > 0
-            if now.shape[0]:
-                keep[match_rows(near, now)[0]] = False
-            pi, pj = pi[keep], pj[keep]
+        n = state.n
+        touching = _touching_pairs(regions.pair, pairs[0].size)
         E, safety = self.params.E, self.params.stable_dt_safety
-        bound = math.inf
-        if pi.size:
-            hi, hj = state.h[pi], state.h[pj]
-            K = E * hi * hj / (hi * np.sqrt(state.area[pj]) + hj * np.sqrt(state.area[pi]))
-            chord = 2 * np.minimum(state.rmax[pi], state.rmax[pj])
-            inv_mass = 1 / state.mass[pi] + 1 / state.mass[pj]
-            bound = float((safety / np.sqrt(K * chord * inv_mass)).min())
+        args = (state.x, state.y, state.u, state.v, state.omega, state.rmax, state.h, state.area, state.mass,
+                E, safety)
+        floe_pairs = np.flatnonzero(pairs[1] < n) if pairs[1].size and pairs[1][-1] >= n else slice(None)
+        bound = min(_approach_bound_kernel(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
+                    _approach_bound_kernel(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
+        r = state.rmax + grow
         n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
         walls = fi[oj - n < len(self._walls()[0])]
         if walls.size:
-            touching = pairs[0][regions.pair][pairs[1][regions.pair] >= n]
-            walls = np.setdiff1d(walls, touching)
+            walls = np.setdiff1d(walls, pairs[0][touching & (pairs[1] >= n)])
         if walls.size:
             K = E * state.h[walls] / np.sqrt(state.area[walls])
             inv_mass = 1 / state.mass[walls]
             bound = min(bound, float((safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)).min()))
         return bound
 
-    def _fingerprint(self, state):
-        return (state.n, state.topology_version, state.x.copy(), state.y.copy(), state.alpha.copy(),
-                state.shape_key.copy(), self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
+    def _fingerprint(self, state, grow):
+        return (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1,
+                state.x.copy(), state.y.copy(), state.alpha.copy(), state.shape_key.copy(), grow)
 
-    def _contacts_for(self, state):
-        """Contacts of the current state, reusing those found by :meth:`floesim_stable_dt` if unchanged."""
+    def _contacts_for(self, state, grow=None):
+        """Contacts of the current state, reusing those :meth:`floesim_stable_dt` found if the floes
+        have not moved since (with ``grow``: also the approaching pairs, see :meth:`_find_contacts`)."""
         cached = self._cached_contacts
-        if cached is not None:
+        if cached is not None and len(cached[0]) == 11:  # (a checkpoint of an older layout: recompute)
             fp = cached[0]
             now = (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
-            if (fp[0], fp[1], *fp[6:]) == now and np.array_equal(fp[2], state.x) and \
-                    np.array_equal(fp[3], state.y) and np.array_equal(fp[4], state.alpha) and \
-                    np.array_equal(fp[5], state.shape_key):
+            if fp[:6] == now and np.array_equal(fp[6], state.x) and np.array_equal(fp[7], state.y) and \
+                    np.array_equal(fp[8], state.alpha) and np.array_equal(fp[9], state.shape_key) and \
+                    (grow is None or (fp[10] is not None and np.array_equal(fp[10], grow))):
                 return cached[1]
-        found = self._find_contacts(state)
-        self._cached_contacts = (self._fingerprint(state), found)
+        found = self._find_contacts(state, grow)
+        self._cached_contacts = (self._fingerprint(state, grow), found)
         return found
 
     @floesim.hookimpl
@@ -697,21 +912,6 @@ class Collision(Plugin):
                                         deep_contacts=self.deep_count,
                                         unstable_dt_steps=self.unstable_dt_steps,
                                         contact_force_steps=self.force_steps)
-
-
-def match_rows(new, old):
-    """Indices ``(a, b)`` with ``new[a] == old[b]`` row-wise (rows unique in each; int64 (n, k) arrays).
-
-    One lexsort of both tables; equal rows end up adjacent.
-    """
-    both = np.concatenate((old, new))
-    source = np.r_[np.zeros(old.shape[0], dtype=np.int64), np.ones(new.shape[0], dtype=np.int64)]
-    index = np.r_[np.arange(old.shape[0]), np.arange(new.shape[0])]
-    order = np.lexsort((source,) + tuple(both[:, c] for c in range(both.shape[1] - 1, -1, -1)))
-    s = both[order]
-    same = np.all(s[1:] == s[:-1], axis=1) & (source[order][1:] == 1) & (source[order][:-1] == 0)
-    k = np.flatnonzero(same)
-    return index[order][k + 1], index[order][k]
 
 
 class RateLimitedLog:

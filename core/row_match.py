@@ -1,0 +1,108 @@
+"""Exact matching of the rows of two int64 tables (a hash join in O(n)).
+
+:func:`match_rows` finds the rows two tables share, comparing every column
+exactly: keys are never packed into one integer or hashed without a full
+comparison, so distinct rows never alias, whatever their values.  Used for
+contact keys (spring history carried from step to step) and for pair lists
+(which candidate pairs are already touching).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .parallel import parallel_chunks
+
+_EMPTY = -1
+
+
+@numba.njit(cache=True, inline="always")
+def _mix(h, value):
+    """Fold one int64 ``value`` into the running 64-bit hash ``h`` (splitmix64 finalizer)."""
+    z = h ^ (numba.uint64(value) + numba.uint64(0x9E3779B97F4A7C15))
+    z = (z ^ (z >> numba.uint64(30))) * numba.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> numba.uint64(27))) * numba.uint64(0x94D049BB133111EB)
+    return z ^ (z >> numba.uint64(31))
+
+
+@numba.njit(cache=True)
+def _row_hash(table, row):
+    h = numba.uint64(0)
+    for c in range(table.shape[1]):
+        h = _mix(h, table[row, c])
+    return h
+
+
+@numba.njit(cache=True)
+def _rows_equal(a, ra, b, rb):
+    for c in range(a.shape[1]):
+        if a[ra, c] != b[rb, c]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _build_table(old):
+    """Open-addressing table of the rows of ``old`` (linear probing, load <= 1/2): row index per slot."""
+    n_old = old.shape[0]
+    size = 2
+    while size < 2 * n_old:
+        size *= 2
+    mask = numba.uint64(size - 1)
+    slots = np.full(size, _EMPTY, np.int64)
+    for b in range(n_old):
+        s = np.int64(_row_hash(old, b) & mask)
+        while slots[s] != _EMPTY:
+            s = (s + 1) & (size - 1)
+        slots[s] = b
+    return slots
+
+
+@numba.njit(cache=True)
+def _probe(lo, hi, new, old, slots, hit):
+    """``hit[a]``: the row of ``old`` equal to ``new[a]``, or -1, for ``a`` in ``lo:hi``."""
+    mask = numba.uint64(slots.shape[0] - 1)
+    for a in range(lo, hi):
+        hit[a] = -1
+        s = np.int64(_row_hash(new, a) & mask)
+        while slots[s] != _EMPTY:
+            b = slots[s]
+            if _rows_equal(new, a, old, b):
+                hit[a] = b
+                break
+            s = (s + 1) & (slots.shape[0] - 1)
+
+
+_CHUNK = 2048  # rows of ``new`` per parallel chunk (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True)
+def _probe_chunks(n_chunks, new, old, slots, hit):
+    for c in numba.prange(n_chunks):
+        _probe(c * _CHUNK, min((c + 1) * _CHUNK, new.shape[0]), new, old, slots, hit)
+
+
+def match_rows(new, old):
+    """Indices ``(a, b)`` with ``new[a] == old[b]`` row-wise, ``a`` ascending.
+
+    ``new``, ``old``: int64 ``(n, k)`` tables with the same ``k``, rows unique
+    within ``old`` (a row of ``new`` is matched to one row of ``old``).  Every
+    column is compared exactly; the hash only chooses where to look.
+    """
+    new = np.ascontiguousarray(new, dtype=np.int64)
+    old = np.ascontiguousarray(old, dtype=np.int64)
+    if new.ndim != 2 or old.ndim != 2 or new.shape[1] != old.shape[1]:
+        raise ValueError(f"match_rows: tables of shape {new.shape} and {old.shape} do not have the same columns")
+    if new.shape[0] == 0 or old.shape[0] == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty.copy()
+    slots = _build_table(old)
+    hit = np.empty(new.shape[0], dtype=np.int64)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK)
+    if n_chunks:
+        _probe_chunks(n_chunks, new, old, slots, hit)
+    else:
+        _probe(0, new.shape[0], new, old, slots, hit)
+    a = np.flatnonzero(hit >= 0)
+    return a, hit[a]
