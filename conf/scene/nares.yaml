@@ -19,11 +19,12 @@
 # 60 Voronoi cells (~330 km2, ~18 km): dozens of floes, as in the paper's Figure 11a.
 defaults:
   - override /atmos: uniform
+  - override /integrator: verlet
   - override /fracture: default
   - override /small_floes: default
 run:
   dt: 10.0                  # Table 2; process intervals count these steps
-  substeps: 4               # forces at 2.5 s: the contact-stable bound fell to 3.9 s once fracture made 2 km2 pieces (5 s went unstable at step 3908)
+  substeps: auto            # the contact-stable bound falls to ~2.3 s as fracture makes 2 km2 pieces; a fixed 4 exceeded it on 38 % of steps
   steps: 86400              # 10 days
 output:
   every: 360                # hourly

@@ -14,8 +14,10 @@
 defaults:
   - override /ocean: jet
   - override /atmos: none
+  - override /integrator: verlet
 run:
-  dt: 20.0
+  dt: 20.0          # Subzero.jl's step, the largest taken
+  substeps: auto    # at a fixed 20 s the contact bound was exceeded on 16 % (50 floes) / 35 % (1000) of steps
   steps: 2000
 output:
   every: 50
