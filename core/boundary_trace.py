@@ -7,7 +7,10 @@ both rings; each unvisited entry starts a region ring: follow a to the next
 crossing, then b to the next, ... back to the start (the intersection of two
 simple polygons has no holes, so every traced ring is one region).  Both
 legs are the same walk (:func:`_walk_leg`) with the roles of the rings
-swapped.  The visited crossings are the region's crossing points; area,
+swapped.  Only edges reaching into the other ring's bounding box are
+tested against each other (the same crossings in the same order: results
+are unchanged), so a pair costs what the edges near the contact cost, not
+``ni x nj``.  The visited crossings are the region's crossing points; area,
 moments and normal sums are accumulated along the way.  No crossing: one
 ring inside the other (point-in-polygon) or disjoint.
 
@@ -69,7 +72,23 @@ def _point_in_ring(x, y, rx, ry, n):
 
 
 @numba.njit(cache=True)
-def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc, cpx, cpy):
+def _ring_box(x, y, n, pad):
+    """Bounding box ``(x0, y0, x1, y1)`` of the first ``n`` points, grown by ``pad``."""
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for t in range(n):
+        x0 = min(x0, x[t])
+        y0 = min(y0, y[t])
+        x1 = max(x1, x[t])
+        y1 = max(y1, y[t])
+    return x0 - pad, y0 - pad, x1 + pad, y1 + pad
+
+
+@numba.njit(cache=True)
+def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc,
+                  cpx, cpy):
     """Overlap regions of rings a (ni) and b (nj) by tracing their boundaries.
 
     For generic configurations only: returns -1 as soon as anything is
@@ -80,9 +99,19 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, ix_f, ix_i, ordA, ordB, 
     number of regions R: ``rg[r] = (2 area, 6 Sx, 6 Sy, L1 perimeter, enx,
     eny, ejx, ejy, ., ., ox, oy)`` (moments about the ring origin (ox, oy))
     and crossing points ``cpx, cpy[rc[r, 0]:rc[r, 1]]``.
+
+    Only edges that reach into the other ring's bounding box (grown by
+    ``tol_len``) are tested against each other (``near_b``: scratch for the
+    indices of b's), in ring order: the same crossings, found in the same
+    order, as testing all ``ni x nj`` edge pairs, at a cost that grows with the
+    edges near the contact rather than with the rings' sizes (a welded floe of
+    hundreds of vertices touching a small one).
     """
     cap = ix_f.shape[0]
     rcap = rg.shape[0]
+    ba_x0, ba_y0, ba_x1, ba_y1 = _ring_box(ax, ay, ni, tol_len)
+    bb_x0, bb_y0, bb_x1, bb_y1 = _ring_box(bx, by, nj, tol_len)
+    n_near = 0
     for e in range(nj):
         e1 = e + 1
         if e1 == nj:
@@ -91,6 +120,9 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, ix_f, ix_i, ordA, ordB, 
         ebb[e, 1] = min(by[e], by[e1]) - tol_len
         ebb[e, 2] = max(bx[e], bx[e1]) + tol_len
         ebb[e, 3] = max(by[e], by[e1]) + tol_len
+        if not (ebb[e, 0] > ba_x1 or ebb[e, 2] < ba_x0 or ebb[e, 1] > ba_y1 or ebb[e, 3] < ba_y0):
+            near_b[n_near] = e
+            n_near += 1
     eps = _GH_EPS_T
     k = 0
     for a in range(ni):
@@ -105,8 +137,12 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, ix_f, ix_i, ordA, ordB, 
         xa1 = max(x0, ax[a1])
         ya0 = min(y0, ay[a1])
         ya1 = max(y0, ay[a1])
+        # Every edge box of b lies in b's grown box: an edge of a outside it meets none.
+        if xa0 > bb_x1 or xa1 < bb_x0 or ya0 > bb_y1 or ya1 < bb_y0:
+            continue
         rl = abs(rx) + abs(ry)
-        for b in range(nj):
+        for q in range(n_near):
+            b = near_b[q]
             if ebb[b, 0] > xa1 or ebb[b, 2] < xa0 or ebb[b, 1] > ya1 or ebb[b, 3] < ya0:
                 continue
             b1 = b + 1

@@ -195,6 +195,7 @@ def _overlap_kernel(
     gbx = np.empty(maxv)
     gby = np.empty(maxv)
     ebb = np.empty((maxv, 4))
+    near_b = np.empty(maxv, dtype=np.int64)
     tscr = trace_scratch(64)
     pscr = piece_scratch(256, 32)
 
@@ -258,7 +259,7 @@ def _overlap_kernel(
                 gby[t] = py[sj + t] + sy - oy
             while True:
                 ix_f, ix_i, ord_a, ord_b, pos_a, pos_b, vis, rg, rc, gcx, gcy = tscr
-                nring = trace_regions(gax, gay, ni, gbx, gby, nj, tol_adj, ebb, ix_f, ix_i, ord_a, ord_b,
+                nring = trace_regions(gax, gay, ni, gbx, gby, nj, tol_adj, ebb, near_b, ix_f, ix_i, ord_a, ord_b,
                                       pos_a, pos_b, vis, rg, rc, gcx, gcy)
                 if nring != -2:
                     break

@@ -289,6 +289,27 @@ def test_concave_pairs_vs_shapely(seed, scale, far, method):
 
 
 @HYP
+@given(seed=seeds, scale=scales, method=st.sampled_from(["auto", "pieces"]))
+def test_large_concave_floe_against_small_neighbours_vs_shapely(seed, scale, method):
+    """A welded-like floe (a 120-400 vertex star) touched along its boundary by small floes:
+    the tracer tests only the edges near each contact (box culling), the same regions."""
+    rng = np.random.default_rng(seed)
+    big = rigid(rng, random_star(rng, 120, 400, rmin=0.6), 10 * scale, np.zeros(2))
+    polys = [big]
+    for _ in range(PAIRS_PER_EXAMPLE):
+        ang = rng.uniform(0, 2 * np.pi)
+        at = rng.uniform(7.0, 10.5) * scale * np.array([np.cos(ang), np.sin(ang)])
+        polys.append(rigid(rng, (random_star, random_convex, random_comb)[rng.integers(3)](rng), scale, at))
+    px, py, off = pack(polys)
+    pj = np.arange(1, PAIRS_PER_EXAMPLE + 1, dtype=np.int64)
+    pi = np.zeros_like(pj)
+    # both orders: the large ring as ring a and as ring b of the tracer
+    pi, pj = np.concatenate((pi, pj)), np.concatenate((pj, pi))
+    _, n_regions = compare_with_shapely(px, py, off, pi, pj, 0.0, 0.0, scale, 1e-10 * scale**2, method=method)
+    assert n_regions >= PAIRS_PER_EXAMPLE // 2  # most small floes overlap the large one
+
+
+@HYP
 @given(seed=seeds, scale=scales)
 def test_mixed_pairs_vs_shapely(seed, scale):
     rng = np.random.default_rng(seed)
