@@ -116,9 +116,8 @@ class RidgingRafting(PairProcess):
         """Move the overlap of each ``loser`` with ``winner`` (translated by ``dx, dy``; ``overlap``
         the overlap areas, m²) onto the winner."""
         rho = state.ice_density
-        polys = floe_polygons(state)
-        win_poly = translated(polys[winner], dx, dy)
-        rest = checked_overlay(shapely.difference, polys[loser], win_poly, state.area[loser] - overlap)
+        win_poly = translated(floe_polygons(state, winner), dx, dy)
+        rest = checked_overlay(shapely.difference, floe_polygons(state, loser), win_poly, state.area[loser] - overlap)
         parts, event = shapely.get_parts(rest, return_index=True)
         poly_part = (shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)
         parts, event = parts[poly_part], event[poly_part]

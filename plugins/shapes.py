@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from floesim.geometry import polygon_properties
+from floesim.geometry import polygon_properties, to_world
 from floesim.overlap import _shapely_polygons
 
 # Overlay precision (m) of the fallback.  GEOS 3.14.1's floating overlay returns grossly
@@ -22,12 +22,24 @@ from floesim.overlap import _shapely_polygons
 GRID_SIZE = 1e-9
 
 
-def floe_polygons(state):
-    """All floes as an array of shapely polygons in the world frame (vectorized)."""
-    if state.n == 0:
+def floe_polygons(state, rows=None):
+    """Floes (all, or those at ``rows``, in that order) as an array of shapely polygons in the
+    world frame (vectorized).  With ``rows`` only their vertices are moved to the world frame
+    and converted: an interval process acting on a few floes pays for those alone."""
+    if rows is None:
+        if state.n == 0:
+            return np.zeros(0, dtype=object)
+        px, py = state.world_vertices()
+        return _shapely_polygons(px, py, state.offsets)
+    rows = np.asarray(rows, dtype=np.int64)
+    if rows.size == 0:
         return np.zeros(0, dtype=object)
-    px, py = state.world_vertices()
-    return _shapely_polygons(px, py, state.offsets)
+    counts = np.diff(state.offsets)[rows]
+    offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    vertex = np.repeat(state.offsets[rows] - offsets[:-1], counts) + np.arange(offsets[-1])
+    px, py = np.empty(offsets[-1]), np.empty(offsets[-1])
+    to_world(state.vx[vertex], state.vy[vertex], offsets, state.x[rows], state.y[rows], state.alpha[rows], px, py)
+    return _shapely_polygons(px, py, offsets)
 
 
 def translated(polygons, dx, dy):

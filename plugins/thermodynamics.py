@@ -130,7 +130,7 @@ class SemtnerThermodynamics(Plugin):
         gone = np.zeros(state.n, dtype=bool)
         if rows.size == 0:
             return gone
-        polys = floe_polygons(state)[rows]
+        polys = floe_polygons(state, rows)
         shrunk = shapely.buffer(polys, -retreat, join_style="mitre")
         parts, index = shapely.get_parts(shrunk, return_index=True)
         keep = shapely.area(parts) > 0

@@ -116,9 +116,9 @@ class Welding(PairProcess):
     def weld(self, state, i, j, shift_x, shift_y, overlap, time):
         """Weld floe rows ``i`` with rows ``j`` (translated by the shifts; ``overlap`` their
         overlap areas, m²); each row at most once."""
-        polys = floe_polygons(state)
-        pj_shifted = translated(polys[j], shift_x, shift_y)
-        union = checked_overlay(shapely.union, polys[i], pj_shifted, state.area[i] + state.area[j] - overlap)
+        pj_shifted = translated(floe_polygons(state, j), shift_x, shift_y)
+        union = checked_overlay(shapely.union, floe_polygons(state, i), pj_shifted,
+                                state.area[i] + state.area[j] - overlap)
         single = (shapely.get_type_id(union) == 3) & (shapely.get_num_interior_rings(union) == 0)
         self.refused_holes += int(((shapely.get_type_id(union) == 3) & ~single).sum())
         i, j, union = i[single], j[single], union[single]
