@@ -7,7 +7,8 @@ settled for a few steps.
 
 1. Per-call cost of each process at N = 1 000 and 10 000 floes: the
    process's ``floesim_process`` on a fresh copy of the settled state
-   (processes mutate it), median of ``--repeats`` calls; beside it one
+   (processes mutate it), median of ``--repeats`` calls, process CPU time
+   (``time.process_time``); beside it one
    contact evaluation (``collision.floesim_add_forces``) for scale.  Welding
    and ridging are timed as they run in a step (collision has computed the
    step's contacts; the process copies them in the force phase and acts on
@@ -22,12 +23,28 @@ settled for a few steps.
    a second variant adds Table 3's simplification every 20, fracture (75),
    corner grinding (10) and 2 km² minimum area; packing is never due in a
    short run, so its per-call cost / 5 500 is added as its amortized share)
-   against the same scene with contacts alone, all at ``run.dt`` 1 s.  The runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``) so
-   that load changes hit both; the ratio is taken per chunk, in process CPU
-   time and in wall time, and its median reported.  The time inside the
-   processes' hooks is summed too (their own overhead), and contacts
-   alone are timed on a copy of the final state (the cost of the changed
-   scene: welding makes fewer, larger floes with more vertices).
+   against "contacts alone", all at ``run.dt`` 1 s.  Two readings of
+   "contacts alone", both reported:
+
+   * **the scene with the processes off** (``ratio_cpu``): the same
+     initial state stepped without any growth process (drag, collision,
+     integration only), interleaved with the variant.  This is the issue's
+     comparison: what a user pays for switching the winter processes on,
+     including what the scene they make costs the contacts (welding makes
+     fewer, larger concave floes with more vertices; small_floes removes
+     ice, so fewer contacts);
+   * **the same evolving states with and without the process hooks**
+     (``ratio_same_states_cpu``): the variant's step time over the same
+     steps minus the time inside the process hooks, i.e. the processes' own
+     overhead on exactly the states they produce (contacts alone on those
+     states; the shape-cache rebuild of reshaped floes stays with contacts).
+
+   The runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``)
+   so that load changes hit both; ratios are taken per chunk, in process CPU
+   time and in wall time, and their median reported.  Every variant is first
+   run for 80 steps on a 100-floe scene so that no numba compile or cache
+   load falls into a timed chunk.  Contacts alone are also timed on a copy
+   of the final state (the cost of the changed scene).
 
 Timings on a shared machine are noisy (other jobs load the cores): compare
 runs made under the same load; the load average is in the JSON.  Single thread.
@@ -88,9 +105,9 @@ def per_call(n, repeats):
     times = []
     for _ in range(repeats):
         state = copy.deepcopy(state0)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         plugins["collision"].floesim_add_forces(state=state, clock=sim.clock)
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     out["contacts_s"] = float(np.median(times))
     for key in PROCESSES:
         plugin = plugins[key]
@@ -103,12 +120,12 @@ def per_call(n, repeats):
                     plugin.last_time = sim.clock.time - 2.0 * 100
                 if mode == "collision":
                     plugins["collision"].floesim_add_forces(state=state, clock=sim.clock)
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 if mode == "collision":
                     plugin.floesim_add_forces(state=state, clock=sim.clock)
                 plugin.floesim_process(state=state, clock=sim.clock)
                 if r:
-                    times.append(time.perf_counter() - t0)
+                    times.append(time.process_time() - t0)
                     changed.append(state.n - state0.n)
             suffix = "_own_search" if reuse and mode == "own" else ""
             out[f"{key}{suffix}_s"] = float(np.median(times))
@@ -116,9 +133,19 @@ def per_call(n, repeats):
     return out
 
 
+def warm_up_kernels():
+    """Run every variant on a small scene past each process's first call, so no numba compile
+    or cache load falls into a timed chunk."""
+    for extra in VARIANTS.values():
+        sim = packed_simulation(100, extra=["run.dt=1", *extra])
+        for _ in range(80):
+            sim.step()
+
+
 def step_times(n, steps, chunks, packing_call_s):
     """Contacts alone vs each variant (all at winter intervals), interleaved (see module doc)."""
     names = list(VARIANTS)
+    warm_up_kernels()
     # dt = 1 s: within the contact-stable bound of fresh fracture pieces (dt = 2 s blew up the table3 variant).
     sims = [packed_simulation(n, extra=["run.dt=1", *extra]) for extra in ([], *VARIANTS.values())]
     for sim in sims:
@@ -138,9 +165,13 @@ def step_times(n, steps, chunks, packing_call_s):
             "all_processes_cpu_s": summary(full["cpu"]), "all_processes_wall_s": summary(full["wall"]),
             "ratio_cpu": summary((full["cpu"] + share) / base["cpu"]),
             "ratio_wall": summary((full["wall"] + share) / base["wall"]),
+            # The same evolving states with and without the process hooks: all but the hooks' time is
+            # what the rest of the step (contacts, drag, integration) costs on those states.
+            "ratio_same_states_cpu": summary((full["cpu"] + share) / (full["cpu"] - full["hook_cpu"])),
             "process_hooks_cpu_s": summary(full["hook_cpu"]),
             "process_hooks_share_cpu": summary((full["hook_cpu"] + share) / base["cpu"]),
             "per_process_cpu_s": {k: float(np.mean(v)) for k, v in full["per_hook"].items() if np.any(v)},
+            "per_process_median_cpu_s": {k: float(np.median(v)) for k, v in full["per_hook"].items() if np.any(v)},
             "floes_at_end": sim.state.n, "vertices_at_end": int(sim.state.offsets[-1]),
             "contacts_alone_on_final_state": changed_scene_cost(sims[0], sim, max(3, chunks // 2), per_chunk),
         }
@@ -171,13 +202,14 @@ def main(argv=None):
           f"{st['steps'] // st['chunks']} steps, CPU (wall); contacts alone "
           f"{1e3 * st['contacts_alone_cpu_s']['median']:.2f} ({1e3 * st['contacts_alone_wall_s']['median']:.2f}) "
           f"ms/step, {st['vertices_at_start']} vertices; packing amortized {1e3 * st['packing_amortized_s']:.3f} ms\n")
-    print("| processes | ms/step | × contacts alone | inside the process hooks | process overhead | "
-          "floes, vertices at the end | contacts alone on the final state (changed scene) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| processes | ms/step | × contacts alone | × same states without the hooks | inside the process hooks | "
+          "process overhead | floes, vertices at the end | contacts alone on the final state (changed scene) |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, v in st["variants"].items():
         sc = v["contacts_alone_on_final_state"]
         print(f"| {name} | {1e3 * v['all_processes_cpu_s']['median']:.2f} ({1e3 * v['all_processes_wall_s']['median']:.2f}) | "
               f"×{v['ratio_cpu']['median']:.2f} (×{v['ratio_wall']['median']:.2f}) | "
+              f"×{v['ratio_same_states_cpu']['median']:.2f} | "
               f"{1e3 * v['process_hooks_cpu_s']['median']:.2f} ms | +{100 * v['process_hooks_share_cpu']['median']:.0f} % | "
               f"{v['floes_at_end']}, {v['vertices_at_end']} | ×{sc['ratio_cpu']['median']:.2f} "
               f"(×{sc['ratio_wall']['median']:.2f}) |")
