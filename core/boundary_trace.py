@@ -87,28 +87,18 @@ def _ring_box(x, y, n, pad):
 
 
 @numba.njit(cache=True)
-def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc,
-                  cpx, cpy):
-    """Overlap regions of rings a (ni) and b (nj) by tracing their boundaries.
+def find_crossings(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i):
+    """Crossings of the boundaries of rings a (ni) and b (nj): ``ix_f[q] = (position along a,
+    position along b, x, y)``, ``ix_i[q] = (edge of a, edge of b, 1 if a enters b here)``.
 
-    For generic configurations only: returns -1 as soon as anything is
-    degenerate (an intersection within _GH_EPS_T of an edge end, nearly
-    parallel edges that are not clearly apart, inconsistent in/out order),
-    and the caller then uses the convex-piece path.  Returns -2 if the
-    scratch arrays are too small (caller grows them and retries), else the
-    number of regions R: ``rg[r] = (2 area, 6 Sx, 6 Sy, L1 perimeter, enx,
-    eny, ejx, ejy, ., ., ox, oy)`` (moments about the ring origin (ox, oy))
-    and crossing points ``cpx, cpy[rc[r, 0]:rc[r, 1]]``.
-
-    Only edges that reach into the other ring's bounding box (grown by
-    ``tol_len``) are tested against each other (``near_b``: scratch for the
-    indices of b's), in ring order: the same crossings, found in the same
-    order, as testing all ``ni x nj`` edge pairs, at a cost that grows with the
-    edges near the contact rather than with the rings' sizes (a welded floe of
-    hundreds of vertices touching a small one).
+    Returns their number, -1 if anything is degenerate (see :func:`trace_regions`), -2 if the
+    scratch is too small.  Only edges reaching into the other ring's bounding box (grown by
+    ``tol_len``) are tested against each other (``near_b``: scratch for the indices of b's), in
+    ring order: the same crossings, found in the same order, as testing all ``ni x nj`` edge
+    pairs, at a cost that grows with the edges near the contact rather than with the rings'
+    sizes (a welded floe of hundreds of vertices touching a small one).
     """
     cap = ix_f.shape[0]
-    rcap = rg.shape[0]
     ba_x0, ba_y0, ba_x1, ba_y1 = _ring_box(ax, ay, ni, tol_len)
     bb_x0, bb_y0, bb_x1, bb_y1 = _ring_box(bx, by, nj, tol_len)
     n_near = 0
@@ -177,6 +167,29 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA
             ix_i[k, 1] = b
             ix_i[k, 2] = 1 if den < 0.0 else 0  # ring a enters ring b here
             k += 1
+    return k
+
+
+@numba.njit(cache=True)
+def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc,
+                  cpx, cpy):
+    """Overlap regions of rings a (ni) and b (nj) by tracing their boundaries.
+
+    For generic configurations only: returns -1 as soon as anything is
+    degenerate (an intersection within _GH_EPS_T of an edge end, nearly
+    parallel edges that are not clearly apart, inconsistent in/out order),
+    and the caller then uses the convex-piece path.  Returns -2 if the
+    scratch arrays are too small (caller grows them and retries), else the
+    number of regions R: ``rg[r] = (2 area, 6 Sx, 6 Sy, L1 perimeter, enx,
+    eny, ejx, ejy, ., ., ox, oy)`` (moments about the ring origin (ox, oy))
+    and crossing points ``cpx, cpy[rc[r, 0]:rc[r, 1]]``.
+
+    Crossings: :func:`find_crossings`.
+    """
+    rcap = rg.shape[0]
+    k = find_crossings(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i)
+    if k < 0:
+        return k
     if k == 0:
         # no boundary contact: one inside the other, or disjoint
         if _point_in_ring(ax[0], ay[0], bx, by, nj):
@@ -204,17 +217,8 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA
         rc[0, 0] = 0
         rc[0, 1] = 0
         return 1
-    if k & 1:
+    if not order_crossings(ix_f, ix_i, k, ordA, ordB, posA, posB, vis):
         return -1
-    _sort_along(ordA, ix_f, 0, k)
-    _sort_along(ordB, ix_f, 1, k)
-    for q in range(k):
-        q1 = q + 1 if q + 1 < k else 0
-        if ix_i[ordA[q], 2] == ix_i[ordA[q1], 2] or ix_i[ordB[q], 2] == ix_i[ordB[q1], 2]:
-            return -1  # entries and exits must alternate along both rings
-        posA[ordA[q]] = q
-        posB[ordB[q]] = q
-        vis[q] = False
     # trace: from an entry of a into b, follow a to the next intersection (an
     # exit), then b to the next intersection (an entry), ... back to the start
     nring = 0
@@ -256,6 +260,25 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA
         rc[nring, 1] = ncp
         nring += 1
     return nring
+
+
+@numba.njit(cache=True)
+def order_crossings(ix_f, ix_i, k, ordA, ordB, posA, posB, vis):
+    """The ``k`` crossings in order along each ring (``ordA``, ``ordB``; ``posA``, ``posB`` their
+    ranks), none visited yet.  False unless entries and exits alternate along both rings (an
+    odd count or a broken alternation is degenerate)."""
+    if k & 1:
+        return False
+    _sort_along(ordA, ix_f, 0, k)
+    _sort_along(ordB, ix_f, 1, k)
+    for q in range(k):
+        q1 = q + 1 if q + 1 < k else 0
+        if ix_i[ordA[q], 2] == ix_i[ordA[q1], 2] or ix_i[ordB[q], 2] == ix_i[ordB[q1], 2]:
+            return False
+        posA[ordA[q]] = q
+        posB[ordB[q]] = q
+        vis[q] = False
+    return True
 
 
 @numba.njit(cache=True)

@@ -22,24 +22,30 @@ from floesim.overlap import _shapely_polygons
 GRID_SIZE = 1e-9
 
 
-def floe_polygons(state, rows=None):
-    """Floes (all, or those at ``rows``, in that order) as an array of shapely polygons in the
-    world frame (vectorized).  With ``rows`` only their vertices are moved to the world frame
-    and converted: an interval process acting on a few floes pays for those alone."""
-    if rows is None:
-        if state.n == 0:
-            return np.zeros(0, dtype=object)
-        px, py = state.world_vertices()
-        return _shapely_polygons(px, py, state.offsets)
+def world_rings(state, rows):
+    """World-frame vertices of the floes at ``rows`` (in that order) as flat ``(px, py, offsets)``
+    (CCW, not closed); only their vertices are moved to the world frame."""
     rows = np.asarray(rows, dtype=np.int64)
-    if rows.size == 0:
-        return np.zeros(0, dtype=object)
     counts = np.diff(state.offsets)[rows]
     offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     vertex = np.repeat(state.offsets[rows] - offsets[:-1], counts) + np.arange(offsets[-1])
     px, py = np.empty(offsets[-1]), np.empty(offsets[-1])
     to_world(state.vx[vertex], state.vy[vertex], offsets, state.x[rows], state.y[rows], state.alpha[rows], px, py)
-    return _shapely_polygons(px, py, offsets)
+    return px, py, offsets
+
+
+def floe_polygons(state, rows=None):
+    """Floes (all, or those at ``rows``, in that order) as an array of shapely polygons in the
+    world frame (vectorized).  With ``rows`` only their vertices are converted: an interval
+    process acting on a few floes pays for those alone."""
+    if rows is None:
+        if state.n == 0:
+            return np.zeros(0, dtype=object)
+        px, py = state.world_vertices()
+        return _shapely_polygons(px, py, state.offsets)
+    if len(rows) == 0:
+        return np.zeros(0, dtype=object)
+    return _shapely_polygons(*world_rings(state, rows))
 
 
 def translated(polygons, dx, dy):
