@@ -49,55 +49,11 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.difference_trace import difference_rings
 from floesim.errors import ConfigError
-from floesim.geometry import polygon_properties
-from floesim.overlap import _shapely_polygons
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
-from .shapes import checked_overlay, floe_polygons, polygon_moments, translated, world_rings
+from .shapes import polygon_moments, traced_overlay
 from .welding import cross
-
-
-def loser_parts(state, loser, winner, dx, dy, expected_area, rel_tol=1e-6):
-    """Polygon parts of ``loser − winner`` (winner translated by ``dx, dy``, m) per event, as
-    ``(parts, event)``: the boundary tracer (:func:`floesim.difference_trace.difference_rings`)
-    where it applies and its parts' area matches ``expected_area`` (m², the loser's area minus the
-    overlap kernel's) to ``rel_tol`` of the two floes' areas; GEOS's ``difference`` (itself
-    checked, :func:`checked_overlay`) for the rest (degenerate contacts, a winner inside the loser,
-    no contact)."""
-    ax, ay, aoff = world_rings(state, loser)
-    bx, by, boff = world_rings(state, winner)
-    bcount = np.diff(boff)
-    bx, by = bx + np.repeat(dx, bcount), by + np.repeat(dy, bcount)
-    out_x, out_y = np.empty(2 * (ax.size + bx.size) + 16), np.empty(2 * (ax.size + bx.size) + 16)
-    ring_off = np.zeros(ax.size + bx.size + 2, dtype=np.int64)
-    ring_event = np.empty(ax.size + bx.size + 1, dtype=np.int64)
-    ok = np.zeros(loser.size, dtype=np.bool_)
-    n_rings = difference_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok)
-    ring_off, ring_event = ring_off[:n_rings + 1], ring_event[:n_rings]
-    ring_area = polygon_properties(out_x, out_y, ring_off)[0] if n_rings else np.zeros(0)
-    traced_area = np.bincount(ring_event, weights=ring_area, minlength=loser.size)
-    scale = state.area[loser] + state.area[winner]
-    ok &= np.abs(traced_area - expected_area) <= rel_tol * scale
-    keep = ok[ring_event]
-    kept_off = np.concatenate(([0], np.cumsum(np.diff(ring_off)[keep]))).astype(np.int64)
-    vertex = np.repeat(keep, np.diff(ring_off))
-    parts = [_shapely_polygons(out_x[:ring_off[-1]][vertex], out_y[:ring_off[-1]][vertex], kept_off)
-             if keep.any() else np.zeros(0, dtype=object)]
-    events = [ring_event[keep]]
-    rest = np.flatnonzero(~ok)
-    if rest.size:
-        geos = checked_overlay(shapely.difference, floe_polygons(state, loser[rest]),
-                               translated(floe_polygons(state, winner[rest]), dx[rest], dy[rest]),
-                               expected_area[rest])
-        g_parts, g_event = shapely.get_parts(geos, return_index=True)
-        poly_part = (shapely.get_type_id(g_parts) == 3) & (shapely.area(g_parts) > 0)
-        parts.append(g_parts[poly_part])
-        events.append(rest[g_event[poly_part]])
-    parts, event = np.concatenate(parts), np.concatenate(events)
-    order = np.argsort(event, kind="stable")
-    return parts[order], event[order]
 
 
 class RidgingRafting(PairProcess):
@@ -160,7 +116,7 @@ class RidgingRafting(PairProcess):
         """Move the overlap of each ``loser`` with ``winner`` (translated by ``dx, dy``; ``overlap``
         the overlap areas, m²) onto the winner."""
         rho = state.ice_density
-        parts, event = loser_parts(state, loser, winner, dx, dy, state.area[loser] - overlap)
+        parts, event = traced_overlay(state, loser, winner, dx, dy, state.area[loser] - overlap)
         p_area = shapely.area(parts)
         # Events whose difference removed nothing (round-off contacts) are skipped whole, and so
         # are those whose difference has a hole (a winner lying inside the loser): floes carry no

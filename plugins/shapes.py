@@ -14,6 +14,7 @@ import shapely
 
 from floesim.geometry import polygon_properties, to_world
 from floesim.overlap import _shapely_polygons
+from floesim.overlay_trace import overlay_rings
 
 # Overlay precision (m) of the fallback.  GEOS 3.14.1's floating overlay returns grossly
 # wrong results for some adjacent polygons with nearly coincident vertices
@@ -91,3 +92,46 @@ def checked_overlay(operation, a, b, expected_area, rel_tol=1e-6):
         out = out.copy()
         out[bad] = operation(a[bad], b[bad], grid_size=GRID_SIZE)
     return out
+
+
+def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, rel_tol=1e-6):
+    """Polygon parts of ``a − b`` (``union``: ``a ∪ b``) for floes ``a = rows_a[e]`` and
+    ``b = rows_b[e]`` translated by ``dx[e], dy[e]`` (m), as ``(parts, event)`` sorted by event.
+
+    The boundary tracer (:func:`floesim.overlay_trace.overlay_rings`) where it applies and its
+    parts' area matches ``expected_area`` (m², known independently: the overlap kernel's) to
+    ``rel_tol`` of the two floes' areas; GEOS (:func:`checked_overlay`) for the rest (degenerate
+    contacts; a hole; no contact), its polygon parts of positive area.
+    """
+    m = len(rows_a)
+    ax, ay, aoff = world_rings(state, rows_a)
+    bx, by, boff = world_rings(state, rows_b)
+    b_count = np.diff(boff)
+    bx, by = bx + np.repeat(dx, b_count), by + np.repeat(dy, b_count)
+    cap = 2 * (ax.size + bx.size) + 16
+    out_x, out_y = np.empty(cap), np.empty(cap)
+    ring_off, ring_event = np.zeros(cap + 1, dtype=np.int64), np.empty(cap, dtype=np.int64)
+    ok = np.zeros(m, dtype=np.bool_)
+    n_rings = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, union)
+    ring_off, ring_event = ring_off[:n_rings + 1], ring_event[:n_rings]
+    ring_area = polygon_properties(out_x, out_y, ring_off)[0] if n_rings else np.zeros(0)
+    traced_area = np.bincount(ring_event, weights=ring_area, minlength=m)
+    ok &= np.abs(traced_area - expected_area) <= rel_tol * (state.area[rows_a] + state.area[rows_b])
+    keep = ok[ring_event]
+    parts, events = [np.zeros(0, dtype=object)], [ring_event[keep]]
+    if keep.any():
+        vertex = np.repeat(keep, np.diff(ring_off))
+        kept_off = np.concatenate(([0], np.cumsum(np.diff(ring_off)[keep]))).astype(np.int64)
+        parts.append(_shapely_polygons(out_x[:ring_off[-1]][vertex], out_y[:ring_off[-1]][vertex], kept_off))
+    rest = np.flatnonzero(~ok)
+    if rest.size:
+        a = floe_polygons(state, rows_a[rest])
+        b = translated(floe_polygons(state, rows_b[rest]), dx[rest], dy[rest])
+        geos = checked_overlay(shapely.union if union else shapely.difference, a, b, expected_area[rest])
+        g_parts, g_event = shapely.get_parts(geos, return_index=True)
+        polygon = (shapely.get_type_id(g_parts) == 3) & (shapely.area(g_parts) > 0)
+        parts.append(g_parts[polygon])
+        events.append(rest[g_event[polygon]])
+    parts, event = np.concatenate(parts), np.concatenate(events)
+    order = np.argsort(event, kind="stable")
+    return parts[order], event[order]

@@ -45,7 +45,7 @@ import floesim
 from floesim.errors import ConfigError
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
-from .shapes import checked_overlay, floe_polygons, polygon_moments, translated
+from .shapes import polygon_moments, traced_overlay
 
 WHEN = ("freezing", "always")
 
@@ -116,11 +116,16 @@ class Welding(PairProcess):
     def weld(self, state, i, j, shift_x, shift_y, overlap, time):
         """Weld floe rows ``i`` with rows ``j`` (translated by the shifts; ``overlap`` their
         overlap areas, m²); each row at most once."""
-        pj_shifted = translated(floe_polygons(state, j), shift_x, shift_y)
-        union = checked_overlay(shapely.union, floe_polygons(state, i), pj_shifted,
-                                state.area[i] + state.area[j] - overlap)
-        single = (shapely.get_type_id(union) == 3) & (shapely.get_num_interior_rings(union) == 0)
-        self.refused_holes += int(((shapely.get_type_id(union) == 3) & ~single).sum())
+        parts, pair = traced_overlay(state, i, j, shift_x, shift_y, state.area[i] + state.area[j] - overlap,
+                                     union=True)
+        # A union of overlapping floes is one polygon; with a hole it is refused.
+        holed = shapely.get_num_interior_rings(parts) > 0
+        self.refused_holes += int(np.unique(pair[holed]).size)
+        one_part = np.bincount(pair, minlength=i.size) == 1
+        single = one_part & ~(np.bincount(pair, weights=holed, minlength=i.size) > 0)
+        union = np.empty(i.size, dtype=object)
+        first = np.r_[True, pair[1:] != pair[:-1]] if pair.size else np.zeros(0, dtype=bool)
+        union[pair[first]] = parts[first]
         i, j, union = i[single], j[single], union[single]
         shift_x, shift_y = shift_x[single], shift_y[single]
         if i.size == 0:

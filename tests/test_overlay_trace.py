@@ -1,10 +1,10 @@
-"""The traced set difference a − b (ridging's loser minus the winner) against GEOS."""
+"""The traced set difference a − b (ridging's loser minus the winner) and union a ∪ b (welding) against GEOS."""
 
 import numpy as np
 import pytest
 import shapely
 
-from floesim.difference_trace import difference_rings
+from floesim.overlay_trace import overlay_rings
 from floesim.overlap import _shapely_polygons
 
 
@@ -20,14 +20,14 @@ def flat(polys):
     return np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), off
 
 
-def traced(a_polys, b_polys):
+def traced(a_polys, b_polys, union=False):
     ax, ay, aoff = flat(a_polys)
     bx, by, boff = flat(b_polys)
     cap = 2 * (ax.size + bx.size) + 16
     out_x, out_y = np.empty(cap), np.empty(cap)
     ring_off, ring_event = np.zeros(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
     ok = np.zeros(len(a_polys), dtype=np.bool_)
-    n = difference_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok)
+    n = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, union)
     end = ring_off[n]
     parts = _shapely_polygons(out_x[:end], out_y[:end], ring_off[:n + 1]) if n else np.zeros(0, dtype=object)
     return parts, ring_event[:n], ok
@@ -84,3 +84,34 @@ def test_difference_that_splits_the_loser_gives_its_parts_counter_clockwise():
     assert ok[0] and event.tolist() == [0, 0]
     assert np.allclose(np.sort(shapely.area(parts)), [7.8, 8.2], rtol=1e-13)
     assert all(shapely.Polygon(p.exterior).exterior.is_ccw for p in parts)
+
+
+def star_pairs(seed, scale, origin, n=300):
+    rng = np.random.default_rng(seed)
+    a, b = [], []
+    for _ in range(n):
+        centre = origin + rng.uniform(-1, 1, 2) * scale
+        a.append(star(rng, int(rng.integers(3, 40)), scale, centre))
+        b.append(star(rng, int(rng.integers(3, 40)), scale * rng.uniform(0.3, 1.5),
+                      centre + rng.uniform(-1.5, 1.5, 2) * scale))
+    return a, b
+
+
+@pytest.mark.parametrize("seed, scale, origin", [(4, 1.0, 0.0), (5, 1e3, 0.0), (6, 1e4, 3e5)])
+def test_union_of_star_pairs_equals_geos(seed, scale, origin):
+    a, b = star_pairs(seed, scale, origin)
+    parts, event, ok = traced(a, b, union=True)
+    geos = shapely.union(_shapely_polygons(*flat(a)), _shapely_polygons(*flat(b)))
+    assert ok.sum() >= 100  # the comparison is not vacuous
+    assert np.array_equal(event, np.flatnonzero(ok))  # one ring per traced union
+    assert shapely.is_valid(parts).all()
+    for part, e in zip(parts, event):
+        assert geos[e].geom_type == "Polygon" and len(geos[e].interiors) == 0, e
+        assert abs(part.area - geos[e].area) <= 1e-12 * geos[e].area, e
+        assert shapely.symmetric_difference(part, geos[e]).area <= 1e-9 * geos[e].area, e
+    # Left to GEOS: unions with holes, disjoint pairs (two polygons) and one polygon inside the other.
+    a_area, b_area = shapely.area(_shapely_polygons(*flat(a))), shapely.area(_shapely_polygons(*flat(b)))
+    left = np.flatnonzero(~ok)
+    reason = ((shapely.get_type_id(geos[left]) != 3) | (shapely.get_num_interior_rings(geos[left]) > 0)
+              | np.isclose(shapely.area(geos[left]), np.maximum(a_area[left], b_area[left]), rtol=1e-12))
+    assert reason.all()
