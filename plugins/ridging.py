@@ -117,20 +117,23 @@ class RidgingRafting(PairProcess):
         the overlap areas, m²) onto the winner."""
         rho = state.ice_density
         parts, event = traced_overlay(state, loser, winner, dx, dy, state.area[loser] - overlap)
-        p_area = shapely.area(parts)
-        # Events whose difference removed nothing (round-off contacts) are skipped whole, and so
-        # are those whose difference has a hole (a winner lying inside the loser): floes carry no
-        # holes, and the loser keeps its ice (counted in /summary/ridging_refused_holes).
-        removed_area = state.area[loser] - np.bincount(event, weights=p_area, minlength=loser.size)
+        # Events whose difference has a hole (a winner lying inside the loser) are skipped whole:
+        # floes carry no holes, and the loser keeps its ice (counted in /summary/ridging_refused_holes).
         holed = np.bincount(event, weights=shapely.get_num_interior_rings(parts) > 0, minlength=loser.size) > 0
-        self.refused_holes += int((holed & (removed_area > 0)).sum())
+        holed_removed = state.area[loser] - np.bincount(event, weights=shapely.area(parts), minlength=loser.size)
+        self.refused_holes += int((holed & (holed_removed > 0)).sum())
+        # So are those whose difference removed nothing (round-off contacts), measured with the
+        # moments kernel that the bookkeeping below (and the state) uses.
+        p_area, p_cx, p_cy, p_polar = polygon_moments(parts) if parts.size else (np.zeros(0),) * 4
+        removed_area = state.area[loser] - np.bincount(event, weights=p_area, minlength=loser.size)
         real = (removed_area > 0) & ~holed
         if not real.any():
             return
         index = np.cumsum(real) - 1
         loser, winner, dx, dy, removed_area = loser[real], winner[real], dx[real], dy[real], removed_area[real]
-        parts, event = parts[real[event]], index[event[real[event]]]
-        p_area, p_cx, p_cy, p_polar = polygon_moments(parts) if parts.size else (np.zeros(0),) * 4
+        part_real = real[event]
+        parts, event = parts[part_real], index[event[part_real]]
+        p_area, p_cx, p_cy, p_polar = p_area[part_real], p_cx[part_real], p_cy[part_real], p_polar[part_real]
         big = p_area >= self.params.min_area
         h_l = state.h[loser]
         # Removed ice = loser minus its kept parts: area, first and second moments by difference.
