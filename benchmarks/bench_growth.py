@@ -41,7 +41,9 @@ settled for a few steps.
 
    The runs' steps are interleaved in ``--chunks`` chunks (``_step_timing``)
    so that load changes hit both; ratios are taken per chunk, in process CPU
-   time and in wall time, and their median reported.  Every variant is first
+   time and in wall time, and their median reported, beside the ratio of
+   the run's mean step times (the issue's figure: the scene evolves, so
+   chunks differ).  Every variant is first
    run for 80 steps on a 100-floe scene so that no numba compile or cache
    load falls into a timed chunk.  Contacts alone are also timed on a copy
    of the final state (the cost of the changed scene).
@@ -158,6 +160,7 @@ def step_times(n, steps, chunks, packing_call_s):
     share = packing_call_s / 5500
     out = {"floes": n, "steps": per_chunk * chunks, "chunks": chunks, "packing_amortized_s": share,
            "contacts_alone_cpu_s": summary(base["cpu"]), "contacts_alone_wall_s": summary(base["wall"]),
+           "contacts_alone_mean_cpu_s": float(np.mean(base["cpu"])),
            "vertices_at_start": int(sims[0].state.offsets[-1]), "variants": {}}
     for name, sim, full in zip(names, sims[1:], runs[1:]):
         out["variants"][name] = {
@@ -168,6 +171,12 @@ def step_times(n, steps, chunks, packing_call_s):
             # The same evolving states with and without the process hooks: all but the hooks' time is
             # what the rest of the step (contacts, drag, integration) costs on those states.
             "ratio_same_states_cpu": summary((full["cpu"] + share) / (full["cpu"] - full["hook_cpu"])),
+            # The issue's "mean step time": the run's mean over contacts alone's (the scene evolves,
+            # so chunks differ; per-chunk medians above).
+            "mean_ratio_cpu": float((np.mean(full["cpu"]) + share) / np.mean(base["cpu"])),
+            "mean_ratio_same_states_cpu": float((np.mean(full["cpu"]) + share)
+                                                / np.mean(full["cpu"] - full["hook_cpu"])),
+            "all_processes_mean_cpu_s": float(np.mean(full["cpu"]) + share),
             "process_hooks_cpu_s": summary(full["hook_cpu"]),
             "process_hooks_share_cpu": summary((full["hook_cpu"] + share) / base["cpu"]),
             "per_process_cpu_s": {k: float(np.mean(v)) for k, v in full["per_hook"].items() if np.any(v)},
@@ -213,6 +222,8 @@ def main(argv=None):
               f"{1e3 * v['process_hooks_cpu_s']['median']:.2f} ms | +{100 * v['process_hooks_share_cpu']['median']:.0f} % | "
               f"{v['floes_at_end']}, {v['vertices_at_end']} | ×{sc['ratio_cpu']['median']:.2f} "
               f"(×{sc['ratio_wall']['median']:.2f}) |")
+        print(f"    mean step over the run: ×{v['mean_ratio_cpu']:.2f} contacts alone, "
+              f"×{v['mean_ratio_same_states_cpu']:.2f} the same states without the hooks")
         print("    per process (CPU ms/step, mean): " + ", ".join(f"{k} {1e3 * t:.3f}"
                                                                for k, t in v["per_process_cpu_s"].items()))
     write_json(os.path.join(RESULTS, "growth.json"), {"per_call": rows, "step_1000": st}, machine)
