@@ -39,6 +39,20 @@ def ice_area(tree):
                        minlength=tree["summary"].sizes["time"])
 
 
+def mohr_coulomb_margin(tree, q=5.2, sigma_c=2.5e5):
+    """Per floe at the last output: median sigma1/sigma2 of the accumulated stress (fracture's measure)
+    and the largest (q sigma1 - sigma2) / sigma_c (a floe fails above 1)."""
+    from floesim.plugins.fracture import principal_stresses
+
+    last = floesim.floes_at(tree, -1)
+    s1, s2 = principal_stresses(np.asarray(last.stress_accumulated.values, dtype=float).reshape(-1, 2, 2))
+    both = (s1 < 0) & (s2 < 0)
+    margin = (q * s1 - s2) / sigma_c
+    return (f"last output: {both.mean():.0%} of floes with both principal stresses compressive, median "
+            f"sigma1/sigma2 {np.median(s1[both] / s2[both]):.2f}, median sigma1 {np.median(s1) / 1e3:.0f} kPa, "
+            f"sigma2 {np.median(s2) / 1e3:.0f} kPa; max (q sigma1 - sigma2)/sigma_c {margin.max():.2f}")
+
+
 def compression(sweep_dir):
     for job in sorted(p for p in pathlib.Path(sweep_dir).iterdir() if p.name.isdigit()):
         tree = floesim.open_output(job / "floesim.zarr")
@@ -52,6 +66,12 @@ def compression(sweep_dir):
               f"small floes removed {s.small_floes_count.values[-1]:.0f}; ice area {area[0] / 1e6:.1f} -> "
               f"{area[-1] / 1e6:.1f} km2; mean sigma_yy {syy[-1] / 1e3:.0f} kPa at the end, "
               f"{syy.mean() / 1e3:.0f} kPa time mean; budget residual {budget_residual(s):.1e}")
+        fractured = s.fracture_count.values > 0
+        first = f"{s.time.values[fractured.argmax()]:.0f} s" if fractured.any() else "none"
+        print(f"    first fracture at {first}; dt above stable bound on {int(s.collision_unstable_dt_steps[-1])} of "
+              f"{int(s.collision_force_steps[-1])} steps; sub-steps max {int(s.substeps_max.max())}; "
+              f"kinetic energy at the end {float(s.kinetic_energy[-1]):.2e} J")
+        print("    " + mohr_coulomb_margin(tree))
 
 
 def winter(path):
@@ -69,6 +89,18 @@ def winter(path):
               f"{float(fsd.sigma[k]):.2f} (x_min {float(fsd.x_min[k]) / 1e6:.1f} km2, n_tail {int(fsd.n_tail[k])}), "
               f"h mean {float(itd['mean'][k]):.3f} m std {float(itd['std'][k]):.3f} m, ITD modes (m) {modes}")
     print(f"budget residual {budget_residual(s):.1e}")
+    conc = tree["grid"]["concentration"].mean(("x", "y")).values
+    dissolved = s.dissolved_mass.values + s.dissolved_exported_mass.values
+    for d in range(int(days[-1]) + 1):
+        k = min(np.searchsorted(days, d), days.size - 1)
+        print(f"day {days[k]:.2f}: concentration {conc[k]:.2f}, dissolved / (living + dissolved) mass "
+              f"{dissolved[k] / (dissolved[k] + s.total_mass.values[k]):.0%}")
+    counts = {name: int(s[name].values[-1]) for name in
+              ("fracture_count", "ridging_count", "welding_count", "corner_grinding_count", "packing_floes_added",
+               "small_floes_count", "ridging_refused_holes", "welding_refused_holes") if name in s}
+    print(f"at day {days[-1]:.2f} ({int(s.iteration[-1])} steps): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    print(f"dt above stable bound on {int(s.collision_unstable_dt_steps[-1])} of {int(s.collision_force_steps[-1])} "
+          f"steps; deep contacts {int(s.collision_deep_contacts[-1])}")
 
 
 if __name__ == "__main__":

@@ -26,3 +26,18 @@ def test_shipped_scene_keeps_the_stable_bound(scene, steps):
     assert np.all(np.isfinite(s.u)) and (np.hypot(s.u, s.v).max() < 2.0)  # no instability (guard: 10 m/s)
     assert (np.abs(s.omega) * s.rmax).max() < 1.0
     assert any("dt above stable bound" in line for line in summary.notes)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=floesim.InstabilityError,
+                   reason="fracture pieces run away under compression (branch `runaway`): at the scene's "
+                          "defaults a floe reaches run.max_speed at step 4 710 (t = 11 775 s)")
+def test_compression_runs_a_simulated_day():
+    """Issue 7: the compression scene at its defaults runs 40 000 steps (27.8 h) with the stable bound
+    exceeded on < 1 % of steps and no instability.  Fails fast today (~15 s); ~2 min once it holds."""
+    steps = 40000
+    sim, col, summary = run_scene("compression", steps)
+    assert col.force_steps == steps
+    assert col.unstable_dt_steps < 0.01 * steps, summary.notes
+    s = sim.state
+    assert np.all(np.isfinite(s.u)) and (np.hypot(s.u, s.v).max() < 2.0)
