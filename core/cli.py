@@ -11,6 +11,9 @@ Exit codes: 0 success; 2 a configuration or input error, Hydra's own included
 (instability, walls that met, or an unexpected error inside a step), with the
 store flushed.  Hydra is told to raise its errors (``HYDRA_FULL_ERROR``) so
 they reach :func:`main`, which reports them in one line naming the key.
+In a sweep (``-m``) a job that stops does not end the sweep: the job prints its
+error, Hydra runs the other jobs, and ``floesim`` then exits with the first
+stopped job's code.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import sys
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import HydraException
+from hydra.types import RunMode
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
@@ -30,6 +34,24 @@ from .errors import FloesimError, InstabilityError
 from .simulation import Simulation
 
 log = logging.getLogger("floesim")
+
+
+class JobStopped(Exception):
+    """A sweep job stopped with exit code ``code`` (its error already printed).
+
+    Raised instead of ``SystemExit`` inside a multirun job: Hydra records an
+    ``Exception`` as that job's failure and goes on with the other jobs
+    (``SystemExit`` would end the whole sweep), then re-raises it."""
+
+    def __init__(self, code: int):
+        super().__init__(code)
+        self.code = code
+
+
+def _stop(code: int, hydra_cfg) -> None:
+    if hydra_cfg.mode == RunMode.MULTIRUN:
+        raise JobStopped(code)
+    raise SystemExit(code)
 
 
 @hydra.main(config_path="pkg://floesim.conf", config_name="config", version_base="1.3")
@@ -50,10 +72,10 @@ def _run(cfg: DictConfig) -> None:
     except InstabilityError as err:
         kept = f"\nfloesim: output so far kept in {sim.output_path}" if sim is not None and sim.output_path else ""
         print(f"floesim: error: {err}{kept}", file=sys.stderr)
-        raise SystemExit(3) from None
+        _stop(3, hydra_cfg)
     except FloesimError as err:
         print(f"floesim: error: {err}", file=sys.stderr)
-        raise SystemExit(2) from None
+        _stop(2, hydra_cfg)
 
 
 # Hydra's flags without a value: argparse stops taking them once the overrides (positional)
@@ -76,6 +98,8 @@ def main() -> None:
     os.environ["HYDRA_FULL_ERROR"] = "1"
     try:
         _run()
+    except JobStopped as err:  # a sweep job stopped; the others have run
+        raise SystemExit(err.code) from None
     except (HydraException, OmegaConfBaseException) as err:
         if user_full_error:
             raise

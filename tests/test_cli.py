@@ -185,3 +185,15 @@ def test_killed_cli_run_keeps_records_older_than_flush_interval(tmp_path):
     # Slack for one step, the flush's own write and the poll interval on a loaded machine.
     old = [it for it, wall in taken if wall < killed_at - flush - 1.0]
     assert old and stored[:len(old)] == old, (old, stored)
+
+
+def test_cli_multirun_job_that_stops_does_not_end_the_sweep(tmp_path):
+    """A sweep job that goes unstable prints its error and exits 3 at the end, but the jobs after it
+    still run (the README's compression sweep stopped after its first job otherwise)."""
+    out = run(["-m", "atmos.u=1e5,0", "floes.count=5", "run.max_speed=2", "run.steps=20", "output.every=5",
+               f"hydra.sweep.dir={tmp_path / 'sweep'}"], tmp_path)
+    assert out.returncode == 3, out.stderr
+    assert out.stderr.count("unstable at step") == 1 and "Traceback" not in out.stderr, out.stderr
+    stable = floesim.open_output(tmp_path / "sweep" / "1" / "floesim.zarr")["summary"]
+    assert stable.iteration.values[-1] == 20
+    assert floesim.open_output(tmp_path / "sweep" / "0" / "floesim.zarr")["summary"].sizes["time"] >= 1
