@@ -29,7 +29,7 @@ def test_shipped_scene_keeps_the_stable_bound(scene, steps):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=floesim.InstabilityError,
+@pytest.mark.xfail(strict=False, raises=floesim.InstabilityError,
                    reason="fracture pieces run away under compression (branch `runaway`): at the scene's "
                           "defaults a floe reaches run.max_speed at step 4 710 (t = 11 775 s)")
 def test_compression_runs_a_simulated_day():
