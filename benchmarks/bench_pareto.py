@@ -42,7 +42,7 @@ scene is not timed, and every setting is first run on a small version of its
 scene so numba's compile and cache loading are not timed either.  A setting
 that goes unstable (``InstabilityError``) is listed as such.
 
-**Reference**: the finest settings — ``--ref-dt`` (0.5 s for both cases),
+**Reference**: the finest settings — ``--ref-dt`` (0.25 s for both cases),
 one sub-step, 400 Gauss points per floe, the scene's integrator, friction
 law and stress history, no simplification.  Its convergence is shown by a
 second run at half its dt: the table reports both errors of that run
@@ -60,7 +60,7 @@ half-dt check twice that: six hours (the issue's horizon) would take
 ≈ 25 min for these two runs alone.  The default is therefore 1 000 floes
 for 1 h (``--hours 6`` runs the full horizon); the whole script takes
 ≈ 20–25 min of CPU at the defaults.  ``--quick`` is a smoke run (a few
-knobs, 100 floes for 15 min, compression for 2 000 s; < 2 min).
+knobs, 100 floes for 15 min, compression for 1 000 s; < 2 min).
 
     NUMBA_NUM_THREADS=1 python benchmarks/bench_pareto.py [--quick] [--floes 1000] [--hours 1]
         [--seconds 10000] [--cases gyres compression] [--ref-dt 0.5]
@@ -347,18 +347,30 @@ def run_case(case: Case, log=print) -> dict:
                                   f"{row['cpu_s_per_hour']:.1f} s CPU/h, error {row['error']:.2e}"))
     costs = [r["cpu_s_per_hour"] for r in rows]
     front = pareto_front(costs, [r["error"] for r in rows])
+    # The reference's own uncertainty: a metric that changes by more than 1 % when the reference's dt is
+    # halved (compression after fracture) cannot resolve 1 %; "within floor" accepts that much.
+    floors = {m: max(TOLERANCE, convergence[m]) for m in case.metric_names}
     for r, f in zip(rows, front):
         r["pareto"] = f
         r["within_tolerance"] = r["error"] <= TOLERANCE
-    ok = [r for r in rows if r["within_tolerance"]]
-    cheapest = min(ok, key=lambda r: r["cpu_s_per_hour"]) if ok else None
+        r["within_floor"] = all(r.get(m, math.inf) <= floors[m] for m in case.metric_names)
+
+    def cheapest(metric):
+        ok = [r for r in rows if r.get(metric, math.inf) <= TOLERANCE]
+        return min(ok, key=lambda r: r["cpu_s_per_hour"])["label"] if ok else None
+
     return {
         "case": case.name, "horizon_s": case.horizon, "floes": case.floes, "metrics": list(case.metric_names),
         "extra_overrides": list(case.extra),
         "reference": {"overrides": list(case.reference), "cpu_s_per_hour": ref["cpu_s_per_hour"],
                       "wall_s_per_hour": ref["wall_s_per_hour"], **case.summary(ref["measurement"])},
-        "half_dt_check": {"overrides": list(half), "cpu_s_per_hour": check["cpu_s_per_hour"], **convergence},
-        "rows": rows, "cheapest_within_tolerance": cheapest["label"] if cheapest else None,
+        "half_dt_check": {"overrides": list(half), "cpu_s_per_hour": check["cpu_s_per_hour"], **convergence,
+                          **case.summary(check["measurement"])},
+        "floors": floors,
+        "cheapest_within_floor": min((r for r in rows if r["within_floor"]), key=lambda r: r["cpu_s_per_hour"],
+                                     default={"label": None})["label"],
+        "rows": rows, "cheapest_within_tolerance": cheapest("error"),
+        "cheapest_within_tolerance_by_metric": {m: cheapest(m) for m in case.metric_names},
         "baseline_within_tolerance": bool(rows[0]["within_tolerance"]) if rows and rows[0]["knob"] == "baseline" else None,
     }
 
@@ -370,20 +382,26 @@ def _e(v):
 
 def markdown(result: dict) -> str:
     a, b = result["metrics"]
-    lines = [f"| setting | knob | dt s | CPU s / sim h | wall s / sim h | {a} error | {b} error | front | ≤ 1 % |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    floes = result["case"] == "compression"  # fracture: the floe count at the end tells runs apart
+    head = "| floes at end " if floes else ""
+    lines = [f"| setting | knob | dt s | CPU s / sim h | wall s / sim h | {a} error | {b} error {head}| front | ≤ 1 % | ≤ floor |",
+             "|---|---|---|---|---|---|---|---" + ("|---" if floes else "") + "|---|---|"]
     ref, chk = result["reference"], result["half_dt_check"]
+
+    def count(r):
+        return f"{r['floes_end']} | " if floes else ""
+
     lines.append(f"| reference ({', '.join(ref['overrides'])}) | — | {ref['overrides'][0].split('=')[1]} | "
-                 f"{ref['cpu_s_per_hour']:.3g} | {ref['wall_s_per_hour']:.3g} | 0 | 0 | | |")
+                 f"{ref['cpu_s_per_hour']:.3g} | {ref['wall_s_per_hour']:.3g} | 0 | 0 | {count(ref)}| | |")
     lines.append(f"| reference at dt/2 (convergence check) | — | {chk['overrides'][0].split('=')[1]} | "
-                 f"{chk['cpu_s_per_hour']:.3g} | | {_e(chk[a])} | {_e(chk[b])} | | |")
+                 f"{chk['cpu_s_per_hour']:.3g} | | {_e(chk[a])} | {_e(chk[b])} | {count(chk)}| | |")
     for r in result["rows"]:
         if "unstable" in r:
-            lines.append(f"| {r['label']} | {r['knob']} | {r['dt']:g} | unstable | | | | | |")
+            lines.append(f"| {r['label']} | {r['knob']} | {r['dt']:g} | unstable | | | | {'| ' if floes else ''}| | |")
             continue
         lines.append(f"| {r['label']} | {r['knob']} | {r['dt']:g} | {r['cpu_s_per_hour']:.3g} | "
-                     f"{r['wall_s_per_hour']:.3g} | {_e(r[a])} | {_e(r[b])} | {'●' if r['pareto'] else ''} | "
-                     f"{'yes' if r['within_tolerance'] else 'no'} |")
+                     f"{r['wall_s_per_hour']:.3g} | {_e(r[a])} | {_e(r[b])} | {count(r)}{'●' if r['pareto'] else ''} | "
+                     f"{'yes' if r['within_tolerance'] else 'no'} | {'yes' if r['within_floor'] else 'no'} |")
     return "\n".join(lines)
 
 
@@ -392,6 +410,7 @@ def plot(results: list[dict], path: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, len(results), figsize=(7.5 * len(results), 6.5), squeeze=False)
     for ax, res in zip(axes[0], results):
@@ -422,7 +441,8 @@ def plot(results: list[dict], path: str) -> None:
                  else f"{res['case']}: {res['horizon_s']:g} s")
         ax.set_title(title)
         ax.grid(True, which="both", lw=0.3)
-        ax.legend(fontsize=7, loc="lower left")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.legend(fontsize=7, loc="best", framealpha=0.8)
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -430,19 +450,52 @@ def plot(results: list[dict], path: str) -> None:
     print(f"wrote {path}")
 
 
+def report(res: dict) -> None:
+    """Print a case's table and verdicts."""
+    print(f"\n## {res['case']}\n")
+    print(markdown(res))
+    by_metric = "; ".join(f"in {m} alone: {v}" for m, v in res["cheapest_within_tolerance_by_metric"].items())
+    print(f"\ncheapest within 1 % in both: {res['cheapest_within_tolerance']}; {by_metric}; "
+          f"baseline within 1 %: {res['baseline_within_tolerance']}; cheapest within the floor "
+          f"(max of 1 % and the half-dt change, per metric: "
+          f"{', '.join(f'{m} {v:.1e}' for m, v in res['floors'].items())}): {res['cheapest_within_floor']}\n")
+
+
+def combine(paths, out) -> None:
+    """Merge the cases of several results files (e.g. the two cases run in parallel) into ``out``."""
+    import json
+
+    results, runs = [], []
+    for path in paths:
+        with open(path) as fh:
+            data = json.load(fh)
+        results.extend(data["cases"])
+        runs.append({k: data[k] for k in ("command", "machine", "total_cpu_s", "total_wall_s")})
+    for res in results:
+        report(res)
+    machine = runs[0]["machine"]
+    write_json(out, {"cases": results, "tolerance": TOLERANCE, "runs": runs,
+                     "total_cpu_s": sum(r["total_cpu_s"] for r in runs), "quick": False}, machine)
+    plot(results, os.path.splitext(out)[0] + ".png")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run: few knobs, 100 floes for 15 min, 2 000 s")
+    ap.add_argument("--quick", action="store_true", help="smoke run: few knobs, 100 floes for 15 min, compression for 1 000 s")
     ap.add_argument("--floes", type=int, default=None, help="packed gyre scene size (default 1000; quick 100)")
     ap.add_argument("--hours", type=float, default=None, help="gyre scene horizon (default 1; quick 0.25)")
-    ap.add_argument("--seconds", type=float, default=None, help="compression horizon (default 10000; quick 2000)")
+    ap.add_argument("--seconds", type=float, default=None, help="compression horizon (default 10000; quick 1000)")
     ap.add_argument("--ref-dt", type=float, default=0.25, help="reference time step, s")
     ap.add_argument("--cases", nargs="+", default=["gyres", "compression"], choices=["gyres", "compression"])
     ap.add_argument("--out", default=os.path.join(RESULTS, "pareto.json"))
+    ap.add_argument("--combine", nargs="+", metavar="JSON",
+                    help="run nothing: merge the cases of these results files into --out (tables and plot)")
     args = ap.parse_args(argv)
+    if args.combine:
+        return combine(args.combine, args.out)
     floes = args.floes or (100 if args.quick else 1000)
     hours = args.hours or (0.25 if args.quick else 1.0)
-    seconds = args.seconds or (2000.0 if args.quick else 10000.0)
+    seconds = args.seconds or (1000.0 if args.quick else 10000.0)
     machine = machine_description()
     print(machine_line(machine))
     c0, t0 = time.process_time(), time.perf_counter()
@@ -452,10 +505,7 @@ def main(argv=None) -> None:
             continue
         res = run_case(case)
         results.append(res)
-        print(f"\n## {case.name}\n")
-        print(markdown(res))
-        print(f"\ncheapest within 1 %: {res['cheapest_within_tolerance']}; baseline within 1 %: "
-              f"{res['baseline_within_tolerance']}\n")
+        report(res)
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
     print(f"# total: {cpu:.0f} s CPU, {wall:.0f} s wall; load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     write_json(args.out, {"cases": results, "tolerance": TOLERANCE, "total_cpu_s": cpu, "total_wall_s": wall,
