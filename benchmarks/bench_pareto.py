@@ -52,18 +52,28 @@ checks it).
 
 **Pareto front**: a setting is on the front when no other setting is both
 cheaper and at most as wrong.  The report names, per case, the cheapest
-setting within 1 % of the reference, and where the baseline stands.
+setting within 1 % of the reference (in both metrics, and in each alone),
+and where the baseline stands.  Where the reference itself is not converged
+to 1 % in a metric (its half-dt run differs by more: compression after
+fractures, whose outcome — which floes break, how many pieces survive —
+changes with dt), 1 % cannot be resolved; the **floor** of a metric is the
+larger of 1 % and that half-dt change, and "≤ floor" marks the settings
+indistinguishable from the reference at that resolution.
 
-Budget.  At 1 000 floes the packed step costs ~11 ms CPU under today's
-load, so the reference at 0.5 s costs ~80 s per simulated hour and its
-half-dt check twice that: six hours (the issue's horizon) would take
-≈ 25 min for these two runs alone.  The default is therefore 1 000 floes
-for 1 h (``--hours 6`` runs the full horizon); the whole script takes
-≈ 20–25 min of CPU at the defaults.  ``--quick`` is a smoke run (a few
-knobs, 100 floes for 15 min, compression for 1 000 s; < 2 min).
+Budget.  At 1 000 floes one force evaluation (drag + contacts + integration)
+costs ~6–7 ms CPU on this machine under load (a 2-s baseline step under
+``substeps=auto`` takes two), so the reference at 0.25 s costs ~100 s of CPU
+per simulated hour and its half-dt check ~200 s: the issue's six hours would
+take ~30 min for these two runs alone.  The default is therefore 1 000 floes
+for 1 h (``--hours 6`` runs the full horizon), and the whole script takes
+≈ 20 min of CPU at the defaults (the two cases can run as two processes,
+``--cases gyres`` and ``--cases compression``, merged with ``--combine``).
+``--quick`` is a smoke run (a few knobs, 100 floes for 15 min, compression
+for 1 000 s; ~1 min of CPU).
 
     NUMBA_NUM_THREADS=1 python benchmarks/bench_pareto.py [--quick] [--floes 1000] [--hours 1]
-        [--seconds 10000] [--cases gyres compression] [--ref-dt 0.5]
+        [--seconds 10000] [--cases gyres compression] [--ref-dt 0.25] [--out FILE]
+    python benchmarks/bench_pareto.py --combine a.json b.json   # merge per-case runs into --out
 
 Prints a markdown table per case and writes ``benchmarks/results/pareto.json``
 and ``benchmarks/results/pareto.png`` (error against cost, log-log, one panel
