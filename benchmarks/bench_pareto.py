@@ -61,10 +61,10 @@ larger of 1 % and that half-dt change, and "≤ floor" marks the settings
 indistinguishable from the reference at that resolution.
 
 Budget.  At 1 000 floes one force evaluation (drag + contacts + integration)
-costs ~6–7 ms CPU on this machine under load (a 2-s baseline step under
-``substeps=auto`` takes two), so the reference at 0.25 s costs ~100 s of CPU
-per simulated hour and its half-dt check ~200 s: the issue's six hours would
-take ~30 min for these two runs alone.  The default is therefore 1 000 floes
+costs ~4.5 ms CPU on the shared machine under load (a 2-s baseline step
+under ``substeps=auto`` takes two), so the reference at 0.25 s (400 points)
+costs ~120 s of CPU per simulated hour and its half-dt check ~245 s: the
+issue's six hours would take ~37 min for these two runs alone.  The default is therefore 1 000 floes
 for 1 h (``--hours 6`` runs the full horizon), and the whole script takes
 ≈ 20 min of CPU at the defaults (the two cases can run as two processes,
 ``--cases gyres`` and ``--cases compression``, merged with ``--combine``).
