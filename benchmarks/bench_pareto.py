@@ -300,7 +300,8 @@ def run_setting(case: Case, overrides, horizon=None) -> dict:
         return {"unstable": str(err).split("[")[0].strip(), "dt": dt}
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
     hours = horizon / 3600.0
-    return {"dt": dt, "steps": steps, "substeps_total": sim.substeps.total if sim.substeps.auto else steps * sim.substeps.fixed,
+    substeps_total = sim.substeps.total if sim.substeps.auto else steps * sim.substeps.fixed
+    return {"dt": dt, "steps": steps, "substeps_total": substeps_total,
             "cpu_s_per_hour": cpu / hours, "wall_s_per_hour": wall / hours, "cpu_s": cpu, "wall_s": wall,
             "measurement": case.measure(sim, start)}
 
@@ -320,7 +321,7 @@ def pareto_front(costs, errors) -> list[bool]:
     n = len(costs)
     front = []
     for i in range(n):
-        beaten = any((costs[j] <= costs[i] and errors[j] <= errors[i] and (costs[j] < costs[i] or errors[j] < errors[i]))
+        beaten = any(costs[j] <= costs[i] and errors[j] <= errors[i] and (costs[j] < costs[i] or errors[j] < errors[i])
                      for j in range(n) if j != i)
         front.append(not beaten and math.isfinite(errors[i]))
     return front
@@ -381,7 +382,8 @@ def run_case(case: Case, log=print) -> dict:
                                      default={"label": None})["label"],
         "rows": rows, "cheapest_within_tolerance": cheapest("error"),
         "cheapest_within_tolerance_by_metric": {m: cheapest(m) for m in case.metric_names},
-        "baseline_within_tolerance": bool(rows[0]["within_tolerance"]) if rows and rows[0]["knob"] == "baseline" else None,
+        "baseline_within_tolerance": (bool(rows[0]["within_tolerance"])
+                                      if rows and rows[0]["knob"] == "baseline" else None),
     }
 
 
@@ -491,7 +493,8 @@ def combine(paths, out) -> None:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run: few knobs, 100 floes for 15 min, compression for 1 000 s")
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: few knobs, 100 floes for 15 min, compression for 1 000 s")
     ap.add_argument("--floes", type=int, default=None, help="packed gyre scene size (default 1000; quick 100)")
     ap.add_argument("--hours", type=float, default=None, help="gyre scene horizon (default 1; quick 0.25)")
     ap.add_argument("--seconds", type=float, default=None, help="compression horizon (default 10000; quick 1000)")
