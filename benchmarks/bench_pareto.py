@@ -85,7 +85,10 @@ from __future__ import annotations
 import os
 import sys
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+if __name__ == "__main__":
+    # One thread for the cost column; numba reads this at import.  Only as a script: a test importing
+    # this module must not change the thread count of its own process or of the runs it starts.
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import math  # noqa: E402
@@ -97,7 +100,14 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import floesim  # noqa: E402
 from _common import RESULTS, machine_description, machine_line, write_json  # noqa: E402
-from bench_contacts import packed_simulation  # noqa: E402
+_threads = os.environ.get("NUMBA_NUM_THREADS")
+from bench_contacts import packed_simulation  # noqa: E402  (sets NUMBA_NUM_THREADS if unset)
+
+if __name__ != "__main__":  # imported (a test): leave the importer's thread setting as it was
+    if _threads is None:
+        os.environ.pop("NUMBA_NUM_THREADS", None)
+    else:
+        os.environ["NUMBA_NUM_THREADS"] = _threads
 from floesim.errors import InstabilityError  # noqa: E402
 
 TOLERANCE = 0.01  # "within 1 % of the reference"
