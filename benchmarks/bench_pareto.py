@@ -76,6 +76,7 @@ for 1 000 s; ~1 min of CPU).
     python benchmarks/bench_pareto.py --combine a.json b.json   # merge per-case runs into --out
 
 Prints a markdown table per case and writes ``benchmarks/results/pareto.json``
+(``pareto_quick.json`` with ``--quick``)
 and ``benchmarks/results/pareto.png`` (error against cost, log-log, one panel
 per case, the front joined, the 1 % line drawn).
 """
@@ -510,10 +511,12 @@ def main(argv=None) -> None:
     ap.add_argument("--seconds", type=float, default=None, help="compression horizon (default 10000; quick 1000)")
     ap.add_argument("--ref-dt", type=float, default=0.25, help="reference time step, s")
     ap.add_argument("--cases", nargs="+", default=["gyres", "compression"], choices=["gyres", "compression"])
-    ap.add_argument("--out", default=os.path.join(RESULTS, "pareto.json"))
+    ap.add_argument("--out", default=None, help="results file (default results/pareto.json; quick: pareto_quick.json)")
     ap.add_argument("--combine", nargs="+", metavar="JSON",
                     help="run nothing: merge the cases of these results files into --out (tables and plot)")
     args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = os.path.join(RESULTS, "pareto_quick.json" if args.quick else "pareto.json")
     if args.combine:
         return combine(args.combine, args.out)
     floes = args.floes or (100 if args.quick else 1000)
