@@ -3,7 +3,12 @@
 Two parameterizations of the history of the contact stress ``stress``
 (written each step by the collision plugin) into ``stress_accumulated``:
 
-* ``exponential`` (Subzero.jl): ``S ← (1 − λ) S + λ σ`` each step, λ = ``rate``;
+* ``exponential``: ``S ← (1 − λ) S + λ σ`` each step, with ``λ = 1 − exp(−Δt/τ)``
+  for a memory ``timescale`` τ (s), so the history is the same whatever the
+  step (the default τ = 11.2 s gives Subzero.jl's λ = 0.2 at Δt = 2.5 s); or,
+  with ``timescale: null``, Subzero.jl's fixed per-step ``rate`` λ, whose
+  memory Δt/λ grows with the step (a fidelity option: fracture timing then
+  changes with ``run.dt``);
 * ``moving_average`` (MATLAB SubZero, window 1000): the mean of the last
   ``window`` steps, exact, from a per-floe ring buffer (memory
   ``32 * window`` bytes per floe; a floe younger than the window averages
@@ -13,6 +18,7 @@ Two parameterizations of the history of the contact stress ``stress``
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,16 +49,27 @@ class _StressHistory(Plugin):
 
 
 class ExponentialStress(_StressHistory):
-    """``S ← (1 − rate) S + rate σ`` every step."""
+    """``S ← (1 − λ) S + λ σ`` every step: ``λ = 1 − exp(−Δt/timescale)`` (the
+    exact relaxation of ``dS/dt = (σ − S)/τ`` over a step with σ held), or the
+    fixed ``rate`` when ``timescale`` is null."""
 
     @dataclass
     class Params:
+        timescale: float | None = 11.2  # s; null: per-step rate (Subzero.jl)
         rate: float = 0.2
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
+        if params.timescale is not None and not params.timescale > 0:
+            raise ConfigError(f"timescale: must be positive (s) or null, got {params.timescale}")
         if not 0 < params.rate <= 1:
             raise ConfigError(f"rate: must be in (0, 1], got {params.rate}")
+
+    def weight(self, dt: float) -> float:
+        """The weight λ of the new stress in a step of ``dt`` seconds."""
+        if self.params.timescale is None:
+            return self.params.rate
+        return -math.expm1(-dt / self.params.timescale)
 
     @floesim.hookimpl
     def floesim_state_fields(self):
@@ -65,8 +82,9 @@ class ExponentialStress(_StressHistory):
         if not self.active:
             return
         acc = state.fields[ACCUMULATED]
-        acc *= 1.0 - self.params.rate
-        acc += self.params.rate * state.fields["stress"]
+        weight = self.weight(clock.dt)
+        acc *= 1.0 - weight
+        acc += weight * state.fields["stress"]
 
 
 class MovingAverageStress(_StressHistory):

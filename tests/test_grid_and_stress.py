@@ -62,7 +62,8 @@ def test_grid_conserves_periodic_mass():
 @pytest.mark.parametrize("choice", ["exponential", "moving_average"])
 def test_accumulated_stress_of_constant_squeeze(choice):
     """A floe squeezed steadily between walls: the accumulated stress tends to the instantaneous one."""
-    extra = ["stress_history.window=5"] if choice == "moving_average" else ["stress_history.rate=0.2"]
+    extra = ["stress_history.window=5"] if choice == "moving_average" else ["stress_history.timescale=null",
+                                                                                          "stress_history.rate=0.2"]
     cfg = floesim.compose(["floes.count=0", "drag=none", "ocean=none", "atmos=none", "integrator=none",
                            "domain.x0=-495", "domain.x1=495", "domain.y0=-5000", "domain.y1=5000", *WALLS,
                            f"stress_history={choice}", *extra])
@@ -80,6 +81,40 @@ def test_accumulated_stress_of_constant_squeeze(choice):
     else:
         expected = inst * np.minimum(np.arange(1, 13), 5) / np.minimum(np.arange(1, 13), 5)
     assert np.allclose(history, expected, rtol=1e-12)
+
+
+def _squeezed_floe(dt, *extra):
+    """A floe wider than the gap between fixed walls, nothing moving: a constant contact stress."""
+    cfg = floesim.compose(["floes.count=0", "drag=none", "ocean=none", "atmos=none", "integrator=none",
+                           "domain.x0=-495", "domain.x1=495", "domain.y0=-5000", "domain.y1=5000", *WALLS,
+                           "stress_history=exponential", f"run.dt={dt}", *extra])
+    state = floesim.FloeState(920.0)
+    state.add([square(0, 0, 1000)], 1.0)
+    return floesim.Simulation(cfg, state=state, output=False)
+
+
+@pytest.mark.parametrize("dt", [0.5, 2.0, 5.0])
+def test_exponential_stress_memory_is_a_timescale_not_a_step_count(dt):
+    """Constant stress: S(t) = sigma (1 - exp(-t / tau)) to 1e-12 at t = 60 s whatever dt (the default
+    timescale); the per-step rate (Subzero.jl) instead depends on dt."""
+    tau = 11.2
+    sim = _squeezed_floe(dt, f"stress_history.timescale={tau}")
+    for _ in range(int(round(60 / dt))):
+        sim.step()
+    inst = sim.state.fields["stress"][0, 0, 0]
+    assert abs(inst) > 0
+    got = sim.state.fields["stress_accumulated"][0, 0, 0]
+    assert got == pytest.approx(inst * -np.expm1(-60 / tau), rel=1e-12)
+    per_step = _squeezed_floe(dt, "stress_history.timescale=null")
+    for _ in range(int(round(60 / dt))):
+        per_step.step()
+    assert per_step.state.fields["stress_accumulated"][0, 0, 0] == pytest.approx(
+        inst * (1 - 0.8 ** round(60 / dt)), rel=1e-12)
+
+
+def test_exponential_stress_rejects_a_bad_timescale():
+    with pytest.raises(floesim.ConfigError, match="timescale"):
+        _squeezed_floe(1.0, "stress_history.timescale=-3")
 
 
 def test_moving_average_window_exact():
