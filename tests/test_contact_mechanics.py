@@ -175,3 +175,53 @@ def test_bound_exceedances_are_counted_in_summary_and_run_line(tmp_path, caplog)
     counts = ds["collision_unstable_dt_steps"].values
     assert counts[-1] == exceeded and np.all(np.diff(counts) >= 0) and counts.size == 6  # steps 5, 10 ... 30
     assert ds["collision_force_steps"].values[-1] == 30
+
+
+# ------------------------------------------------------------ contact torque
+def lopsided_corner():
+    """A 1 km square (floe 0) with the corner of a 2 km square rotated by 30° (floe 1) driven
+    200 m into its top edge: a triangular overlap whose area centroid lies 38 m off the
+    chord midpoint along the chord."""
+    apex = np.array([100.0, 300.0])
+    u1 = np.array([math.cos(math.pi / 6), math.sin(math.pi / 6)])
+    u2 = np.array([-u1[1], u1[0]])
+    corner = np.array([apex, apex + 2000 * u1, apex + 2000 * (u1 + u2), apex + 2000 * u2])
+    return [square(0, 0, 1000), corner]
+
+
+def test_contact_torque_is_the_rotation_derivative_of_the_elastic_energy():
+    """The normal force K A n does work K A dA/|g| (|g| the overlap's area gradient), so the
+    torque on each floe must be -(K A/|g|) dA/dθ about its centroid, or rotation gains
+    energy no overlap pays for (the compression scene's 10 m/s spin-up at step 37 390).
+    dA/dθ and |g| by central differences of shapely intersections (rotation 1e-6 rad,
+    translation 1 mm); tolerance 1e-4 relative.  At the area centroid the torque on the
+    square is 18 % too small."""
+    polygons = lopsided_corner()
+    sim = sim_of(polygons, [*BIG, *NO_ENV, "collision.friction=none"])
+    s = sim.state
+    s.force_x[:] = s.force_y[:] = s.torque[:] = 0.0
+    collision_of(sim).floesim_add_forces(state=s, clock=sim.clock)
+    contacts = collision_of(sim).contacts
+    assert contacts["regions"].n_regions == 1
+    fn = contacts["force"][0, 2]
+    p0, p1 = shapely.Polygon(polygons[0]), shapely.Polygon(polygons[1])
+
+    def area(a, b):
+        return shapely.intersection(a, b).area
+
+    d = 1e-3
+    grad = np.array([area(shapely.affinity.translate(p0, d, 0), p1) - area(shapely.affinity.translate(p0, -d, 0), p1),
+                     area(shapely.affinity.translate(p0, 0, d), p1) - area(shapely.affinity.translate(p0, 0, -d), p1)])
+    g = np.hypot(*grad) / (2 * d)
+    theta = 1e-6
+    for k, (moving, other) in enumerate(((p0, p1), (p1, p0))):
+        origin = (s.x[k], s.y[k])
+        rot = shapely.affinity.rotate
+        da = (area(rot(moving, theta, origin=origin, use_radians=True), other)
+              - area(rot(moving, -theta, origin=origin, use_radians=True), other)) / (2 * theta)
+        expected = -fn / g * da
+        assert s.torque[k] == pytest.approx(expected, rel=1e-4), (k, s.torque[k], expected)
+    # Newton's third law and angular momentum about the origin: the same line of action.
+    assert s.force_x[0] == pytest.approx(-s.force_x[1], abs=1e-9 * fn)
+    moment = s.torque.sum() + s.x @ s.force_y - s.y @ s.force_x
+    assert abs(moment) < 1e-9 * fn * 1000
