@@ -113,31 +113,6 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
         pair_area[p] += area[r]
 
 
-def contact_points(regions):
-    """Point ``R`` (m) where each region's force acts: the midpoint of its chord.
-
-    For a region bounded by two crossing points ``c0, c1``, the outward
-    normals ``ν ds`` of its boundary on either floe sum to the chord rotated by
-    90° and their moment about any point depends on ``c0, c1`` alone
-    (``∮ p × ν ds`` over a path from ``c0`` to ``c1`` is ``−(|c1|² − |c0|²)/2``),
-    so the rotation derivative of the overlap area is that of the straight
-    chord: ``∂A/∂θ_i = −|g| ((c0 + c1)/2 − X_i) × n``.  A normal force
-    ``K A n`` applied at the chord midpoint therefore has the torque
-    ``−(K A/|g|) ∂A/∂θ`` of the contact's elastic energy, on both floes (the
-    same line of action, so Newton's third law and angular momentum hold).
-    At the area centroid, which lies off that line when the overlap is
-    lopsided, the torque does work no elastic energy pays for: a floe squeezed
-    between two others spun up from 0.3 to 10 m/s rim speed in 90 steps of the
-    compression scene (step 37 300-37 390), whatever the time step.  Regions
-    with other than two crossing points (one floe inside the other, or
-    several crossings) keep the area centroid.
-    """
-    two = (regions.n_points == 2) & np.isfinite(regions.chord)
-    px = np.where(two, 0.5 * (regions.chord_x0 + regions.chord_x1), regions.cx)
-    py = np.where(two, 0.5 * (regions.chord_y0 + regions.chord_y1), regions.cy)
-    return px, py
-
-
 @numba.njit(cache=True)
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
@@ -673,8 +648,7 @@ class Collision(Plugin):
             tangential = np.zeros(nreg)
         _pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
                       regions.area, pair_gx, pair_gy, pair_area)
-        px, py = contact_points(regions)
-        args = (regions.pair, regions.area, px, py, regions.chord, pair_gx, pair_gy, *pairs, state.n,
+        args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
                 state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
                 state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
                 self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
@@ -689,11 +663,11 @@ class Collision(Plugin):
             n_chunks = parallel_chunks(state.n, _FLOE_CHUNK) if nreg >= 2 * _REGION_CHUNK else 0
             if n_chunks:
                 start, entry = _regions_by_floe(regions.pair, pairs[0], pairs[1], state.n)
-                _accumulate_forces_chunks(n_chunks, start, entry, regions.pair, px, py, pairs[2],
+                _accumulate_forces_chunks(n_chunks, start, entry, regions.pair, regions.cx, regions.cy, pairs[2],
                                           pairs[3], state.x, state.y, state.h, state.area, region_f, region_torque,
                                           force_x, force_y, torque, stress)
             else:
-                _accumulate_forces(regions.pair, px, py, *pairs, state.n, state.x, state.y,
+                _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y,
                                    state.h, state.area, region_f, region_torque, force_x, force_y, torque, stress)
         return region_f, region_n, region_dt, (pair_gx, pair_gy, pair_area)
 

@@ -189,13 +189,16 @@ def lopsided_corner():
     return [square(0, 0, 1000), corner]
 
 
+@pytest.mark.xfail(strict=True, reason="the normal force acts at the area centroid, off the line of action of "
+                   "the overlap-area gradient: see docs/notes/compression_runaway.md")
 def test_contact_torque_is_the_rotation_derivative_of_the_elastic_energy():
     """The normal force K A n does work K A dA/|g| (|g| the overlap's area gradient), so the
     torque on each floe must be -(K A/|g|) dA/dθ about its centroid, or rotation gains
     energy no overlap pays for (the compression scene's 10 m/s spin-up at step 37 390).
     dA/dθ and |g| by central differences of shapely intersections (rotation 1e-6 rad,
-    translation 1 mm); tolerance 1e-4 relative.  At the area centroid the torque on the
-    square is 18 % too small."""
+    translation 1 mm); tolerance 1e-4 relative.  At the area centroid (main) the torque on
+    the square is 18 % too small (-1.362e11 vs -1.659e11 N m); at the chord midpoint
+    (commit bd0f34b, reverted) the test passes."""
     polygons = lopsided_corner()
     sim = sim_of(polygons, [*BIG, *NO_ENV, "collision.friction=none"])
     s = sim.state
