@@ -351,18 +351,32 @@ def gate_flux(tree, start, end):
     )
 
 
+#: ``/summary`` budget terms (kg, cumulative): ice that left the floes, and ice that the
+#: thermodynamics and packing added (``thermo_mass_change`` is negative for melt).
+#: ``dissolved_exported_mass`` is not a term of its own: it is part of ``exported_mass``.
+BUDGET_SINKS = ("exported_mass", "dissolved_mass")
+BUDGET_SOURCES = ("thermo_mass_change", "packing_mass")
+
+
 def summary_series(tree):
     """The ``/summary`` time series with ``days`` (a coordinate) and the mass budget.
 
-    Adds ``mass_budget_residual`` (kg): living + exported mass minus its
-    initial value — zero (to rounding) when no process gains or loses ice;
-    plugin budget terms stay as they are in the store.
+    Adds ``mass_budget_residual`` (kg): living mass plus every sink in the store
+    (exported, dissolved) minus every source (thermodynamic
+    change, packed new ice), minus its initial value — zero to rounding in any run,
+    whatever processes gain or lose ice.
     """
     tree = _tree(tree)
     ds = tree["summary"].to_dataset()
     ds = ds.assign_coords(days=("time", np.asarray(ds.time.values, dtype=float) / 86400.0, {"units": "d"}))
-    if "exported_mass" in ds and ds.sizes.get("time", 0):
-        total = ds.total_mass + ds.exported_mass
+    if "total_mass" in ds and ds.sizes.get("time", 0):
+        total = ds.total_mass.copy()
+        for name in BUDGET_SINKS:
+            if name in ds:
+                total = total + ds[name]
+        for name in BUDGET_SOURCES:
+            if name in ds:
+                total = total - ds[name]
         ds["mass_budget_residual"] = (total - total.isel(time=0)).assign_attrs(
-            units="kg", long_name="living + exported mass minus its initial value")
+            units="kg", long_name="living + exported + dissolved - thermodynamic - packed mass, minus its initial value")
     return ds

@@ -462,10 +462,10 @@ def summary(store, output, *, figsize=(11.0, 7.0), dpi: int = 100, title=None) -
     c.set_ylabel("kinetic energy (GJ)")
     c.set_title("kinetic energy (translation + rotation)", loc="left", fontsize=10)
     if "mass_budget_residual" in ds:
-        initial = float(ds.total_mass[0] + ds.exported_mass[0]) or 1.0
+        initial = float(ds.total_mass[0]) or 1.0
         d.plot(t, ds.mass_budget_residual / initial, color="#2ca02c", lw=1.5)
     d.set_ylabel("relative residual")
-    d.set_title("mass budget: (living + exported) / initial − 1", loc="left", fontsize=10)
+    d.set_title("mass budget: (living + exported + dissolved − grown) / initial − 1", loc="left", fontsize=10)
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
     for ax in (c, d):

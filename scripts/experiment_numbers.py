@@ -20,7 +20,7 @@ import floesim
 from floesim import analysis
 
 SOURCES = ("thermo_mass_change", "packing_mass")
-SINKS = ("exported_mass", "dissolved_mass", "dissolved_exported_mass")
+SINKS = ("exported_mass", "dissolved_mass")  # dissolved_exported_mass is part of exported_mass
 
 
 def budget_residual(summary):

@@ -141,6 +141,9 @@ def test_mass_budget_closes_with_every_process_on(tmp_path):
     s = tree["summary"].to_dataset()
     budget = (s.total_mass + s.dissolved_mass + s.exported_mass).values
     assert np.all(np.abs(budget - mass0) <= 1e-12 * mass0), np.abs(budget - mass0).max() / mass0
+    # The analysis' residual (what `floesim-plot summary` draws) counts the dissolved ice too.
+    residual = floesim.analysis.summary_series(tree).mass_budget_residual.values
+    assert np.all(np.abs(residual) <= 1e-12 * mass0), np.abs(residual).max() / mass0
     # Every process acted, and the count of floes first rose.
     for name in ("fracture_count", "corner_grinding_count", "simplification_count", "small_floes_count"):
         assert float(s[name][-1]) > 0, name
