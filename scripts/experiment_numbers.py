@@ -19,18 +19,10 @@ import numpy as np
 import floesim
 from floesim import analysis
 
-SOURCES = ("thermo_mass_change", "packing_mass")
-SINKS = ("exported_mass", "dissolved_mass")  # dissolved_exported_mass is part of exported_mass
-
-
 def budget_residual(summary):
-    """Max relative drift of total + exported + dissolved - thermo - packing (kg / kg)."""
-    budget = summary.total_mass.values.copy()
-    for name in SINKS:
-        budget += summary[name].values if name in summary else 0.0
-    for name in SOURCES:
-        budget -= summary[name].values if name in summary else 0.0
-    return float(np.abs(budget - budget[0]).max() / np.abs(budget).max())
+    """Max relative drift of the mass budget (kg / kg): ``analysis.summary_series``' residual
+    (living + exported + dissolved - thermo - packing) over the initial living mass."""
+    return float(np.abs(summary.mass_budget_residual.values).max() / float(summary.total_mass[0]))
 
 
 def ice_area(tree):

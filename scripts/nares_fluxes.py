@@ -50,12 +50,10 @@ def main(path):
     peak = int(np.argmax(gate.net_area_flux.values))
     print(f"peak net area flux between outputs: {gate.net_area_flux.values[peak] * 86400 / 1e6:.0f} km2/day "
           f"(day {gate.time.values[peak] / 86400:.2f})")
-    # Living + exported + dissolved (held on the grid or gone through an open side).
-    budget = summary.total_mass + summary.exported_mass
-    for name in ("dissolved_mass", "dissolved_exported_mass"):
-        if name in summary:
-            budget = budget + summary[name]
-    print(f"mass budget residual (relative): {float(abs(budget - budget[0]).max() / budget[0]):.1e}")
+    # Living + exported + dissolved (analysis.summary_series; dissolved ice gone through an open
+    # side is part of exported_mass).
+    residual = float(abs(summary.mass_budget_residual).max() / summary.total_mass[0])
+    print(f"mass budget residual (relative): {residual:.1e}")
 
 
 if __name__ == "__main__":
