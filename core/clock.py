@@ -47,14 +47,21 @@ class Substeps:
     plugins report (:meth:`Simulation.stable_dt`, from the contacts and the
     drag of the latest force evaluation), so ``run.dt`` is the largest step
     taken and steps, schedules and output times stay on the ``run.dt`` grid.
+    The bound is that of the state at the step's start; contacts deepen
+    within the step (a floe at a moving wall: its chord grows and its bound
+    shrinks by up to ~1 % over a 2.5 s step), so ``headroom`` (< 1) scales
+    the bound the sub-steps must meet.
     More than ``max_substeps`` stops the run (no silent cap).  Counts are
     kept for ``/summary`` (per output interval) and the end-of-run line.
     """
 
-    def __init__(self, setting, max_substeps: int = 1000):
+    headroom = 0.95  # class default: checkpoints written before the attribute existed
+
+    def __init__(self, setting, max_substeps: int = 1000, headroom: float = 0.95):
         self.auto = setting == "auto"
         self.fixed = 1 if self.auto else int(setting)
         self.max_substeps = int(max_substeps)
+        self.headroom = float(headroom)
         self.steps = 0
         self.total = 0
         self.largest = 0
@@ -66,7 +73,7 @@ class Substeps:
         """Sub-steps for the step starting at ``clock``; ``stable_dt()`` gives the bound (s)."""
         n = self.fixed
         if self.auto:
-            bound = stable_dt()
+            bound = self.headroom * stable_dt()
             if bound < clock.dt:
                 n = math.ceil(clock.dt / bound * (1.0 - 1e-12))
                 if n > self.max_substeps:

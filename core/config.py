@@ -38,6 +38,7 @@ class RunConfig:
     seed: int = 0
     substeps: Any = 1  # force/integration sub-steps per step, or "auto": fewest that keep the stable bound
     max_substeps: int = 1000  # substeps=auto stops the run rather than take more
+    substeps_headroom: float = 0.95  # substeps=auto keeps dt / n within this fraction of the stable bound
     max_speed: float = 10.0  # m/s; a floe faster than this stops the run
     progress: Optional[bool] = None  # None: a bar only when stderr is a terminal
     resume: Optional[str] = None  # checkpoint file to continue (CLI); run.steps stays the total
@@ -276,6 +277,7 @@ def check_core(cfg: DictConfig) -> CoreConfig:
                                         and run.substeps >= 1),
              "run.substeps", f"must be an integer >= 1 or 'auto', got {run.substeps!r}")
     _require(run.max_substeps >= 1, "run.max_substeps", f"must be >= 1, got {run.max_substeps}")
+    _require(0 < run.substeps_headroom <= 1, "run.substeps_headroom", f"must be in (0, 1], got {run.substeps_headroom}")
     _require(run.max_speed > 0, "run.max_speed", f"must be positive, got {run.max_speed}")
     _require(run.threads is None or run.threads >= 1, "run.threads", f"must be >= 1 or null, got {run.threads}")
     _require(core.output.every >= 1, "output.every", f"must be >= 1, got {core.output.every}")

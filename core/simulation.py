@@ -70,7 +70,7 @@ class Simulation:
                               f"(or the floesim command), not by Simulation(cfg)")
         _set_threads(run.threads)
         self.clock = Clock(dt=run.dt)
-        self.substeps = Substeps(run.substeps, run.max_substeps)
+        self.substeps = Substeps(run.substeps, run.max_substeps, run.substeps_headroom)
         self.domain = Domain.from_config(self.core.domain)
         self.seed = run.seed
         self.pm = pluggy.PluginManager(hookspecs.PROJECT)

@@ -117,9 +117,11 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
-                   E, G, mu, dt, friction, tangential, safety, bound_only,
+                   E, G, mu, dt, friction, tangential, safety, damping, bound_only,
                    region_f, region_n, region_dt, region_torque):
     """Contact force of every overlap region; writes only per-region arrays.
+
+    ``damping``: the normal dashpot's fraction ζ of critical damping (0: elastic).
 
     ``friction``: 0 paper, 1 spring, 2 none, 3 capped.  ``tangential`` (m) is
     the spring displacement per region (in: previous, out: updated).  Writes
@@ -190,9 +192,17 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
         stiff = K * c * inv_mass
         if friction == 1 and kt * inv_mass_t > stiff:
             stiff = kt * inv_mass_t
-        region_dt[r] = safety / math.sqrt(stiff)
+        # A dashpot of damping ratio ζ shrinks the explicit stable ω dt by sqrt(1 + ζ²) - ζ.
+        region_dt[r] = safety * (math.sqrt(1.0 + damping * damping) - damping) / math.sqrt(stiff)
         if bound_only:
             continue
+        if damping > 0.0:
+            # Closing speed at R times 2 ζ sqrt(k m_eff), k = K c the contact's stiffness; the
+            # contact pushes, never pulls (floes separate when the total normal force reaches 0).
+            closing = (vjx - vix) * nx + (vjy - viy) * ny
+            fn += 2.0 * damping * math.sqrt(K * c / inv_mass) * closing
+            if fn < 0.0:
+                fn = 0.0
         vt = (vjx - vix) * tx + (vjy - viy) * ty
         limit = mu * fn
         ft = 0.0
@@ -233,13 +243,13 @@ _REGION_CHUNK = 512  # regions per parallel chunk of the force kernels (see floe
 def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                           pair_i, pair_j, shift_x, shift_y, n_floes,
                           x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
-                          E, G, mu, dt, friction, tangential, safety, bound_only,
+                          E, G, mu, dt, friction, tangential, safety, damping, bound_only,
                           region_f, region_n, region_dt, region_torque):
     n = pair.shape[0]
     for c in numba.prange(n_chunks):
         _region_forces(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, n), pair, area, cx, cy, chord, pair_gx,
                        pair_gy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, u, v, omega, h, floe_area, mass,
-                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, friction, tangential, safety, bound_only,
+                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, friction, tangential, safety, damping, bound_only,
                        region_f, region_n, region_dt, region_torque)
 
 
@@ -460,6 +470,7 @@ class Collision(Plugin):
         pathological_fraction: float = 0.5  # region area / smaller floe area counted as pathological
         on_pathological: str = "warn"  # warn | error
         stable_dt_safety: float = 0.3  # C in dt <= C sqrt(m_eff / (K c)), m_eff the contact's effective mass
+        damping: float = 0.0  # normal dashpot, fraction of critical damping of each contact (0: elastic, the paper)
         on_unstable_dt: str = "warn"  # warn | error
         wall_thickness: Optional[float] = None  # m, slab depth of walls (default: domain size)
 
@@ -479,6 +490,8 @@ class Collision(Plugin):
             raise ConfigError(f"pathological_fraction: must be in (0, 1], got {p.pathological_fraction}")
         if not p.stable_dt_safety > 0:
             raise ConfigError(f"stable_dt_safety: must be positive, got {p.stable_dt_safety}")
+        if not (p.damping >= 0 and math.isfinite(p.damping)):
+            raise ConfigError(f"damping: the fraction of critical damping must be >= 0, got {p.damping}")
         self.G = p.E / (2 * (1 + p.nu))
         self._shapes = ShapeCache()  # convexity, convex pieces, cell size: rebuilt only for changed floes
         self._spring = {}
@@ -652,7 +665,7 @@ class Collision(Plugin):
                 state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
                 state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
                 self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
-                tangential, self.params.stable_dt_safety, bound_only,
+                tangential, self.params.stable_dt_safety, self.params.damping, bound_only,
                 region_f, region_n, region_dt, region_torque)
         n_chunks = parallel_chunks(nreg, _REGION_CHUNK)
         if n_chunks:

@@ -189,16 +189,29 @@ def lopsided_corner():
     return [square(0, 0, 1000), corner]
 
 
-@pytest.mark.xfail(strict=True, reason="the normal force acts at the area centroid, off the line of action of "
-                   "the overlap-area gradient: see docs/notes/compression_runaway.md")
-def test_contact_torque_is_the_rotation_derivative_of_the_elastic_energy():
-    """The normal force K A n does work K A dA/|g| (|g| the overlap's area gradient), so the
-    torque on each floe must be -(K A/|g|) dA/dθ about its centroid, or rotation gains
-    energy no overlap pays for (the compression scene's 10 m/s spin-up at step 37 390).
-    dA/dθ and |g| by central differences of shapely intersections (rotation 1e-6 rad,
-    translation 1 mm); tolerance 1e-4 relative.  At the area centroid (main) the torque on
-    the square is 18 % too small (-1.362e11 vs -1.659e11 N m); at the chord midpoint
-    (commit bd0f34b, reverted) the test passes."""
+def winkler_energy(square_poly, corner_poly, K):
+    """Elastic energy of the overlap as a bed of normal springs on the square's top edge
+    (Winkler foundation): ``K ∫ depth dA`` over the overlap, depth measured from the line of
+    that edge (``K A`` × the depth of the overlap's centroid), by shapely."""
+    (x0, y0), (x1, y1) = np.asarray(square_poly.exterior.coords)[2:4]  # top edge, counter-clockwise
+    nx, ny = (y1 - y0), -(x1 - x0)  # outward normal of the square's top edge
+    norm = math.hypot(nx, ny)
+    region = shapely.intersection(square_poly, corner_poly)
+    c = region.centroid
+    depth = -((c.x - x0) * nx + (c.y - y0) * ny) / norm
+    return K * region.area * depth
+
+
+def test_contact_force_and_torque_are_the_gradient_of_the_winkler_energy():
+    """Against a straight edge the normal force K A n at the overlap's area centroid is the
+    exact gradient of a Winkler bed of springs ``K ∫ depth dA``: translating either floe
+    changes it by the force, rotating either about its centroid by the torque — so the
+    contact does no work that no overlap pays for, and a tilted edge feels the bed's
+    restoring torque (an overlap-area energy ``K A²/(2|g|)`` has none for a flat contact:
+    applied at the chord midpoint, it let the compression pack crush).  The corner of a 2 km
+    square driven 200 m into the top edge of a 1 km square, its overlap's centroid 38 m off
+    the chord midpoint; central differences of shapely intersections (1 mm, 1e-6 rad),
+    tolerance 1e-5 relative."""
     polygons = lopsided_corner()
     sim = sim_of(polygons, [*BIG, *NO_ENV, "collision.friction=none"])
     s = sim.state
@@ -206,25 +219,72 @@ def test_contact_torque_is_the_rotation_derivative_of_the_elastic_energy():
     collision_of(sim).floesim_add_forces(state=s, clock=sim.clock)
     contacts = collision_of(sim).contacts
     assert contacts["regions"].n_regions == 1
-    fn = contacts["force"][0, 2]
-    p0, p1 = shapely.Polygon(polygons[0]), shapely.Polygon(polygons[1])
+    K = contacts["force"][0, 2] / contacts["regions"].area[0]
+    p = [shapely.Polygon(q) for q in polygons]
+    translate, rotate = shapely.affinity.translate, shapely.affinity.rotate
 
-    def area(a, b):
-        return shapely.intersection(a, b).area
+    def energy(k, moved):
+        return winkler_energy(moved, p[1], K) if k == 0 else winkler_energy(p[0], moved, K)
 
-    d = 1e-3
-    grad = np.array([area(shapely.affinity.translate(p0, d, 0), p1) - area(shapely.affinity.translate(p0, -d, 0), p1),
-                     area(shapely.affinity.translate(p0, 0, d), p1) - area(shapely.affinity.translate(p0, 0, -d), p1)])
-    g = np.hypot(*grad) / (2 * d)
-    theta = 1e-6
-    for k, (moving, other) in enumerate(((p0, p1), (p1, p0))):
+    d, theta = 1e-3, 1e-6
+    for k in (0, 1):
+        fx = -(energy(k, translate(p[k], d, 0)) - energy(k, translate(p[k], -d, 0))) / (2 * d)
+        fy = -(energy(k, translate(p[k], 0, d)) - energy(k, translate(p[k], 0, -d))) / (2 * d)
         origin = (s.x[k], s.y[k])
-        rot = shapely.affinity.rotate
-        da = (area(rot(moving, theta, origin=origin, use_radians=True), other)
-              - area(rot(moving, -theta, origin=origin, use_radians=True), other)) / (2 * theta)
-        expected = -fn / g * da
-        assert s.torque[k] == pytest.approx(expected, rel=1e-4), (k, s.torque[k], expected)
+        tau = -(energy(k, rotate(p[k], theta, origin=origin, use_radians=True))
+                - energy(k, rotate(p[k], -theta, origin=origin, use_radians=True))) / (2 * theta)
+        scale = math.hypot(fx, fy)
+        assert s.force_x[k] == pytest.approx(fx, abs=1e-5 * scale), (k, s.force_x[k], fx)
+        assert s.force_y[k] == pytest.approx(fy, abs=1e-5 * scale), (k, s.force_y[k], fy)
+        assert s.torque[k] == pytest.approx(tau, rel=1e-5), (k, s.torque[k], tau)
     # Newton's third law and angular momentum about the origin: the same line of action.
-    assert s.force_x[0] == pytest.approx(-s.force_x[1], abs=1e-9 * fn)
+    assert s.force_x[0] == pytest.approx(-s.force_x[1], abs=1e-9 * scale)
     moment = s.torque.sum() + s.x @ s.force_y - s.y @ s.force_x
-    assert abs(moment) < 1e-9 * fn * 1000
+    assert abs(moment) < 1e-9 * scale * 1000
+
+
+# ------------------------------------------------------------------ normal damping
+def head_on_restitution(damping, dt=0.02):
+    """A 1 km square and a 1 km × 800 m rectangle meeting head-on at 1 m/s, edges parallel
+    and centred (no torque): the overlap is a rectangle of chord 800 m, so the contact is a
+    linear spring ``K · 800 m`` in its depth.  Returns the restitution coefficient."""
+    rect = np.array([[501.0, -400.0], [1501.0, -400.0], [1501.0, 400.0], [501.0, 400.0]])
+    sim = sim_of([square(0, 0, 1000), rect], [*BIG, *NO_ENV, "collision.friction=none", "integrator=verlet",
+                                              f"collision.damping={damping}", f"run.dt={dt}"], u=0.0)
+    s = sim.state
+    s.u[:] = [0.5, -0.5]
+    sim.run(int(round(40.0 / dt)), progress=False)
+    assert collision_of(sim).contacts["regions"].n_regions == 0  # apart again
+    return (s.u[1] - s.u[0]) / 1.0, s
+
+
+def restitution_reference(damping, m_eff, k):
+    """The same contact as an ODE for the depth d: m_eff d'' = -max(k d + c d', 0),
+    c = 2 ζ sqrt(k m_eff), solved by scipy to 1e-12; it ends when the force returns to zero."""
+    from scipy.integrate import solve_ivp
+
+    c = 2 * damping * math.sqrt(k * m_eff)
+
+    def force(t, y):
+        return k * y[0] + c * y[1]
+
+    force.terminal, force.direction = True, -1
+    sol = solve_ivp(lambda t, y: [y[1], -max(force(t, y), 0.0) / m_eff], (0, 200), [0.0, 1.0], events=force,
+                    rtol=1e-12, atol=1e-12, first_step=1e-6)
+    return -sol.y_events[0][0][1]  # minus the depth rate at separation: the restitution (1 m/s in)
+
+
+@pytest.mark.parametrize("damping", [0.0, 0.3])
+def test_normal_damping_gives_the_restitution_of_a_spring_dashpot(damping):
+    """``collision.damping`` is the fraction of critical damping of each contact: a head-on
+    collision of a linear contact rebounds with the restitution of the spring–dashpot ODE
+    (scipy, to 1e-12), within 1e-3 at dt = 0.02 s (~700 steps per contact); undamped it is
+    elastic (e = 1 to 1e-3).  Momentum is conserved to round-off."""
+    e, s = head_on_restitution(damping)
+    K = 5e7 * 1.0 / (math.sqrt(s.area[0]) + math.sqrt(s.area[1]))
+    m_eff = s.mass[0] * s.mass[1] / (s.mass[0] + s.mass[1])
+    expected = restitution_reference(damping, m_eff, K * 800.0)
+    assert e == pytest.approx(expected, abs=1e-3), (e, expected)
+    assert abs(s.mass @ s.u - (s.mass[0] - s.mass[1]) * 0.5) < 1e-9 * s.mass.sum()
+    if damping:
+        assert e < 0.6  # the dashpot dissipates (e ≈ 0.45 at ζ = 0.3)

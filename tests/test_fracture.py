@@ -130,9 +130,38 @@ def test_hibler_envelope_closed_form():
     assert crit.failed(state, np.full(t.size, 1.0), np.full(t.size, 1.0)).all()
 
 
+def test_mohr_coulomb_cone_is_the_peers_triangle():
+    """The closed cone equals the triangle MATLAB SubZero and Subzero.jl build from (q, sigma_c,
+    sigma_11): vertices -(S1, S2), -(S11, S22), -(S22, S11) with S1 = (1/q + 1) sigma_c / (1/q - q),
+    S2 = q S1 + sigma_c, S22 = q S11 + sigma_c; 20 000 random principal-stress points (sigma1 >= sigma2)
+    classified by shapely agree with ``failed`` except within 1e-6 Pa of a side."""
+    q, sc, s11 = 5.2, 2.5e5, -3.375e4
+    crit = MohrCoulomb(q, sc, s11)
+    s1 = (1 / q + 1) * sc / (1 / q - q)
+    s2 = q * s1 + sc
+    s22 = q * s11 + sc
+    triangle = shapely.Polygon([(-s1, -s2), (-s11, -s22), (-s22, -s11)])
+    assert crit.cap_pressure == pytest.approx(-triangle.exterior.coords[1][0] / 2 - triangle.exterior.coords[1][1] / 2)
+    rng = np.random.default_rng(7)
+    a, b = rng.uniform(-3e5, 1e5, (2, 20000))
+    sigma1, sigma2 = np.maximum(a, b), np.minimum(a, b)
+    points = shapely.points(sigma1, sigma2)
+    outside = ~shapely.covers(triangle, points)
+    near = shapely.distance(triangle.exterior, points) < 1e-6
+    got = crit.failed(_stress_state(np.ones(sigma1.size)), sigma1, sigma2)
+    assert np.array_equal(got[~near], outside[~near])
+    assert outside.mean() > 0.5 and (~outside).sum() > 500  # both sides sampled
+    # Isotropic compression beyond 20.4 kPa fails (the cap); the open cone never fails it.
+    p = np.array([-2.0e4, -2.1e4])
+    assert list(crit.failed(_stress_state([1.0, 1.0]), p, p)) == [False, True]
+    assert not MohrCoulomb(q, sc, None).failed(_stress_state([1.0]), np.array([-1e7]), np.array([-1e7])).any()
+    with pytest.raises(floesim.ConfigError, match="sigma_11"):
+        MohrCoulomb(q, sc, -5e4)  # its cap would lie in tension
+
+
 def test_mohr_coulomb_envelope_closed_form():
     q, sc = 5.2, 2.5e5
-    crit = MohrCoulomb(q, sc)
+    crit = MohrCoulomb(q, sc, sigma_11=None)
     sigma1 = np.array([sc / (q - 1), 4e4, 0.0, -1e5, -1e6])
     sigma2 = q * sigma1 - sc  # on the envelope, sigma2 <= sigma1
     assert np.all(sigma2 <= sigma1 + 1e-6)

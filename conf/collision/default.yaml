@@ -9,5 +9,6 @@ min_overlap_area: 0.0         # m2; smaller overlap regions exert no force
 pathological_fraction: 0.5    # overlap / smaller floe area that counts as pathological
 on_pathological: warn         # warn | error
 stable_dt_safety: 0.3         # C in dt <= C sqrt(m_red / (K c))
+damping: 0.0                  # normal dashpot, fraction of critical damping per contact (0: elastic, as the paper)
 on_unstable_dt: warn          # warn | error
 wall_thickness: null          # m, slab depth of walls (null: domain size)

@@ -13,6 +13,8 @@ P_star: 1.0e5
 C: 20.0
 e: 2.0
 concentration: null   # null: domain ice fraction
-# Mohr-Coulomb: fails where q sigma1 - sigma2 > sigma_c (tension positive)
+# Mohr-Coulomb: fails where q sigma1 - sigma2 > sigma_c (tension positive), or beyond the cap
+# sigma1 + sigma2 < -((1 + q) sigma_11 + sigma_c) that closes the cone as in MATLAB SubZero and Subzero.jl
 q: 5.2
 sigma_c: 2.5e5        # Pa
+sigma_11: -3.375e4    # Pa, the peers' compressive vertex (cap at mean compression 20.4 kPa); null: open cone
