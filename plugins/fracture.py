@@ -121,7 +121,7 @@ class Fracture(Plugin):
         P_star: float = 1e5  # Pa per m of thickness
         C: float = 20.0
         e: float = 2.0
-        concentration: Optional[float] = None  # None: domain ice fraction
+        concentration: Optional[float] = None  # None: ice area / ocean area at each call; 1: P = P* h
         # Mohr-Coulomb
         q: float = 5.2
         sigma_c: float = 2.5e5  # Pa

@@ -9,9 +9,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shapely
 
 from floesim.errors import ConfigError
 from floesim.fracture_criterion import FractureCriterion
+
+
+def ocean_area(domain, coast) -> float:
+    """Area (m²) of the domain box not covered by the land polygons ``coast = (x, y, offsets)``."""
+    x, y, offsets = coast
+    if len(offsets) < 2:
+        return domain.area
+    land = shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
+                              for a, b in zip(offsets[:-1], offsets[1:])])
+    return domain.area - shapely.intersection(land, shapely.box(domain.x0, domain.y0, domain.x1, domain.y1)).area
 
 
 class Hibler(FractureCriterion):
@@ -28,8 +39,13 @@ class Hibler(FractureCriterion):
 
     centred on isotropic compression ``-P/2``, through the origin (no
     tensile strength) and through ``-P``; a floe fails strictly outside it.
-    ``concentration``: a fixed value, or ``None`` for the domain's ice
-    fraction (total floe area / domain area) at each call.
+    ``concentration``: a fixed value (1: ``P = P* h``, the paper's strength
+    "for fully ice-covered regions"; MATLAB SubZero's main loop passes
+    ``compactness = 1``), or ``None`` (the default) for the ice concentration
+    of the domain at each call: total floe area over the ocean area (the
+    domain minus the land of ``coast.source`` inside it).  With ``C = 20`` a
+    concentration of 0.8 weakens the ice 50-fold, 0.2 (the Nares strait box)
+    10⁷-fold (README, "Where it disagrees").
     """
 
     def __init__(self, P_star=1e5, C=20.0, e=2.0, concentration=None):
@@ -43,16 +59,16 @@ class Hibler(FractureCriterion):
             raise ConfigError(f"concentration: must be in (0, 1] or null, got {concentration}")
         self.P_star, self.C, self.e = float(P_star), float(C), float(e)
         self.concentration = concentration
-        self._domain = None
+        self._ocean_area = None
 
     def setup(self, simulation):
-        self._domain = simulation.domain
+        self._ocean_area = ocean_area(simulation.domain, simulation.coast)
 
     def strength(self, state) -> np.ndarray:
         """``P`` (Pa) per floe."""
         c = self.concentration
         if c is None:
-            c = float(state.area.sum()) / self._domain.area if self._domain is not None else 1.0
+            c = float(state.area.sum()) / self._ocean_area if self._ocean_area else 1.0
         return self.P_star * state.h * math.exp(-self.C * (1.0 - c))
 
     def failed(self, state, sigma1, sigma2):

@@ -130,6 +130,29 @@ def test_hibler_envelope_closed_form():
     assert crit.failed(state, np.full(t.size, 1.0), np.full(t.size, 1.0)).all()
 
 
+def test_hibler_concentration_is_ice_over_ocean_area(tmp_path):
+    """``concentration: null``: the ice concentration at each call is the floes' area over the
+    ocean (domain minus land): a 20 × 20 km box with a 4 × 30 km island reaching out of it
+    (4.8e7 m² of it inside) and one 1 km² floe: c = 1e6 / (4e8 - 4.8e7), P = P* h e^{-C (1 - c)}.
+    The default (1) is the paper's P = P* h."""
+    from floesim.floe_field import write_geojson
+
+    island = shapely.Polygon([(2000, -2000), (6000, -2000), (6000, 28000), (2000, 28000)])
+    write_geojson(tmp_path / "coast.geojson", [island], h=1.0)
+    over = ["floes.count=0", "fracture=default", "domain.x0=-10000", "domain.x1=10000", "domain.y0=-10000",
+            "domain.y1=10000", f"coast.source={tmp_path / 'coast.geojson'}"]
+    strengths = {}
+    for c in ("null", "1.0"):
+        cfg = floesim.compose([*over, f"fracture.concentration={c}"])
+        state = floesim.FloeState(cfg.ice.density)
+        state.add([square(-5000, 0, 1000)], 2.0)
+        sim = floesim.Simulation(cfg, state=state, output=False)
+        strengths[c] = next(p for p in sim.plugins if p.key == "fracture").criterion.strength(sim.state)[0]
+    conc = 1e6 / (4e8 - 4000 * 12000)
+    assert strengths["null"] == pytest.approx(1e5 * 2.0 * np.exp(-20 * (1 - conc)), rel=1e-12)
+    assert strengths["1.0"] == pytest.approx(1e5 * 2.0, rel=1e-15)
+
+
 def test_mohr_coulomb_cone_is_the_peers_triangle():
     """The closed cone equals the triangle MATLAB SubZero and Subzero.jl build from (q, sigma_c,
     sigma_11): vertices -(S1, S2), -(S11, S22), -(S22, S11) with S1 = (1/q + 1) sigma_c / (1/q - q),
