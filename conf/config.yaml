@@ -33,7 +33,7 @@ run:
   seed: 0
   substeps: 1       # force/integration sub-steps per step, or auto (fewest within the stable bound)
   max_substeps: 1000  # substeps=auto stops the run (InstabilityError) rather than take more
-  substeps_headroom: 0.95  # substeps=auto keeps dt / n within this fraction of the bound (contacts deepen within a step)
+  substeps_headroom: 0.9   # substeps=auto keeps dt / n within this fraction of the bound (contacts deepen within a step)
   max_speed: 10.0   # m/s: a faster floe stops the run (instability guard)
   progress: null    # null: progress bar only on a terminal
   resume: null      # checkpoint file to continue (run.steps stays the total step count)

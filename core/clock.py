@@ -48,16 +48,17 @@ class Substeps:
     drag of the latest force evaluation), so ``run.dt`` is the largest step
     taken and steps, schedules and output times stay on the ``run.dt`` grid.
     The bound is that of the state at the step's start; contacts deepen
-    within the step (a floe at a moving wall: its chord grows and its bound
-    shrinks by up to ~1 % over a 2.5 s step), so ``headroom`` (< 1) scales
-    the bound the sub-steps must meet.
+    within the step (a floe pushed flat against a moving wall: its chord
+    grows and its bound shrinks by 5-10 % within a 2.5 s step of the
+    compression scene), so ``headroom`` (< 1) scales the bound the sub-steps
+    must meet.
     More than ``max_substeps`` stops the run (no silent cap).  Counts are
     kept for ``/summary`` (per output interval) and the end-of-run line.
     """
 
-    headroom = 0.95  # class default: checkpoints written before the attribute existed
+    headroom = 0.9  # class default: checkpoints written before the attribute existed
 
-    def __init__(self, setting, max_substeps: int = 1000, headroom: float = 0.95):
+    def __init__(self, setting, max_substeps: int = 1000, headroom: float = 0.9):
         self.auto = setting == "auto"
         self.fixed = 1 if self.auto else int(setting)
         self.max_substeps = int(max_substeps)

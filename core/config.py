@@ -38,7 +38,7 @@ class RunConfig:
     seed: int = 0
     substeps: Any = 1  # force/integration sub-steps per step, or "auto": fewest that keep the stable bound
     max_substeps: int = 1000  # substeps=auto stops the run rather than take more
-    substeps_headroom: float = 0.95  # substeps=auto keeps dt / n within this fraction of the stable bound
+    substeps_headroom: float = 0.9  # substeps=auto keeps dt / n within this fraction of the stable bound
     max_speed: float = 10.0  # m/s; a floe faster than this stops the run
     progress: Optional[bool] = None  # None: a bar only when stderr is a terminal
     resume: Optional[str] = None  # checkpoint file to continue (CLI); run.steps stays the total
