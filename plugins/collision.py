@@ -460,6 +460,8 @@ def _touching_pairs(pair, n_pairs):
 class Collision(Plugin):
     """Contact forces between floes, against walls and against coasts."""
 
+    _step_min_dt = math.inf  # class default for checkpoints written before the attribute existed
+
     @dataclass
     class Params:
         E: float = 5e7  # Pa, Young's modulus
@@ -508,6 +510,7 @@ class Collision(Plugin):
         self._cached_contacts = None
         self._no_obstacles = None
         self.min_contact_dt = math.inf
+        self._step_min_dt = math.inf  # smallest contact bound of the latest step's force evaluations
 
     @floesim.hookimpl
     def floesim_state_fields(self):
@@ -707,6 +710,9 @@ class Collision(Plugin):
         self.force_steps += new_step
         self._check_pathological(state, regions, pair_i, pair_j, state.n, clock, pair_grad)
         self.min_contact_dt = float(region_dt.min()) if regions.n_regions else math.inf
+        if new_step:
+            self._step_min_dt = math.inf
+        self._step_min_dt = min(self._step_min_dt, self.min_contact_dt)
         if clock.dt > self.min_contact_dt:
             self._unstable_dt(state, clock, regions, pair_i, pair_j, region_dt, step != self._last_unstable_step)
             self._last_unstable_step = step
@@ -811,7 +817,8 @@ class Collision(Plugin):
 
         The contacts are found for the state as it is now (not as it was at
         the last force evaluation), so a contact about to form is seen before
-        its first step; they are kept and reused by the next force evaluation
+        its first step; the smallest bound met during the previous step also
+        counts (contacts rock); they are kept and reused by the next force evaluation
         if the floes have not moved in between, so asking costs no second
         overlap computation.
         """
@@ -819,7 +826,10 @@ class Collision(Plugin):
             return None
         grow = self._approach_growth(state)
         regions, pairs, ovel, approaching = self._contacts_for(state, grow)
-        bound = self._approach_bound(state, regions, pairs, approaching, grow)
+        # A contact that rocks (a floe's long edge almost flat on a wall) changes its chord, hence its
+        # bound, by 10-30 % from one sub-step to the next: the smallest bound of the step just taken
+        # stands for the next one too.
+        bound = min(self._approach_bound(state, regions, pairs, approaching, grow), self._step_min_dt)
         if regions.n_regions == 0:
             return None if bound == math.inf else bound
         region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
