@@ -1,6 +1,7 @@
 """The README's reproduction-table numbers for the compression sweep and the winter run.
 
     python scripts/experiment_numbers.py compression multirun/<date>/<time>   # the sweep directory
+    python scripts/experiment_numbers.py compression a.zarr,b.zarr            # or its stores
     python scripts/experiment_numbers.py winter outputs/<date>/<time>/floesim.zarr
     python scripts/nares_fluxes.py outputs/<date>/<time>/floesim.zarr        # nares
 
@@ -31,25 +32,32 @@ def ice_area(tree):
                        minlength=tree["summary"].sizes["time"])
 
 
-def mohr_coulomb_margin(tree, q=5.2, sigma_c=2.5e5):
-    """Per floe at the last output: median sigma1/sigma2 of the accumulated stress (fracture's measure)
-    and the largest (q sigma1 - sigma2) / sigma_c (a floe fails above 1)."""
+def mohr_coulomb_margin(tree, q=5.2, sigma_c=2.5e5, sigma_11=-3.375e4):
+    """Per floe at the last output: median sigma1/sigma2 of the accumulated stress (fracture's measure),
+    the largest (q sigma1 - sigma2) / sigma_c (the Coulomb side: a floe fails above 1) and the largest
+    mean compression over the cap's (-(sigma1 + sigma2)/2 / p_cap, likewise)."""
     from floesim.plugins.fracture import principal_stresses
+    from floesim.plugins.fracture_criteria import MohrCoulomb
 
     last = floesim.floes_at(tree, -1)
     s1, s2 = principal_stresses(np.asarray(last.stress_accumulated.values, dtype=float).reshape(-1, 2, 2))
     both = (s1 < 0) & (s2 < 0)
     margin = (q * s1 - s2) / sigma_c
+    cap = -(s1 + s2) / 2 / MohrCoulomb(q, sigma_c, sigma_11).cap_pressure
     return (f"last output: {both.mean():.0%} of floes with both principal stresses compressive, median "
             f"sigma1/sigma2 {np.median(s1[both] / s2[both]):.2f}, median sigma1 {np.median(s1) / 1e3:.0f} kPa, "
-            f"sigma2 {np.median(s2) / 1e3:.0f} kPa; max (q sigma1 - sigma2)/sigma_c {margin.max():.2f}")
+            f"sigma2 {np.median(s2) / 1e3:.0f} kPa; max (q sigma1 - sigma2)/sigma_c {margin.max():.2f}, "
+            f"max mean compression / cap {cap.max():.2f}")
 
 
 def compression(sweep_dir):
-    for job in sorted(p for p in pathlib.Path(sweep_dir).iterdir() if p.name.isdigit()):
-        tree = floesim.open_output(job / "floesim.zarr")
+    """``sweep_dir``: a multirun directory (jobs 0, 1, ... each with floesim.zarr) or a list of stores."""
+    paths = sweep_dir.split(",") if sweep_dir.endswith(".zarr") else [
+        job / "floesim.zarr" for job in sorted(p for p in pathlib.Path(sweep_dir).iterdir() if p.name.isdigit())]
+    for path in paths:
+        tree = floesim.open_output(path)
         s = analysis.summary_series(tree)
-        E = float(floesim.open_output(job / "floesim.zarr").attrs["config"].split("E: ")[1].split()[0])
+        E = float(tree.attrs["config"].split("E: ")[1].split()[0])
         n = s.floe_count.values
         area = ice_area(tree)
         syy = tree["grid"]["stress_yy"].mean(("x", "y")).values
