@@ -1,4 +1,4 @@
-"""Overlap of new or reshaped floe shapes with their neighbours (shapely 2, vectorized).
+"""Overlap of new or reshaped floe shapes with their neighbours.
 
 A contact's force is ``K A n`` (:mod:`.collision`): overlap area ``A`` is
 stored elastic energy, about ``K A² / (2 c)`` per region.  A process that
@@ -12,6 +12,21 @@ The obstacles are those of the collision plugin the caller registered with
 :func:`register` (kept outside the caller's ``__dict__``, so a checkpoint
 does not pickle a copy of it).  Without a collision process overlaps exert
 no force and every function here reports none.
+
+How (all on the polygons *now*, not on the contacts of the last force
+phase, so a contact formed during the step's integration is seen):
+:func:`contact_events` finds the candidate neighbours of each shape with the
+broad phase (bounding circles grown to hold the candidate shape) and their
+exact overlap areas with the contact overlap kernel
+(:func:`floesim.overlap.overlap_regions`, numba) — one call for all.  Only
+pairs of positive overlap are "events".  :func:`clip_to_neighbours` removes
+them one neighbour at a time with the boundary tracer
+(:func:`floesim.overlay_trace.overlay_rings`, ~1 µs per pair; rounds: the
+k-th neighbour of every shape in round k), each round checked against the
+exact overlap of the shape as cut so far; a shape the tracer cannot cut
+(degenerate contact, a neighbour inside it, a shape falling apart) is cut by
+GEOS with all its neighbours at once, as before (``shapely.difference`` with
+their collection).  Shapes without an event are not touched at all.
 """
 
 from __future__ import annotations
@@ -22,10 +37,18 @@ import numpy as np
 import shapely
 
 from floesim.broad_phase import candidate_pairs
+from floesim.geometry import polygon_properties
+from floesim.overlap import _shapely_polygons, overlap_regions
+from floesim.overlay_trace import overlay_rings
+from floesim.ragged import offsets_from_counts, replace_slices, take_slices
 
-from .voronoi_split import row_polygons
+from .shapes import rings_of
 
 _COLLISION = weakref.WeakKeyDictionary()
+
+# A traced cut is accepted if its area matches the exact overlap kernel's to this fraction
+# of the shape's area (a tracer slip removes a whole region or more; round-off is ~1e-12).
+TRACE_AREA_TOL = 1e-6
 
 
 def register(plugin, simulation) -> None:
@@ -39,91 +62,180 @@ def collision_of(plugin):
     return _COLLISION.get(plugin)
 
 
-def neighbours(collision, state, rows, reach):
-    """Obstacles near floes ``rows``: ``(which, geoms)``, ``which[k]`` the index into
-    ``rows`` whose bounding circle (radius ``reach``, m, per row) may touch the
-    world-frame polygon ``geoms[k]`` (a floe other than the row itself, at its
-    periodic image; a wall slab; a coast polygon)."""
+class Events:
+    """Overlapping (shape, neighbour) pairs of :func:`contact_events`, sorted by shape.
+
+    ``slot[e]``: index of the shape; ``other[e]``: index of the neighbour polygon in
+    the flat list ``px, py, offsets`` (floes at their current shape, then wall slabs
+    and coasts), moved by ``shift_x[e], shift_y[e]`` (m; periodic images);
+    ``area[e]``: overlap area (m²)."""
+
+    def __init__(self, slot, other, shift_x, shift_y, area, px, py, offsets):
+        order = np.argsort(slot, kind="stable")
+        self.slot, self.other = slot[order], other[order]
+        self.shift_x, self.shift_y, self.area = shift_x[order], shift_y[order], area[order]
+        self.px, self.py, self.offsets = px, py, offsets
+
+    def rings(self, events):
+        """Flat world-frame rings ``(x, y, offsets)`` of the neighbours of ``events`` (shifted)."""
+        index, off = take_slices(self.offsets, self.other[events])
+        counts = np.diff(off)
+        return (self.px[index] + np.repeat(self.shift_x[events], counts),
+                self.py[index] + np.repeat(self.shift_y[events], counts), off)
+
+
+def _obstacle_rings(collision):
+    """Flat CCW rings ``(x, y, offsets)`` of collision's wall slabs, then its coasts."""
+    slabs, _ = collision._walls()
+    xs, ys, counts = [], [], []
+    for _, (x0, y0, x1, y1) in slabs:
+        xs.append(np.array([x0, x1, x1, x0], dtype=float))
+        ys.append(np.array([y0, y0, y1, y1], dtype=float))
+        counts.append(4)
+    coast = collision.coast_offsets
+    if len(coast) > 1:
+        xs.append(np.asarray(collision.coast_x, dtype=float))
+        ys.append(np.asarray(collision.coast_y, dtype=float))
+        counts.extend(np.diff(coast))
+    if not counts:
+        return np.zeros(0), np.zeros(0), np.zeros(1, dtype=np.int64)
+    return np.concatenate(xs), np.concatenate(ys), offsets_from_counts(counts)
+
+
+def _reach(state, rows, x, y, offsets):
+    """Radius about each row's centroid that holds its candidate ring (m)."""
+    index = np.repeat(np.arange(len(rows)), np.diff(offsets))
+    dist = np.hypot(x - state.x[rows][index], y - state.y[rows][index])
+    reach = np.zeros(len(rows))
+    np.maximum.at(reach, index, dist)
+    return reach
+
+
+def contact_events(collision, state, rows, x, y, offsets) -> Events:
+    """Neighbours (floes at their periodic images, wall slabs, coasts) that overlap the
+    candidate shapes — flat world-frame CCW rings ``x, y, offsets``, ring ``k`` standing
+    in for floe ``rows[k]`` — with the exact overlap areas (one overlap-kernel call)."""
     rows = np.asarray(rows, dtype=np.int64)
+    m = rows.size
+    px, py = state.world_vertices()
+    ox, oy, ooff = _obstacle_rings(collision)
+    all_x = np.concatenate((px, x, ox))
+    all_y = np.concatenate((py, y, oy))
+    all_off = np.concatenate((state.offsets, state.offsets[-1] + offsets[1:],
+                              state.offsets[-1] + offsets[-1] + ooff[1:]))
     d = collision.domain
     r = state.rmax.copy()
-    r[rows] = np.maximum(r[rows], reach)
+    r[rows] = np.maximum(r[rows], _reach(state, rows, x, y, offsets))
     pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
                                      periodic_x=d.periodic_x, periodic_y=d.periodic_y)
     slot = np.full(state.n, -1, dtype=np.int64)
-    slot[rows] = np.arange(rows.size)
+    slot[rows] = np.arange(m)
     # A pair (i, j, s): floe j moved by s is near floe i (and i moved by -s near j).
     a = np.concatenate((pi, pj))
     b = np.concatenate((pj, pi))
     shift_x = np.concatenate((sx, -sx))
     shift_y = np.concatenate((sy, -sy))
     keep = slot[a] >= 0
-    a, b, shift_x, shift_y = a[keep], b[keep], shift_x[keep], shift_y[keep]
-    which = [slot[a]]
-    geoms = [_translate(row_polygons(state, b), shift_x, shift_y) if b.size else np.zeros(0, dtype=object)]
-    slabs, _ = collision._walls()
-    if slabs:
-        boxes = shapely.box(*np.array([box for _, box in slabs], dtype=float).T)
-        which.append(np.repeat(np.arange(rows.size), len(slabs)))
-        geoms.append(np.tile(boxes, rows.size))
-    offsets = collision.coast_offsets
-    if len(offsets) > 1:
-        counts = np.diff(offsets)
-        rings = shapely.linearrings(np.column_stack((collision.coast_x, collision.coast_y)),
-                                    indices=np.repeat(np.arange(counts.size), counts))
-        coast = shapely.polygons(rings)
-        which.append(np.repeat(np.arange(rows.size), counts.size))
-        geoms.append(np.tile(coast, rows.size))
-    return np.concatenate(which), np.concatenate(geoms)
-
-
-def _translate(geoms, dx, dy):
-    """Copies of the polygons moved by ``(dx[k], dy[k])`` each (one vectorized pass)."""
-    index = shapely.get_coordinates(geoms, return_index=True)[1]
-    shift = np.column_stack((dx[index], dy[index]))
-    return shapely.transform(geoms, lambda coords: coords + shift)
+    k_slot, k_other, k_sx, k_sy = slot[a[keep]], b[keep], shift_x[keep], shift_y[keep]
+    n_obstacles = ooff.size - 1
+    if n_obstacles:
+        k_slot = np.concatenate((k_slot, np.repeat(np.arange(m), n_obstacles)))
+        k_other = np.concatenate((k_other, np.tile(state.n + m + np.arange(n_obstacles), m)))
+        k_sx = np.concatenate((k_sx, np.zeros(m * n_obstacles)))
+        k_sy = np.concatenate((k_sy, np.zeros(m * n_obstacles)))
+    regions = overlap_regions(all_x, all_y, all_off, state.n + k_slot, k_other, k_sx, k_sy)
+    area = np.bincount(regions.pair, weights=regions.area, minlength=k_slot.size)
+    hit = area > 0
+    # Neighbour polygons are indexed in a list without the candidate rings: floes, then obstacles.
+    other = k_other[hit]
+    other = np.where(other >= state.n, other - m, other)
+    nb_x, nb_y = np.concatenate((px, ox)), np.concatenate((py, oy))
+    nb_off = np.concatenate((state.offsets, state.offsets[-1] + ooff[1:]))
+    return Events(k_slot[hit], other, k_sx[hit], k_sy[hit], area[hit], nb_x, nb_y, nb_off)
 
 
 def overlap_areas(collision, state, rows, shapes):
     """Summed pairwise overlap area (m²) of each candidate shape ``shapes[k]`` (world
-    frame, standing in for floe ``rows[k]``) with that floe's neighbours — the
+    frame, shapely, standing in for floe ``rows[k]``) with that floe's neighbours — the
     sum over contacts, as the forces add up.  Zeros without a collision process."""
-    shapes = np.asarray(shapes, dtype=object)
     if collision is None or len(rows) == 0:
         return np.zeros(len(rows))
-    reach = _reach(state, rows, shapes)
-    which, geoms = neighbours(collision, state, rows, reach)
-    if which.size == 0:
-        return np.zeros(len(rows))
-    area = shapely.area(shapely.intersection(shapes[which], geoms))
-    return np.bincount(which, weights=area, minlength=len(rows))
+    ev = contact_events(collision, state, rows, *rings_of(np.asarray(shapes, dtype=object)))
+    return np.bincount(ev.slot, weights=ev.area, minlength=len(rows))
 
 
 def clip_to_neighbours(collision, state, rows, shapes):
-    """``shapes[k]`` minus every neighbour of floe ``rows[k]`` (world frame)."""
+    """``shapes[k]`` minus every neighbour of floe ``rows[k]`` (world frame, shapely).
+
+    Shapes with no overlap are returned as they are (the same objects)."""
     shapes = np.asarray(shapes, dtype=object)
-    if collision is None or len(rows) == 0:
-        return shapes.copy()
-    which, geoms = neighbours(collision, state, rows, _reach(state, rows, shapes))
-    if which.size == 0:
-        return shapes.copy()
-    hit = np.flatnonzero(shapely.intersects(shapes[which], geoms))
-    hit = hit[np.argsort(which[hit], kind="stable")]
-    which, geoms = which[hit], geoms[hit]
     out = shapes.copy()
-    touched = np.unique(which)
-    if touched.size:
-        slot = np.searchsorted(touched, which)
-        cover = shapely.geometrycollections(geoms, indices=slot)
-        out[touched] = shapely.difference(shapes[touched], cover)
+    if collision is None or len(rows) == 0:
+        return out
+    x, y, off = rings_of(shapes)
+    ev = contact_events(collision, state, rows, x, y, off)
+    if ev.slot.size == 0:
+        return out
+    traced, failed, (x, y, off) = _trace_cuts(ev, len(rows), x, y, off)
+    done = np.flatnonzero(traced & ~failed)
+    if done.size:
+        index, sub = take_slices(off, done)
+        out[done] = _shapely_polygons(x[index], y[index], sub)
+    rest = np.flatnonzero(failed)
+    if rest.size:
+        events = np.flatnonzero(failed[ev.slot])
+        nb = _shapely_polygons(*ev.rings(events))
+        cover = shapely.geometrycollections(nb, indices=np.searchsorted(rest, ev.slot[events]))
+        out[rest] = shapely.difference(shapes[rest], cover)
     return out
 
 
-def _reach(state, rows, shapes):
-    """Radius about each row's centroid that holds its candidate shape (m)."""
-    coords, index = shapely.get_coordinates(shapes, return_index=True)
-    rows = np.asarray(rows, dtype=np.int64)
-    dist = np.hypot(coords[:, 0] - state.x[rows][index], coords[:, 1] - state.y[rows][index])
-    reach = np.zeros(len(rows))
-    np.maximum.at(reach, index, dist)
-    return reach
+def _trace_cuts(ev, m, x, y, off):
+    """Cut the events' neighbours out of the rings ``x, y, off`` (``m`` of them) one round at a
+    time with the boundary tracer.  Returns ``(traced, failed, rings)``: ``traced[k]`` ring ``k``
+    was cut, ``failed[k]`` the tracer could not cut it (left to GEOS)."""
+    first = np.searchsorted(ev.slot, ev.slot, side="left")
+    rank = np.arange(ev.slot.size) - first
+    traced = np.zeros(m, dtype=bool)
+    failed = np.zeros(m, dtype=bool)
+    for r in range(int(rank.max()) + 1):
+        events = np.flatnonzero((rank == r) & ~failed[ev.slot])
+        if events.size == 0:
+            continue
+        s = ev.slot[events]
+        index, aoff = take_slices(off, s)
+        ax, ay = x[index], y[index]
+        bx, by, boff = ev.rings(events)
+        if r:  # the shape as cut so far: its exact overlap with this neighbour now
+            k = events.size
+            both = overlap_regions(np.concatenate((ax, bx)), np.concatenate((ay, by)),
+                                   np.concatenate((aoff, aoff[-1] + boff[1:])),
+                                   np.arange(k), k + np.arange(k), 0.0, 0.0)
+            overlap = np.bincount(both.pair, weights=both.area, minlength=k)
+        else:
+            overlap = ev.area[events]
+        cap = 2 * (ax.size + bx.size) + 16
+        out_x, out_y = np.empty(cap), np.empty(cap)
+        ring_off, ring_event = np.zeros(cap + 1, dtype=np.int64), np.empty(cap, dtype=np.int64)
+        ok = np.zeros(events.size, dtype=np.bool_)
+        n_rings = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, False)
+        ring_off, ring_event = ring_off[:n_rings + 1], ring_event[:n_rings]
+        ring_area = polygon_properties(out_x, out_y, ring_off)[0] if n_rings else np.zeros(0)
+        parts = np.bincount(ring_event, minlength=events.size)
+        a_area = polygon_properties(ax, ay, aoff)[0]
+        expected = a_area - overlap
+        got = np.bincount(ring_event, weights=ring_area, minlength=events.size)
+        good = ok & (parts == 1) & (np.abs(got - expected) <= TRACE_AREA_TOL * a_area)
+        # Nothing left to remove (the overlap lay in a part already cut): the ring stays.
+        untouched = overlap <= 0
+        good &= ~untouched
+        failed[s[~good & ~untouched]] = True
+        if good.any():
+            take = np.flatnonzero(good[ring_event])
+            index, new_off = take_slices(ring_off, take)
+            slots = s[ring_event[take]]
+            splice, off = replace_slices(off, slots, new_off)
+            x = np.concatenate((x, out_x[index]))[splice]
+            y = np.concatenate((y, out_y[index]))[splice]
+            traced[slots] = True
+    return traced, failed, (x, y, off)
