@@ -7,13 +7,25 @@ by a concave floe may fall apart into several polygons: each becomes a
 piece of its own.  The pieces tile the floe: their union is the floe and
 their areas sum to its area up to the round-off of the clipping (~1e-15
 relative).
+
+The clipping: Voronoi cell ``k`` is the intersection of the half-planes
+``|x − s_k| <= |x − s_j|`` (``j != k``), so the piece is the floe clipped by
+those half-planes in turn (Sutherland–Hodgman, :func:`_clip_cells`, numba,
+all floes in one call).  Clipping a simple polygon by a line that crosses
+its boundary at most twice leaves one simple polygon; a floe where some cut
+line crosses its (partly clipped) boundary more often — a concave floe whose
+cell may fall apart — is split by GEOS instead (``shapely.voronoi_polygons``
+extended past the floe's envelope, intersected with the floe), as are rings
+GEOS finds invalid (round-off at a vertex on a cut line).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import shapely
 
+from floesim.overlap import _shapely_polygons
 from floesim.ragged import take_slices
 
 
@@ -49,6 +61,95 @@ def seed_points(polygons, pieces: int, rng: np.random.Generator):
     return sx, sy
 
 
+@numba.njit(cache=True)
+def _clip_cells(px, py, offsets, sx, sy, out_x, out_y, out_off, multi):
+    """Ring of polygon ``f`` (``px, py[offsets[f]:offsets[f + 1]]``, CCW) ∩ Voronoi cell of seed
+    ``k`` among seeds ``sx[f], sy[f]`` (all its seeds), for every ``f`` and ``k``, by
+    Sutherland–Hodgman against the bisector half-planes.
+
+    Cell ``f * p + k`` is ``out_x, out_y[out_off[c]:out_off[c + 1]]`` (empty: no overlap);
+    ``multi[f]``: some cut line crossed a ring of ``f`` more than twice (the cell may be in
+    several parts: the caller splits ``f`` otherwise).  Coordinates are taken relative to
+    the polygon's first vertex.  ``out_x`` must hold ``sum(p * (n_f + 2 (p - 1)))`` vertices."""
+    n_poly = offsets.shape[0] - 1
+    p = sx.shape[1]
+    maxn = 3
+    for f in range(n_poly):
+        maxn = max(maxn, offsets[f + 1] - offsets[f])
+    cap = 2 * (maxn + 2 * p) + 2  # a ring has <= maxn + 2 (p - 1) vertices; one clip at most doubles it
+    ax = np.empty(cap)
+    ay = np.empty(cap)
+    bx = np.empty(cap)
+    by = np.empty(cap)
+    v = 0
+    out_off[0] = 0
+    for f in range(n_poly):
+        s0 = offsets[f]
+        n0 = offsets[f + 1] - s0
+        ox = px[s0]
+        oy = py[s0]
+        multi[f] = False
+        for k in range(p):
+            c = f * p + k
+            n = n0
+            for t in range(n):
+                ax[t] = px[s0 + t] - ox
+                ay[t] = py[s0 + t] - oy
+            for j in range(p):
+                if j == k or n == 0:
+                    continue
+                dx = sx[f, j] - sx[f, k]
+                dy = sy[f, j] - sy[f, k]
+                mx = 0.5 * (sx[f, j] + sx[f, k]) - ox
+                my = 0.5 * (sy[f, j] + sy[f, k]) - oy
+                m = 0
+                crossings = 0
+                gp = (ax[n - 1] - mx) * dx + (ay[n - 1] - my) * dy
+                for t in range(n):
+                    t0 = t - 1 if t > 0 else n - 1
+                    gq = (ax[t] - mx) * dx + (ay[t] - my) * dy
+                    if (gp <= 0.0) != (gq <= 0.0):
+                        w = gp / (gp - gq)
+                        bx[m] = ax[t0] + w * (ax[t] - ax[t0])
+                        by[m] = ay[t0] + w * (ay[t] - ay[t0])
+                        m += 1
+                        crossings += 1
+                    if gq <= 0.0:
+                        bx[m] = ax[t]
+                        by[m] = ay[t]
+                        m += 1
+                    gp = gq
+                if crossings > 2:
+                    multi[f] = True
+                    m = 0
+                n = m if m >= 3 else 0
+                for t in range(n):
+                    ax[t] = bx[t]
+                    ay[t] = by[t]
+            for t in range(n):
+                out_x[v + t] = ax[t] + ox
+                out_y[v + t] = ay[t] + oy
+            v += n
+            out_off[c + 1] = v
+    return v
+
+
+def _geos_pieces(polygons, sx, sy):
+    """GEOS Voronoi cells (extended past each polygon's envelope) clipped to the polygons:
+    ``(pieces, parent)``, zero-area and non-polygon parts dropped."""
+    seeds = shapely.multipoints(np.stack((sx, sy), axis=-1))
+    xmin, ymin, xmax, ymax = shapely.bounds(polygons).T
+    pad = np.maximum(xmax - xmin, ymax - ymin)
+    frame = shapely.box(xmin - pad, ymin - pad, xmax + pad, ymax + pad)
+    diagrams = shapely.voronoi_polygons(seeds, extend_to=frame)
+    cells, parent = shapely.get_parts(diagrams, return_index=True)
+    clipped = shapely.intersection(cells, polygons[parent])
+    parts, which = shapely.get_parts(clipped, return_index=True)
+    parent = parent[which]
+    keep = (shapely.get_type_id(parts) == shapely.GeometryType.POLYGON) & (shapely.area(parts) > 0)
+    return parts[keep], parent[keep]
+
+
 def voronoi_pieces(polygons, pieces: int, rng: np.random.Generator):
     """Split each polygon into Voronoi pieces; return ``(pieces, parent)``.
 
@@ -61,14 +162,36 @@ def voronoi_pieces(polygons, pieces: int, rng: np.random.Generator):
     if n == 0 or pieces < 2:
         return polygons.copy(), np.arange(n)
     sx, sy = seed_points(polygons, pieces, rng)
-    seeds = shapely.multipoints(np.stack((sx, sy), axis=-1))
-    xmin, ymin, xmax, ymax = shapely.bounds(polygons).T
-    pad = np.maximum(xmax - xmin, ymax - ymin)
-    frame = shapely.box(xmin - pad, ymin - pad, xmax + pad, ymax + pad)
-    diagrams = shapely.voronoi_polygons(seeds, extend_to=frame)
-    cells, parent = shapely.get_parts(diagrams, return_index=True)
-    clipped = shapely.intersection(cells, polygons[parent])
-    parts, which = shapely.get_parts(clipped, return_index=True)
-    parent = parent[which]
-    keep = (shapely.get_type_id(parts) == shapely.GeometryType.POLYGON) & (shapely.area(parts) > 0)
-    return parts[keep], parent[keep]
+    coords, index = shapely.get_coordinates(shapely.get_exterior_ring(shapely.orient_polygons(polygons)),
+                                            return_index=True)
+    counts = np.bincount(index, minlength=n) - 1  # rings are closed
+    keep = np.ones(index.size, dtype=bool)
+    keep[np.cumsum(counts + 1) - 1] = False
+    coords = coords[keep]
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    size = int(pieces * (coords.shape[0] + n * 2 * pieces))
+    out_x, out_y = np.empty(size), np.empty(size)
+    out_off = np.zeros(n * pieces + 1, dtype=np.int64)
+    multi = np.zeros(n, dtype=np.bool_)
+    _clip_cells(np.ascontiguousarray(coords[:, 0]), np.ascontiguousarray(coords[:, 1]), offsets, sx, sy,
+                out_x, out_y, out_off, multi)
+    cell_parent = np.repeat(np.arange(n), pieces)
+    nonempty = np.diff(out_off) >= 3
+    cells = np.empty(n * pieces, dtype=object)
+    if nonempty.any():
+        index, sub = take_slices(out_off, np.flatnonzero(nonempty))
+        cells[nonempty] = _shapely_polygons(out_x[index], out_y[index], sub)
+    bad = multi.copy()
+    bad[cell_parent[nonempty]] |= ~shapely.is_valid(cells[nonempty])
+    keep = nonempty & ~bad[cell_parent]
+    keep[keep] &= shapely.area(cells[keep]) > 0
+    parts, parent = [cells[keep]], [cell_parent[keep]]
+    redo = np.flatnonzero(bad)
+    if redo.size:
+        g_parts, g_parent = _geos_pieces(polygons[redo], sx[redo], sy[redo])
+        parts.append(g_parts)
+        parent.append(redo[g_parent])
+    parts, parent = np.concatenate(parts), np.concatenate(parent)
+    order = np.argsort(parent, kind="stable")
+    return parts[order], parent[order]

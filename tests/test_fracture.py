@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import shapely
+import shapely.affinity
 
 import floesim
 from conftest import square
@@ -40,6 +41,30 @@ def test_voronoi_pieces_tile_concave_floes():
         assert union.symmetric_difference(floe).area <= 1e-9 * floe.area
         overlap = sum(shapely.area(shapely.intersection(a, mine[j + 1:])).sum() for j, a in enumerate(mine))
         assert overlap <= 1e-9 * floe.area
+
+
+def test_voronoi_pieces_equal_the_geos_voronoi_diagram_clipped():
+    """The half-plane clipping kernel gives GEOS's pieces (Voronoi diagram of the same seeds,
+    intersected with the floe): same count per floe, each piece within 1e-6 m² (symmetric
+    difference) of one GEOS piece; combs (cut lines crossing more than twice) go to GEOS."""
+    from floesim.plugins.voronoi_split import _geos_pieces, seed_points
+
+    rng = np.random.default_rng(11)
+    floes = [shapely.Polygon(square(1e4 * k, 0.0, 3000.0 + 100 * k)).buffer(0) for k in range(20)]
+    floes += [shapely.Polygon(np.column_stack((5e4 + 4e3 * np.cos(t), 5e4 + 3e3 * np.sin(t))))
+              for t in [np.sort(rng.uniform(0, 2 * np.pi, 12)) for _ in range(20)]]
+    floes += [comb(1e5, 0.0), comb(2e5, 0.0, teeth=6)]
+    floes = np.array([shapely.affinity.rotate(f, 17.0 * k) for k, f in enumerate(floes)], dtype=object)
+    for pieces in (2, 3, 5):
+        pieces_new, parent_new = voronoi_pieces(floes, pieces, np.random.default_rng(pieces))
+        sx, sy = seed_points(floes, pieces, np.random.default_rng(pieces))
+        pieces_geos, parent_geos = _geos_pieces(floes, sx, sy)
+        assert np.array_equal(np.bincount(parent_new), np.bincount(parent_geos))
+        assert np.bincount(parent_new)[-2:].min() > pieces  # the combs fell apart (GEOS path)
+        for k in range(len(floes)):
+            mine, ref = pieces_new[parent_new == k], pieces_geos[parent_geos == k]
+            sym = shapely.area(shapely.symmetric_difference(mine[:, None], ref[None, :])).min(axis=1)
+            assert sym.max() <= 1e-6
 
 
 def _free_flight(extra=(), integrator="ab2"):
