@@ -392,7 +392,7 @@ class FloeState:
             raise FloeError(f"reshape: motion must be 'conserve', 'rigid' or 'hold', got {motion!r}")
         if m == 0:
             return np.zeros(0, dtype=np.int64)
-        if np.unique(rows).size != m:
+        if m > 1 and not np.all(rows[1:] > rows[:-1]) and np.unique(rows).size != m:  # (increasing: no repeat)
             raise FloeError("reshape: rows must not repeat")
         old_mass, old_inertia = self.mass[rows], self.inertia[rows]
         old_x, old_y = self.x[rows], self.y[rows]

@@ -15,8 +15,9 @@ all floes in one call).  Clipping a simple polygon by a line that crosses
 its boundary at most twice leaves one simple polygon; a floe where some cut
 line crosses its (partly clipped) boundary more often — a concave floe whose
 cell may fall apart — is split by GEOS instead (``shapely.voronoi_polygons``
-extended past the floe's envelope, intersected with the floe), as are rings
-GEOS finds invalid (round-off at a vertex on a cut line).
+extended past the floe's envelope, intersected with the floe), as is a floe
+with a vertex within ``NEAR_LINE`` (1 µm) of a line that cuts it, where
+round-off could fold the cut.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ import shapely
 
 from floesim.overlap import _shapely_polygons
 from floesim.ragged import take_slices
+
+# m: a floe with a vertex closer than this to one of its cut lines is split by GEOS (see _clip_cells).
+NEAR_LINE = 1e-6
 
 
 def row_polygons(state, rows) -> np.ndarray:
@@ -62,14 +66,17 @@ def seed_points(polygons, pieces: int, rng: np.random.Generator):
 
 
 @numba.njit(cache=True)
-def _clip_cells(px, py, offsets, sx, sy, out_x, out_y, out_off, multi):
+def _clip_cells(px, py, offsets, sx, sy, near_line, out_x, out_y, out_off, multi):
     """Ring of polygon ``f`` (``px, py[offsets[f]:offsets[f + 1]]``, CCW) ∩ Voronoi cell of seed
     ``k`` among seeds ``sx[f], sy[f]`` (all its seeds), for every ``f`` and ``k``, by
     Sutherland–Hodgman against the bisector half-planes.
 
     Cell ``f * p + k`` is ``out_x, out_y[out_off[c]:out_off[c + 1]]`` (empty: no overlap);
     ``multi[f]``: some cut line crossed a ring of ``f`` more than twice (the cell may be in
-    several parts: the caller splits ``f`` otherwise).  Coordinates are taken relative to
+    several parts), or crossed it with a vertex within ``near_line`` (m) of the line (round-off
+    could fold the cut): the caller splits ``f`` otherwise.  Else every cell is one simple
+    polygon: each cut keeps the ring's part strictly on one side of a line that crosses it
+    twice, joined by the chord between the crossings.  Coordinates are taken relative to
     the polygon's first vertex.  ``out_x`` must hold ``sum(p * (n_f + 2 (p - 1)))`` vertices."""
     n_poly = offsets.shape[0] - 1
     p = sx.shape[1]
@@ -104,10 +111,14 @@ def _clip_cells(px, py, offsets, sx, sy, out_x, out_y, out_off, multi):
                 my = 0.5 * (sy[f, j] + sy[f, k]) - oy
                 m = 0
                 crossings = 0
+                near = near_line * np.hypot(dx, dy)  # |g| below this: a vertex within near_line of the line
+                close = False
                 gp = (ax[n - 1] - mx) * dx + (ay[n - 1] - my) * dy
                 for t in range(n):
                     t0 = t - 1 if t > 0 else n - 1
                     gq = (ax[t] - mx) * dx + (ay[t] - my) * dy
+                    if abs(gq) < near:
+                        close = True
                     if (gp <= 0.0) != (gq <= 0.0):
                         w = gp / (gp - gq)
                         bx[m] = ax[t0] + w * (ax[t] - ax[t0])
@@ -119,7 +130,7 @@ def _clip_cells(px, py, offsets, sx, sy, out_x, out_y, out_off, multi):
                         by[m] = ay[t]
                         m += 1
                     gp = gq
-                if crossings > 2:
+                if crossings > 2 or (crossings and close):
                     multi[f] = True
                     m = 0
                 n = m if m >= 3 else 0
@@ -175,17 +186,15 @@ def voronoi_pieces(polygons, pieces: int, rng: np.random.Generator):
     out_off = np.zeros(n * pieces + 1, dtype=np.int64)
     multi = np.zeros(n, dtype=np.bool_)
     _clip_cells(np.ascontiguousarray(coords[:, 0]), np.ascontiguousarray(coords[:, 1]), offsets, sx, sy,
-                out_x, out_y, out_off, multi)
+                NEAR_LINE, out_x, out_y, out_off, multi)
     cell_parent = np.repeat(np.arange(n), pieces)
-    nonempty = np.diff(out_off) >= 3
+    keep = (np.diff(out_off) >= 3) & ~multi[cell_parent]
     cells = np.empty(n * pieces, dtype=object)
-    if nonempty.any():
-        index, sub = take_slices(out_off, np.flatnonzero(nonempty))
-        cells[nonempty] = _shapely_polygons(out_x[index], out_y[index], sub)
-    bad = multi.copy()
-    bad[cell_parent[nonempty]] |= ~shapely.is_valid(cells[nonempty])
-    keep = nonempty & ~bad[cell_parent]
-    keep[keep] &= shapely.area(cells[keep]) > 0
+    if keep.any():
+        index, sub = take_slices(out_off, np.flatnonzero(keep))
+        cells[keep] = _shapely_polygons(out_x[index], out_y[index], sub)
+        keep[keep] &= shapely.area(cells[keep]) > 0
+    bad = multi
     parts, parent = [cells[keep]], [cell_parent[keep]]
     redo = np.flatnonzero(bad)
     if redo.size:
