@@ -114,7 +114,8 @@ def _reach(state, rows, x, y, offsets):
 def contact_events(collision, state, rows, x, y, offsets) -> Events:
     """Neighbours (floes at their periodic images, wall slabs, coasts) that overlap the
     candidate shapes — flat world-frame CCW rings ``x, y, offsets``, ring ``k`` standing
-    in for floe ``rows[k]`` — with the exact overlap areas (one overlap-kernel call)."""
+    in for floe ``rows[k]`` (rows may repeat) — with the exact overlap areas (one
+    overlap-kernel call)."""
     rows = np.asarray(rows, dtype=np.int64)
     m = rows.size
     px, py = state.world_vertices()
@@ -125,18 +126,24 @@ def contact_events(collision, state, rows, x, y, offsets) -> Events:
                               state.offsets[-1] + offsets[-1] + ooff[1:]))
     d = collision.domain
     r = state.rmax.copy()
-    r[rows] = np.maximum(r[rows], _reach(state, rows, x, y, offsets))
+    np.maximum.at(r, rows, _reach(state, rows, x, y, offsets))
+    # collision's broad-phase cell size, if it has one (it affects speed only)
+    cell = getattr(getattr(collision, "_shapes", None), "cell_size", None)
     pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
-                                     periodic_x=d.periodic_x, periodic_y=d.periodic_y)
-    slot = np.full(state.n, -1, dtype=np.int64)
-    slot[rows] = np.arange(m)
+                                     periodic_x=d.periodic_x, periodic_y=d.periodic_y, cell_size=cell)
     # A pair (i, j, s): floe j moved by s is near floe i (and i moved by -s near j).
     a = np.concatenate((pi, pj))
     b = np.concatenate((pj, pi))
     shift_x = np.concatenate((sx, -sx))
     shift_y = np.concatenate((sy, -sy))
-    keep = slot[a] >= 0
-    k_slot, k_other, k_sx, k_sy = slot[a[keep]], b[keep], shift_x[keep], shift_y[keep]
+    # Every slot of floe a (rows may repeat: several candidate shapes of one floe).
+    order = np.argsort(rows, kind="stable")
+    start = np.searchsorted(rows[order], a, side="left")
+    count = np.searchsorted(rows[order], a, side="right") - start
+    entry = np.repeat(np.arange(a.size), count)
+    within = np.arange(entry.size) - np.repeat(np.cumsum(count) - count, count)
+    k_slot = order[start[entry] + within]
+    k_other, k_sx, k_sy = b[entry], shift_x[entry], shift_y[entry]
     n_obstacles = ooff.size - 1
     if n_obstacles:
         k_slot = np.concatenate((k_slot, np.repeat(np.arange(m), n_obstacles)))

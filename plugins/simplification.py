@@ -280,8 +280,9 @@ class Simplification(Plugin):
         if collision is None:
             return keep
         slack = 1e-9 * state.area[rows]
-        now = neighbour_overlap.overlap_areas(collision, state, rows, row_polygons(state, rows))
-        after = neighbour_overlap.overlap_areas(collision, state, rows, _shapely(rings))
+        both = neighbour_overlap.overlap_areas(collision, state, np.concatenate((rows, rows)),
+                                               np.concatenate((row_polygons(state, rows), _shapely(rings))))
+        now, after = both[:rows.size], both[rows.size:]
         grew = after > now + slack
         swap = np.flatnonzero(grew & restored)
         if swap.size:

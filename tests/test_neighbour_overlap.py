@@ -72,6 +72,11 @@ def test_clip_and_overlap_match_geos_on_a_crowded_walled_scene():
     sub = rows[::7]
     cut_sub = neighbour_overlap.clip_to_neighbours(collision, s, sub, shapes[sub])
     assert shapely.area(shapely.symmetric_difference(cut_sub, ref_cut[sub])).max() <= 1e-6
+    # Rows may repeat (several candidate shapes of one floe): each is measured on its own.
+    moved = shapely.affinity.translate(shapes[sub[0]], 300.0, 0.0)
+    _, ref_moved = _reference(s, collision, sub[:1], [moved])
+    both = neighbour_overlap.overlap_areas(collision, s, np.r_[sub, sub[0]], np.r_[shapes[sub], [moved]])
+    assert np.allclose(both, np.r_[ref_overlap[sub], ref_moved], rtol=1e-9, atol=1e-6)
 
 
 def test_shapes_without_overlap_are_returned_untouched():
