@@ -161,6 +161,8 @@ def step_times(n, steps, chunks, packing_call_s):
     out = {"floes": n, "steps": per_chunk * chunks, "chunks": chunks, "packing_amortized_s": share,
            "contacts_alone_cpu_s": summary(base["cpu"]), "contacts_alone_wall_s": summary(base["wall"]),
            "contacts_alone_mean_cpu_s": float(np.mean(base["cpu"])),
+           "contacts_alone_gc_cpu_s": float(np.mean(base["gc_cpu"])),
+           "contacts_alone_gc_full_collections": int(base["gc_full_collections"]),
            "vertices_at_start": int(sims[0].state.offsets[-1]), "variants": {}}
     for name, sim, full in zip(names, sims[1:], runs[1:]):
         out["variants"][name] = {
@@ -181,6 +183,8 @@ def step_times(n, steps, chunks, packing_call_s):
             "process_hooks_share_cpu": summary((full["hook_cpu"] + share) / base["cpu"]),
             "per_process_cpu_s": {k: float(np.mean(v)) for k, v in full["per_hook"].items() if np.any(v)},
             "per_process_median_cpu_s": {k: float(np.median(v)) for k, v in full["per_hook"].items() if np.any(v)},
+            # Python's cyclic GC inside the variant's steps (hooks included), see _step_timing.
+            "gc_cpu_s": float(np.mean(full["gc_cpu"])), "gc_full_collections": int(full["gc_full_collections"]),
             "floes_at_end": sim.state.n, "vertices_at_end": int(sim.state.offsets[-1]),
             "contacts_alone_on_final_state": changed_scene_cost(sims[0], sim, max(3, chunks // 2), per_chunk),
         }
@@ -226,6 +230,9 @@ def main(argv=None):
               f"×{v['mean_ratio_same_states_cpu']:.2f} the same states without the hooks")
         print("    per process (CPU ms/step, mean): " + ", ".join(f"{k} {1e3 * t:.3f}"
                                                                for k, t in v["per_process_cpu_s"].items()))
+        print(f"    cyclic GC: {1e3 * v['gc_cpu_s']:.3f} ms/step ({v['gc_full_collections']} full collections; "
+              f"contacts alone {1e3 * st['contacts_alone_gc_cpu_s']:.3f} ms/step, "
+              f"{st['contacts_alone_gc_full_collections']})")
     write_json(os.path.join(RESULTS, "growth.json"), {"per_call": rows, "step_1000": st}, machine)
 
 

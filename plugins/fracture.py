@@ -205,15 +205,24 @@ class Fracture(Plugin):
         exact) before it is split.  A floe whose clipped shape would fall
         apart, hold a hole or lose more than half its area (deep or
         pathological contact) is split unclipped, counted in ``fracture_unrelieved``.
+
+        Every overlap is cut, however small (no tolerance): the overlaps and
+        the cuts come from the contact overlap kernel and the boundary tracer
+        (:func:`.neighbour_overlap.clip_to_neighbours`), ~10 µs per failed
+        floe, and a floe without overlap costs nothing beyond the broad phase.
         """
         collision = neighbour_overlap.collision_of(self)
         if collision is None:
             return
         before = row_polygons(state, rows)
-        after = neighbour_overlap.clip_to_neighbours(collision, state, rows, before)
-        area = shapely.area(after)
-        whole = (shapely.get_type_id(after) == shapely.GeometryType.POLYGON) & shapely.is_valid(after)
-        whole[whole] &= shapely.get_num_interior_rings(after[whole]) == 0
+        after, had_overlap = neighbour_overlap.clip_to_neighbours(collision, state, rows, before, return_cut=True)
+        changed = np.flatnonzero(had_overlap)  # (the others come back as they were)
+        area = state.area[rows].copy()
+        area[changed] = shapely.area(after[changed])
+        whole = np.ones(rows.size, dtype=bool)
+        c_after = after[changed]
+        whole[changed] = (shapely.get_type_id(c_after) == shapely.GeometryType.POLYGON) & shapely.is_valid(c_after)
+        whole[changed[whole[changed]]] &= shapely.get_num_interior_rings(after[changed[whole[changed]]]) == 0
         ok = whole & (area >= 0.5 * state.area[rows])
         cut = ok & (area < (1.0 - 1e-9) * state.area[rows])  # an overlap, not a touch or round-off
         self.unrelieved += int((~ok).sum())

@@ -171,18 +171,21 @@ def overlap_areas(collision, state, rows, shapes):
     return np.bincount(ev.slot, weights=ev.area, minlength=len(rows))
 
 
-def clip_to_neighbours(collision, state, rows, shapes):
+def clip_to_neighbours(collision, state, rows, shapes, return_cut=False):
     """``shapes[k]`` minus every neighbour of floe ``rows[k]`` (world frame, shapely).
 
-    Shapes with no overlap are returned as they are (the same objects)."""
+    Shapes with no overlap are returned as they are (the same objects);
+    ``return_cut``: also a bool array, True where a shape had an overlap to cut."""
     shapes = np.asarray(shapes, dtype=object)
     out = shapes.copy()
+    cut = np.zeros(len(rows), dtype=bool)
     if collision is None or len(rows) == 0:
-        return out
+        return (out, cut) if return_cut else out
     x, y, off = rings_of(shapes)
     ev = contact_events(collision, state, rows, x, y, off)
+    cut[ev.slot] = True
     if ev.slot.size == 0:
-        return out
+        return (out, cut) if return_cut else out
     traced, failed, (x, y, off) = _trace_cuts(ev, len(rows), x, y, off)
     done = np.flatnonzero(traced & ~failed)
     if done.size:
@@ -194,7 +197,7 @@ def clip_to_neighbours(collision, state, rows, shapes):
         nb = _shapely_polygons(*ev.rings(events))
         cover = shapely.geometrycollections(nb, indices=np.searchsorted(rest, ev.slot[events]))
         out[rest] = shapely.difference(shapes[rest], cover)
-    return out
+    return (out, cut) if return_cut else out
 
 
 def _trace_cuts(ev, m, x, y, off):
