@@ -42,7 +42,7 @@ from floesim.overlap import _shapely_polygons, overlap_regions
 from floesim.overlay_trace import overlay_rings
 from floesim.ragged import offsets_from_counts, replace_slices, take_slices
 
-from .shapes import rings_of
+from .shapes import rings_of, world_rings
 
 _COLLISION = weakref.WeakKeyDictionary()
 
@@ -66,8 +66,8 @@ class Events:
     """Overlapping (shape, neighbour) pairs of :func:`contact_events`, sorted by shape.
 
     ``slot[e]``: index of the shape; ``other[e]``: index of the neighbour polygon in
-    the flat list ``px, py, offsets`` (floes at their current shape, then wall slabs
-    and coasts), moved by ``shift_x[e], shift_y[e]`` (m; periodic images);
+    the flat list ``px, py, offsets`` (the neighbour floes at their current shape, then
+    wall slabs and coasts), moved by ``shift_x[e], shift_y[e]`` (m; periodic images);
     ``area[e]``: overlap area (m²)."""
 
     def __init__(self, slot, other, shift_x, shift_y, area, px, py, offsets):
@@ -115,15 +115,9 @@ def contact_events(collision, state, rows, x, y, offsets) -> Events:
     """Neighbours (floes at their periodic images, wall slabs, coasts) that overlap the
     candidate shapes — flat world-frame CCW rings ``x, y, offsets``, ring ``k`` standing
     in for floe ``rows[k]`` (rows may repeat) — with the exact overlap areas (one
-    overlap-kernel call)."""
+    overlap-kernel call, on the candidate floes' polygons only)."""
     rows = np.asarray(rows, dtype=np.int64)
     m = rows.size
-    px, py = state.world_vertices()
-    ox, oy, ooff = _obstacle_rings(collision)
-    all_x = np.concatenate((px, x, ox))
-    all_y = np.concatenate((py, y, oy))
-    all_off = np.concatenate((state.offsets, state.offsets[-1] + offsets[1:],
-                              state.offsets[-1] + offsets[-1] + ooff[1:]))
     d = collision.domain
     r = state.rmax.copy()
     np.maximum.at(r, rows, _reach(state, rows, x, y, offsets))
@@ -143,22 +137,25 @@ def contact_events(collision, state, rows, x, y, offsets) -> Events:
     entry = np.repeat(np.arange(a.size), count)
     within = np.arange(entry.size) - np.repeat(np.cumsum(count) - count, count)
     k_slot = order[start[entry] + within]
-    k_other, k_sx, k_sy = b[entry], shift_x[entry], shift_y[entry]
+    # Polygon list: the neighbour floes met (world frame), then obstacles, then the candidates.
+    floes, k_other = np.unique(b[entry], return_inverse=True)
+    k_sx, k_sy = shift_x[entry], shift_y[entry]
+    fx, fy, foff = world_rings(state, floes)
+    ox, oy, ooff = _obstacle_rings(collision)
+    nb_x, nb_y = np.concatenate((fx, ox)), np.concatenate((fy, oy))
+    nb_off = np.concatenate((foff, foff[-1] + ooff[1:]))
+    n_nb = nb_off.size - 1
     n_obstacles = ooff.size - 1
     if n_obstacles:
         k_slot = np.concatenate((k_slot, np.repeat(np.arange(m), n_obstacles)))
-        k_other = np.concatenate((k_other, np.tile(state.n + m + np.arange(n_obstacles), m)))
+        k_other = np.concatenate((k_other, np.tile(floes.size + np.arange(n_obstacles), m)))
         k_sx = np.concatenate((k_sx, np.zeros(m * n_obstacles)))
         k_sy = np.concatenate((k_sy, np.zeros(m * n_obstacles)))
-    regions = overlap_regions(all_x, all_y, all_off, state.n + k_slot, k_other, k_sx, k_sy)
+    regions = overlap_regions(np.concatenate((nb_x, x)), np.concatenate((nb_y, y)),
+                              np.concatenate((nb_off, nb_off[-1] + offsets[1:])), n_nb + k_slot, k_other, k_sx, k_sy)
     area = np.bincount(regions.pair, weights=regions.area, minlength=k_slot.size)
     hit = area > 0
-    # Neighbour polygons are indexed in a list without the candidate rings: floes, then obstacles.
-    other = k_other[hit]
-    other = np.where(other >= state.n, other - m, other)
-    nb_x, nb_y = np.concatenate((px, ox)), np.concatenate((py, oy))
-    nb_off = np.concatenate((state.offsets, state.offsets[-1] + ooff[1:]))
-    return Events(k_slot[hit], other, k_sx[hit], k_sy[hit], area[hit], nb_x, nb_y, nb_off)
+    return Events(k_slot[hit], k_other[hit], k_sx[hit], k_sy[hit], area[hit], nb_x, nb_y, nb_off)
 
 
 def overlap_areas(collision, state, rows, shapes):
