@@ -50,6 +50,9 @@ settled for a few steps.
 
 Timings on a shared machine are noisy (other jobs load the cores): compare
 runs made under the same load; the load average is in the JSON.  Single thread.
+The CPU time of Python's cyclic garbage collector inside each variant's steps
+is reported too (``gc_cpu_s``, ``gc_full_collections``): a full collection
+(~35 ms) lands in whichever hook allocates, usually fracture's.
 
     python benchmarks/bench_growth.py [--sizes 1000 10000] [--repeats 3] [--steps 500] [--chunks 10]
 
