@@ -36,6 +36,8 @@ from floesim.clock import IterationInterval
 from floesim.overlap import overlap_regions, polygon_is_convex
 from floesim.plugin import Plugin
 
+from .shapes import world_rings
+
 # The collision plugin each process reads, kept outside the process's __dict__ so a
 # checkpoint (which pickles plugin __dict__s) never replaces the live plugin by a copy.
 _COLLISION = weakref.WeakKeyDictionary()
@@ -69,12 +71,13 @@ def overlapping_pairs(state, domain):
 
 
 def overlap_areas_now(state, pi, pj, sx, sy):
-    """Exact overlap area (m²) of floe ``pi`` with floe ``pj`` shifted by ``(sx, sy)``, now."""
+    """Exact overlap area (m²) of floe ``pi`` with floe ``pj`` shifted by ``(sx, sy)``, now
+    (the overlap kernel on the polygons of these floes only)."""
     if pi.size == 0:
         return np.zeros(0)
-    px, py = state.world_vertices()
-    convex = polygon_is_convex(state.vx, state.vy, state.offsets)
-    regions = overlap_regions(px, py, state.offsets, pi, pj, sx, sy, is_convex=convex)
+    floes, index = np.unique(np.concatenate((pi, pj)), return_inverse=True)
+    px, py, offsets = world_rings(state, floes)
+    regions = overlap_regions(px, py, offsets, index[:pi.size], index[pi.size:], sx, sy)
     return np.bincount(regions.pair, weights=regions.area, minlength=pi.size)
 
 
