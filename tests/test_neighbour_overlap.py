@@ -109,3 +109,30 @@ def test_a_neighbour_inside_the_shape_is_cut_by_geos():
     cut = neighbour_overlap.clip_to_neighbours(collision, sim.state, [0], shapes)[0]
     assert shapely.get_num_interior_rings(cut) == 1
     assert cut.symmetric_difference(big.difference(inner).difference(edge)).area <= 1e-6
+
+
+def test_coasts_count_as_neighbours():
+    """Nares scene (145 coast polygons, three walls): candidate shapes 1.5 km larger than the
+    floes near the coast are cut like GEOS cuts them (symmetric difference <= 1e-5 m² on
+    ~1e8 m² shapes), overlaps to 1e-9 relative."""
+    cfg = floesim.compose(["scene=nares", "grid=none", "floes.count=150", "thermo=none"])
+    sim = floesim.Simulation(cfg, output=False)
+    s = sim.state
+    collision = next(p for p in sim.plugins if p.key == "collision")
+    counts = np.diff(collision.coast_offsets)
+    coast = shapely.polygons(shapely.linearrings(np.column_stack((collision.coast_x, collision.coast_y)),
+                                                 indices=np.repeat(np.arange(counts.size), counts)))
+    walls = [shapely.box(*box) for _, box in collision._walls()[0]]
+    polys = row_polygons(s, np.arange(s.n))
+    candidates = shapely.buffer(polys, 1500.0, quad_segs=2)
+    rows = np.flatnonzero(shapely.intersects(candidates[:, None], coast[None, :]).any(axis=1))
+    assert rows.size >= 2
+    cut = neighbour_overlap.clip_to_neighbours(collision, s, rows, candidates[rows])
+    ref_cut, ref_overlap = [], []
+    for r in rows:
+        others = [polys[k] for k in range(s.n) if k != r] + walls + list(coast)
+        ref_cut.append(candidates[r].difference(shapely.union_all(others)))
+        ref_overlap.append(sum(candidates[r].intersection(o).area for o in others))
+    assert shapely.area(shapely.symmetric_difference(cut, np.array(ref_cut, dtype=object))).max() <= 1e-5
+    assert np.allclose(neighbour_overlap.overlap_areas(collision, s, rows, candidates[rows]), ref_overlap,
+                       rtol=1e-9, atol=1e-6)
