@@ -112,7 +112,7 @@ def test_a_neighbour_inside_the_shape_is_cut_by_geos():
 
 
 def test_coasts_count_as_neighbours():
-    """Nares scene (145 coast polygons, three walls): candidate shapes 1.5 km larger than the
+    """Nares scene (145 coast polygons, three walls): candidate shapes 3 km larger than the
     floes near the coast are cut like GEOS cuts them (symmetric difference <= 1e-5 m² on
     ~1e8 m² shapes), overlaps to 1e-9 relative."""
     cfg = floesim.compose(["scene=nares", "grid=none", "floes.count=150", "thermo=none"])
@@ -124,7 +124,7 @@ def test_coasts_count_as_neighbours():
                                                  indices=np.repeat(np.arange(counts.size), counts)))
     walls = [shapely.box(*box) for _, box in collision._walls()[0]]
     polys = row_polygons(s, np.arange(s.n))
-    candidates = shapely.buffer(polys, 1500.0, quad_segs=2)
+    candidates = shapely.buffer(polys, 3000.0, quad_segs=2)
     rows = np.flatnonzero(shapely.intersects(candidates[:, None], coast[None, :]).any(axis=1))
     assert rows.size >= 2
     cut = neighbour_overlap.clip_to_neighbours(collision, s, rows, candidates[rows])
