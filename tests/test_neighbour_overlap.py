@@ -115,7 +115,7 @@ def test_coasts_count_as_neighbours():
     """Nares scene (145 coast polygons, three walls): candidate shapes 3 km larger than the
     floes near the coast are cut like GEOS cuts them (symmetric difference <= 1e-5 m² on
     ~1e8 m² shapes), overlaps to 1e-9 relative."""
-    cfg = floesim.compose(["scene=nares", "grid=none", "floes.count=150", "thermo=none"])
+    cfg = floesim.compose(["scene=nares", "grid=none", "floes.count=150", "thermo=none", "run.seed=3"])
     sim = floesim.Simulation(cfg, output=False)
     s = sim.state
     collision = next(p for p in sim.plugins if p.key == "collision")
@@ -126,7 +126,7 @@ def test_coasts_count_as_neighbours():
     polys = row_polygons(s, np.arange(s.n))
     candidates = shapely.buffer(polys, 3000.0, quad_segs=2)
     rows = np.flatnonzero(shapely.intersects(candidates[:, None], coast[None, :]).any(axis=1))
-    assert rows.size >= 2
+    assert rows.size == 3
     cut = neighbour_overlap.clip_to_neighbours(collision, s, rows, candidates[rows])
     ref_cut, ref_overlap = [], []
     for r in rows:
