@@ -208,7 +208,7 @@ class Fracture(Plugin):
 
         Every overlap is cut, however small (no tolerance): the overlaps and
         the cuts come from the contact overlap kernel and the boundary tracer
-        (:func:`.neighbour_overlap.clip_to_neighbours`), ~10 µs per failed
+        (:func:`.neighbour_overlap.clip_to_neighbours`), ~30 µs per failed
         floe, and a floe without overlap costs nothing beyond the broad phase.
         """
         collision = neighbour_overlap.collision_of(self)
