@@ -394,9 +394,12 @@ class FloeState:
             return np.zeros(0, dtype=np.int64)
         if m > 1 and not np.all(rows[1:] > rows[:-1]) and np.unique(rows).size != m:  # (increasing: no repeat)
             raise FloeError("reshape: rows must not repeat")
-        old_mass, old_inertia = self.mass[rows], self.inertia[rows]
-        old_x, old_y = self.x[rows], self.y[rows]
-        old_u, old_v, old_omega = self.u[rows], self.v[rows], self.omega[rows]
+        moves = motion != "hold"  # (a "hold" needs none of the old motion: thermodynamics every step)
+        old_inertia = self.inertia[rows]
+        if moves:
+            old_mass = self.mass[rows]
+            old_x, old_y = self.x[rows], self.y[rows]
+            old_u, old_v, old_omega = self.u[rows], self.v[rows], self.omega[rows]
         new_h = self.h[rows] if h is None else _broadcast(h, m, "h")
         _check_thickness(new_h, ids=self.id[rows])
         if polygons is not None:
@@ -418,7 +421,8 @@ class FloeState:
         self.h[rows] = new_h
         self.mass[rows] = self.ice_density * new_h * self.area[rows]
         self.inertia[rows] = self.ice_density * new_h * polar
-        dx, dy = self.x[rows] - old_x, self.y[rows] - old_y
+        if moves:
+            dx, dy = self.x[rows] - old_x, self.y[rows] - old_y
         if motion == "rigid":
             self.u[rows] = old_u - old_omega * dy
             self.v[rows] = old_v + old_omega * dx

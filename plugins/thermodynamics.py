@@ -102,10 +102,13 @@ class SemtnerThermodynamics(Plugin):
         mass_before = state.total_mass()
         delta_t_air = p.T_ocean - self.air_temperature.at(state.x, state.y, t_mid)
         growing = delta_t_air > 0
-        h_new = state.h.copy()
-        h_new[growing] = stefan_thickness(state.h[growing], delta_t_air[growing], dt, p.k,
-                                          state.ice_density, p.L)
         melting = ~growing
+        if not melting.any():  # (all freezing, as in winter: no masks)
+            h_new = stefan_thickness(state.h, delta_t_air, dt, p.k, state.ice_density, p.L)
+        else:
+            h_new = state.h.copy()
+            h_new[growing] = stefan_thickness(state.h[growing], delta_t_air[growing], dt, p.k,
+                                              state.ice_density, p.L)
         if melting.any():
             flux = self.heat_flux.at(state.x[melting], state.y[melting], t_mid)
             h_new[melting] -= flux * dt / (state.ice_density * p.L)
