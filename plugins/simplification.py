@@ -280,25 +280,32 @@ class Simplification(Plugin):
         if collision is None:
             return keep
         slack = 1e-9 * state.area[rows]
-        both = neighbour_overlap.overlap_areas(collision, state, np.concatenate((rows, rows)),
-                                               np.concatenate((row_polygons(state, rows), _shapely(rings))))
-        now, after = both[:rows.size], both[rows.size:]
-        grew = after > now + slack
-        swap = np.flatnonzero(grew & restored)
-        if swap.size:
-            p = self.params
-            idx, off = take_slices(state.offsets, rows[swap])
-            plain = simplify_rings(state.vx[idx], state.vy[idx], off, state.area[rows[swap]],
+        # The plain Douglas–Peucker rings of the area-restored rows, in case the restored ring adds
+        # overlap: measured with the current and the new shapes in one overlap-kernel call.
+        p = self.params
+        alt = np.flatnonzero(restored)
+        plain_rings = []
+        if alt.size:
+            idx, off = take_slices(state.offsets, rows[alt])
+            plain = simplify_rings(state.vx[idx], state.vy[idx], off, state.area[rows[alt]],
                                    max_vertices=p.max_vertices, tolerance=p.tolerance, area_preserving=False,
                                    max_hausdorff=self.cap)
-            got = swap[plain.changed]
-            plain_rings = _world_rings(state, rows[got], plain.x, plain.y, plain.offsets)
-            plain_after = neighbour_overlap.overlap_areas(collision, state, rows[got], _shapely(plain_rings))
-            for k, ring in zip(got, plain_rings):
-                rings[k] = ring
-            area_new[got] = plain.area_before_fix
-            hausdorff[got] = plain.hausdorff
-            grew[got] = plain_after > now[got] + slack[got]
+            alt = alt[plain.changed]
+            plain_rings = _world_rings(state, rows[alt], plain.x, plain.y, plain.offsets)
+        measured = neighbour_overlap.overlap_areas(
+            collision, state, np.concatenate((rows, rows, rows[alt])),
+            np.concatenate((row_polygons(state, rows), _shapely(rings), _shapely(plain_rings))))
+        now, after, plain_after = np.split(measured, [rows.size, 2 * rows.size])
+        grew = after > now + slack
+        # Restored rings that add overlap are replaced by their plain rings (where there is one).
+        use = np.flatnonzero(grew[alt])
+        if use.size:
+            got = alt[use]
+            for k, u in zip(got, use):
+                rings[k] = plain_rings[u]
+            area_new[got] = plain.area_before_fix[use]
+            hausdorff[got] = plain.hausdorff[use]
+            grew[got] = plain_after[use] > now[got] + slack[got]
             self.offset_declined += int(got.size)
         keep = ~grew
         self.declined += int(grew.sum())
