@@ -35,7 +35,15 @@ per region k:
   default.  Spring displacements are keyed by (smaller id, larger id or
   obstacle, relative periodic image, region ordinal): see ``_contact_keys``;
 * the force acts at ``R``, equal and opposite on the two floes (Newton's
-  third law to round-off), with torques about each centroid;
+  third law to round-off), with torques about each centroid.  Against a
+  straight boundary (wall, coast, a straight edge) this is the exact
+  gradient of a Winkler bed of springs ``K ∫ depth dA`` over the overlap:
+  contacts do no work that no overlap pays for, and a tilted edge feels the
+  bed's restoring torque;
+* ``damping`` ζ (default 0, the paper): a normal dashpot ``2 ζ sqrt(K c
+  m_eff)`` times the closing speed at ``R``, the total normal force kept
+  >= 0 (contacts push, never pull); the stable step shrinks by
+  ``sqrt(1 + ζ²) − ζ``;
 * floe stress (eq. 9) ``σ_i = 1/(2 V_i) Σ_k (f_k ⊗ r_k + r_k ⊗ f_k)``.
 
 Walls are half-planes beyond each ``wall``/``moving`` side (a moving wall
