@@ -32,7 +32,7 @@ _GH_EPS_T = 1e-9  # boundary tracing: intersection this close to an edge end -> 
 _GH_EPS_PAR = 1e-6  # boundary tracing: |sin| of edge angle below -> parallel, check separation
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _acc_point(acc, x, y, kind):
     """Append point (x, y) to the ring accumulated in acc (see _trace_regions);
     the segment from the previous point lies on polygon i (kind 1) or j (2)."""
@@ -55,7 +55,7 @@ def _acc_point(acc, x, y, kind):
     acc[9] = y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _point_in_ring(x, y, rx, ry, n):
     inside = False
     for e in range(n):
@@ -71,7 +71,7 @@ def _point_in_ring(x, y, rx, ry, n):
     return inside
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _ring_box(x, y, n, pad):
     """Bounding box ``(x0, y0, x1, y1)`` of the first ``n`` points, grown by ``pad``."""
     x0 = np.inf
@@ -86,7 +86,7 @@ def _ring_box(x, y, n, pad):
     return x0 - pad, y0 - pad, x1 + pad, y1 + pad
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def find_crossings(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i):
     """Crossings of the boundaries of rings a (ni) and b (nj): ``ix_f[q] = (position along a,
     position along b, x, y)``, ``ix_i[q] = (edge of a, edge of b, 1 if a enters b here)``.
@@ -170,7 +170,7 @@ def find_crossings(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i):
     return k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc,
                   cpx, cpy):
     """Overlap regions of rings a (ni) and b (nj) by tracing their boundaries.
@@ -262,7 +262,7 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA
     return nring
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def order_crossings(ix_f, ix_i, k, ordA, ordB, posA, posB, vis):
     """The ``k`` crossings in order along each ring (``ordA``, ``ordB``; ``posA``, ``posB`` their
     ranks), none visited yet.  False unless entries and exits alternate along both rings (an
@@ -281,7 +281,7 @@ def order_crossings(ix_f, ix_i, k, ordA, ordB, posA, posB, vis):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _sort_along(order, ix_f, ring, k):
     """``order[:k]``: the crossings sorted by their position along ring ``ring`` (0: a, 1: b).
     Insertion sort: k is small."""
@@ -297,7 +297,7 @@ def _sort_along(order, ix_f, ring, k):
         order[r + 1] = v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _walk_leg(acc, cur, ring, rx, ry, n, order, pos, k, ix_f, ix_i, xr, yr):
     """One leg of a region ring: from crossing ``cur`` along ring ``ring`` (0: a, 1: b; its ``n``
     vertices ``rx, ry``) to the next crossing in that ring's ``order``.  The leg's vertices go into
@@ -314,7 +314,7 @@ def _walk_leg(acc, cur, ring, rx, ry, n, order, pos, k, ix_f, ix_i, xr, yr):
     return nxt
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def trace_scratch(icap):
     """Scratch of :func:`trace_regions` for up to ``icap`` crossings (and regions)."""
     return (np.empty((icap, 4)), np.empty((icap, 3), dtype=np.int64), np.empty(icap, dtype=np.int64),
@@ -323,7 +323,7 @@ def trace_scratch(icap):
             np.empty(icap), np.empty(icap))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def write_traced(rg, rc, cpx, cpy, nring, tol_in, min_area, p, ox, oy, outf, outi, out_n):
     """Rows of the traced regions that are neither slivers nor below ``min_area``, from row
     ``out_n`` on; returns how many, or -1 (nothing written) if they do not fit."""

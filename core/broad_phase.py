@@ -71,7 +71,7 @@ _PRE = 1.0 + 1e-6
 # ---------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _spans(x, y, r, x0, y0, inv_hx, inv_hy, ncx, ncy, per_x, per_y):
     """Integer cell span [lo, hi] of every bounding box (unwrapped if periodic,
     clamped to the grid otherwise)."""
@@ -94,7 +94,7 @@ def _spans(x, y, r, x0, y0, inv_hx, inv_hy, ncx, ncy, per_x, per_y):
     return lox, hix, loy, hiy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     """Counting sort of (floe, cell) entries (two passes + prefix sum).
 
@@ -165,7 +165,7 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     return start, ent, ex, ey, er, ewx, ewy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, pj, sx, sy, row0, cap):
     """All (i < j, shift) with overlapping circles, each reported once.
 
@@ -231,7 +231,7 @@ def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, 
 _CELL_CHUNK = 64  # grid cells per parallel chunk of the pair search (see floesim.parallel)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _self_pairs_chunks(n_chunks, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, pj, sx, sy, row0, count):
     """Chunk c (cells ``c * _CELL_CHUNK ...``) fills rows ``row0[c]:row0[c + 1]``; ``count[c]`` its true count."""
     ncells = (start.shape[0] - 1) // 4
@@ -240,7 +240,7 @@ def _self_pairs_chunks(n_chunks, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly,
                                ewx, ewy, lx, ly, pi, pj, sx, sy, row0[c], row0[c + 1] - row0[c])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _cross_pairs(x, y, r, lox, hix, loy, hiy, ox, oy, start, ent, ex, ey, er,
                  ewx, ewy, ncx, ncy, lx, ly, cap):
     """(floe, obstacle, shift) with overlapping circles, each reported once.

@@ -28,7 +28,7 @@ TOL_FLAG = 4e-14  # "edge lies on the other polygon's boundary line"
 TOL_ADJ = 1e-12  # shared-diagonal test, zero-length edges, point matching
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def boxes_apart(box_a, a, box_b, b, sx, sy):
     """Whether bounding box ``a`` of ``box_a`` and box ``b`` of ``box_b`` shifted by
     ``(sx, sy)`` are disjoint (rows are ``x0, y0, x1, y1``, m)."""
@@ -36,7 +36,7 @@ def boxes_apart(box_a, a, box_b, b, sx, sy):
             or box_a[a, 3] < box_b[b, 1] + sy or box_b[b, 3] + sy < box_a[a, 1])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def clip(W, K, n, cx, cy, ck, m, dbuf, tol_in, tol_flag):
     """Clip the ring in buffer 0 by the convex CCW ring (cx, cy, ck)[:m].
 
@@ -237,7 +237,7 @@ def clip(W, K, n, cx, cy, ck, m, dbuf, tol_in, tol_flag):
     return n, src
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def clipped_moments(x, y, n):
     """(area, area * cx, area * cy, L1 perimeter) of ring ``(x, y)[:n]``, in the frame of ``x, y``.
 
@@ -254,7 +254,7 @@ def clipped_moments(x, y, n):
     return area, 0.0, 0.0, per
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def walk_crossings(x, y, k, n, tol_len, cpx, cpy):
     """Crossing points of one closed ring: vertices where the flag changes.
 
@@ -291,7 +291,7 @@ def walk_crossings(x, y, k, n, tol_len, cpx, cpy):
     return cnt
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def edge_sums(x, y, k, n):
     """Sums of (edge length x outward unit normal) over the ring's edges on i (bit 0) and on j (bit 1):
     ``(enx, eny, ejx, ejy)``."""

@@ -16,7 +16,7 @@ import numpy as np
 from .parallel import parallel_chunks
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def ring_moments(px, py, start, stop):
     """Signed area and moments of the ring ``px, py[start:stop]`` (Green's theorem).
 
@@ -57,7 +57,7 @@ def ring_moments(px, py, start, stop):
     return area, sx, sy, sxx, syy, ox, oy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def polygon_properties(px, py, offsets):
     """Area (m²), centroid (m), polar second moment of area about the centroid (m⁴).
 
@@ -87,7 +87,7 @@ def polygon_properties(px, py, offsets):
     return area, cx, cy, polar
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def bounding_radius(px, py, offsets):
     """Largest distance (m) from the origin of each polygon's frame to its vertices.
 
@@ -118,7 +118,7 @@ def to_world(px, py, offsets, x, y, alpha, out_x, out_y):
         _to_world(0, n, px, py, offsets, x, y, alpha, out_x, out_y)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _to_world(lo, hi, px, py, offsets, x, y, alpha, out_x, out_y):
     for i in range(lo, hi):
         c = np.cos(alpha[i])
@@ -128,7 +128,7 @@ def _to_world(lo, hi, px, py, offsets, x, y, alpha, out_x, out_y):
             out_y[k] = y[i] + s * px[k] + c * py[k]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y):
     n = offsets.shape[0] - 1
     for chunk in numba.prange(n_chunks):
@@ -136,7 +136,7 @@ def _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y):
                   out_x, out_y)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def wrap_index(a, n):
     """``a`` modulo ``n`` in ``[0, n)`` for negative ``a`` too (periodic cell indices)."""
     c = a % n

@@ -137,7 +137,7 @@ def _poly_bboxes(px, py, offsets):
     return _piece_bboxes(px, py, offsets, np.arange(px.shape[0], dtype=np.int64))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _piece_bboxes(px, py, voff, vidx):
     npc = voff.shape[0] - 1
     bb = np.empty((npc, 4))
@@ -165,7 +165,7 @@ def _piece_bboxes(px, py, voff, vidx):
     return bb
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _overlap_kernel(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
     dpoff, dvoff, dvidx, dvbnd, qbb, min_area, maxv, start, stop, outf, outi, out_n,
@@ -300,7 +300,7 @@ def _i64(a):
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _overlap_chunks(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
     dpoff, dvoff, dvidx, dvbnd, qbb, min_area, maxv, row0, outf, outi, next_pair, rows,

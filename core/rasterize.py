@@ -39,7 +39,7 @@ __all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area"]
 # ---------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _clip(xin, yin, n, xout, yout, axis, val, keep_ge):
     """Sutherland-Hodgman clip of polygon (xin, yin)[:n] against the half-plane
     ``coord >= val`` (keep_ge) or ``coord <= val``, coord = x (axis 0) or y.
@@ -77,7 +77,7 @@ def _clip(xin, yin, n, xout, yout, axis, val, keep_ge):
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _area_centroid(xs, ys, n):
     """Signed area and centroid of polygon ``(xs, ys)[:n]`` (0 and the first vertex if degenerate)."""
     if n < 3:
@@ -88,7 +88,7 @@ def _area_centroid(xs, ys, n):
     return a, ox + sx / a, oy + sy / a
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _spans(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y):
     """Per-polygon column / row spans (unwrapped if periodic, clipped to the
     grid otherwise; empty span: lo > hi), local buffer widths and row bound."""
@@ -169,7 +169,7 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min
     return _compact(bound, count, o_f, o_c, o_a, o_x, o_y)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _overlaps_chunks(n_chunks, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min_area,
                      ulo, uhi, vlo, vhi, bound, o_f, o_c, o_a, o_x, o_y, count):
     n = offsets.shape[0] - 1
@@ -178,7 +178,7 @@ def _overlaps_chunks(n_chunks, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, p
                         per_x, per_y, lx, ly, min_area, ulo, uhi, vlo, vhi, bound, o_f, o_c, o_a, o_x, o_y, count)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _compact(bound, count, o_f, o_c, o_a, o_x, o_y):
     """Rows of every polygon moved down to follow the previous polygon's (in place)."""
     m = 0
@@ -194,7 +194,7 @@ def _compact(bound, count, o_f, o_c, o_a, o_x, o_y):
     return m, o_f, o_c, o_a, o_x, o_y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _overlaps_range(lo, hi, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min_area,
                     ulo, uhi, vlo, vhi, bound, o_f, o_c, o_a, o_x, o_y, count):
     """Clip polygons ``lo:hi``; polygon k writes its ``count[k]`` rows from row ``bound[k]`` on."""
@@ -311,7 +311,7 @@ def _overlaps_range(lo, hi, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_
         count[k] = m - bound[k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _cell_sums(floe_index, cell_index, area, values, n_cells):
     out = np.zeros(n_cells)
     for p in range(floe_index.shape[0]):
@@ -319,7 +319,7 @@ def _cell_sums(floe_index, cell_index, area, values, n_cells):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _cell_sums_area(cell_index, area, n_cells):
     out = np.zeros(n_cells)
     for p in range(cell_index.shape[0]):

@@ -29,7 +29,7 @@ import numpy as np
 from .convex_clip import boxes_apart, clip, clipped_moments, edge_sums, walk_crossings
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def write_region(outf, outi, row, p, area, mx, my, ox, oy, cpx, cpy, ncp, enx, eny, ejx, ejy):
     """Row ``row``: pair, area, centroid (from moments ``mx, my`` about ``(ox, oy)``), the chord of the
     farthest-apart crossing points ``cpx, cpy[:ncp]`` (lexicographic order), edge-normal sums."""
@@ -70,7 +70,7 @@ def write_region(outf, outi, row, p, area, mx, my, ox, oy, cpx, cpy, ncp, enx, e
     outf[row, 11] = ejy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _shared_segment(ax0, ay0, ux, uy, ln, bx0, by0, bx1, by1, tol):
     """Edge a (start, unit direction, length) and edge b are collinear within
     tol, oppositely directed, and overlap by more than tol."""
@@ -89,7 +89,7 @@ def _shared_segment(ax0, ay0, ux, uy, ln, bx0, by0, bx1, by1, tol):
     return hi - lo > tol
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _find(parent, a):
     while parent[a] != a:
         parent[a] = parent[parent[a]]
@@ -97,7 +97,7 @@ def _find(parent, a):
     return a
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def piece_scratch(scap, pcap):
     """Scratch of :func:`piece_regions`: ``scap`` clipped-piece vertices, ``pcap`` clipped pieces."""
     floats = (np.empty(scap), np.empty(scap), np.empty(scap), np.empty(scap), np.empty(scap), np.empty(scap),
@@ -112,7 +112,7 @@ def piece_scratch(scap, pcap):
     return floats, flags, owners, pieces, boxes, links
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def piece_regions(px, py, i, j, sx, sy, ox, oy, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, tol_in, tol_flag, tol_adj,
                   min_area, p, outf, outi, out_n, W, K, dbuf, qx, qy, qk, cpx, cpy, scratch):
     """Regions of pair ``p`` (polygon i, polygon j shifted by ``(sx, sy)``) from their convex pieces.

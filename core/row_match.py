@@ -17,7 +17,7 @@ from .parallel import parallel_chunks
 _EMPTY = -1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _mix(h, value):
     """Fold one int64 ``value`` into the running 64-bit hash ``h`` (splitmix64 finalizer)."""
     z = h ^ (numba.uint64(value) + numba.uint64(0x9E3779B97F4A7C15))
@@ -26,7 +26,7 @@ def _mix(h, value):
     return z ^ (z >> numba.uint64(31))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _row_hash(table, row):
     h = numba.uint64(0)
     for c in range(table.shape[1]):
@@ -34,7 +34,7 @@ def _row_hash(table, row):
     return h
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rows_equal(a, ra, b, rb):
     for c in range(a.shape[1]):
         if a[ra, c] != b[rb, c]:
@@ -42,7 +42,7 @@ def _rows_equal(a, ra, b, rb):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _build_table(old):
     """Open-addressing table of the rows of ``old`` (linear probing, load <= 1/2): row index per slot."""
     n_old = old.shape[0]
@@ -59,7 +59,7 @@ def _build_table(old):
     return slots
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _probe(lo, hi, new, old, slots, hit):
     """``hit[a]``: the row of ``old`` equal to ``new[a]``, or -1, for ``a`` in ``lo:hi``."""
     mask = numba.uint64(slots.shape[0] - 1)
@@ -77,7 +77,7 @@ def _probe(lo, hi, new, old, slots, hit):
 _CHUNK = 2048  # rows of ``new`` per parallel chunk (see floesim.parallel)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _probe_chunks(n_chunks, new, old, slots, hit):
     for c in numba.prange(n_chunks):
         _probe(c * _CHUNK, min((c + 1) * _CHUNK, new.shape[0]), new, old, slots, hit)

@@ -94,7 +94,7 @@ ACTIONS = ("warn", "error")
 STRESS = "stress"
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
     """Per pair: the overlap-area gradient summed over its regions and the total area.
 
@@ -113,7 +113,7 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
         pair_area[p] += area[r]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
@@ -229,7 +229,7 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
 _REGION_CHUNK = 512  # regions per parallel chunk of the force kernels (see floesim.parallel)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                           pair_i, pair_j, shift_x, shift_y, n_floes,
                           x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
@@ -243,7 +243,7 @@ def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                        region_f, region_n, region_dt, region_torque)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _add_region(f, r, side, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
                 region_f, region_torque, force_x, force_y, torque, stress):
     """Add region ``r``'s force, torque and stress onto floe ``f``, its floe i (``side`` 0) or j (1).
@@ -278,7 +278,7 @@ def _add_region(f, r, side, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
     stress[f, 1, 0] += sxy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
                        region_f, region_torque, force_x, force_y, torque, stress):
     """Add the region forces onto both floes, sequentially in region order."""
@@ -291,7 +291,7 @@ def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, 
                         region_f, region_torque, force_x, force_y, torque, stress)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _regions_by_floe(pair, pair_i, pair_j, n_floes):
     """The regions acting on each floe, in region order: entries ``start[f]:start[f + 1]``
     of ``entry`` (``2 r + side``, side 0 for floe i of the region's pair, 1 for floe j)."""
@@ -320,7 +320,7 @@ def _regions_by_floe(pair, pair_i, pair_j, n_floes):
 _FLOE_CHUNK = 256  # floes per parallel chunk of the force accumulation
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
                               region_f, region_torque, force_x, force_y, torque, stress):
     """:func:`_accumulate_forces` per floe: each floe adds its regions in region order, so the
@@ -333,7 +333,7 @@ def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shi
                             region_f, region_torque, force_x, force_y, torque, stress)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _contact_keys_kernel(lo, hi, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
                          periodic_x, periodic_y, width, height, keys):
     """Rows ``(lo, hi, tag)`` of :meth:`Collision._contact_keys` for regions ``lo:hi`` (regions grouped
@@ -367,7 +367,7 @@ def _contact_keys_kernel(lo, hi, pair, pair_i, pair_j, shift_x, shift_y, n_floes
         keys[r, 2] = ((sign * image_x + 512) * 1024 + sign * image_y + 512) * 16 + ordinal
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _contact_keys_chunks(n_chunks, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
                          periodic_x, periodic_y, width, height, keys):
     for c in numba.prange(n_chunks):
@@ -375,7 +375,7 @@ def _contact_keys_chunks(n_chunks, pair, pair_i, pair_j, shift_x, shift_y, n_flo
                              shift_x, shift_y, n_floes, ids, x, y, periodic_x, periodic_y, width, height, keys)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
     """Per pair: do the circles ``r`` of i and of j's image overlap (the broad phase's exact test)."""
     out = np.empty(pair_i.shape[0], dtype=np.bool_)
@@ -389,7 +389,7 @@ def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area, mass,
                            E, safety):
     """Smallest ``safety / sqrt(K chord (1/m_i + 1/m_j))`` over the floe pairs not ``skip``ped that
@@ -419,7 +419,7 @@ def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, o
     return bound
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, pair_gx, pair_gy, pair_area,
                       bad, deep):
     """Mark regions larger than ``fraction`` of the smaller floe (``bad``) and pairs whose
@@ -438,7 +438,7 @@ def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, 
     return found
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _touching_pairs(pair, n_pairs):
     """Mask of the pairs that have at least one overlap region."""
     touching = np.zeros(n_pairs, dtype=np.bool_)

@@ -73,7 +73,7 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
         _field_drag(0, n_floes, *args)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _field_drag(lo, hi, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
                 ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
                 air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
@@ -132,7 +132,7 @@ def _field_drag(lo, hi, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
         torque[i] += t
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _field_drag_chunks(n_chunks, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
                        ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
                        air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient,
@@ -189,7 +189,7 @@ def _uniform_drag(lo, hi, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, oce
         torque[i] += coefficient * (cos_turn * t_cross + sin_turn * t_dot)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _uniform_drag_chunks(n_chunks, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient,
                          cos_turn, sin_turn, force_x, force_y, torque):
     n_floes = u.shape[0]

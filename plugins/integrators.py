@@ -47,7 +47,7 @@ HISTORY = "ab2_previous_tendency"
 HAS_HISTORY = "ab2_has_history"
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _ab2_step(dt, ratio, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia, previous, has_history):
     """AB2 step ``dt``; ``ratio = dt / previous dt`` (1 for a constant step)."""
     a = 1.0 + 0.5 * ratio
@@ -123,7 +123,7 @@ class AdamsBashforth2(_MultistepIntegrator):
         return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _kick_drift(dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia):
     for i in range(x.shape[0]):
         u[i] += dt * force_x[i] / mass[i]
@@ -149,7 +149,7 @@ VERLET_PREDICTED = "verlet_predicted_velocity"
 VERLET_HAS_HISTORY = "verlet_has_history"
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _verlet_step(dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia,
                  half, predicted, has_history):
     """One velocity-Verlet step with a predicted velocity (see the module docstring)."""
