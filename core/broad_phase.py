@@ -47,6 +47,8 @@ separate function :func:`candidate_obstacle_pairs`, which returns
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -303,13 +305,26 @@ def _as_f64(a, name):
     return a
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _circles_valid(x, y, r):
+    """Largest radius if every centre and radius is finite and every radius >= 0, else -1
+    (one pass instead of five NumPy reductions; the caller then names the fault)."""
+    big = 0.0
+    for i in range(x.shape[0]):
+        if not (math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(r[i]) and r[i] >= 0.0):
+            return -1.0
+        if r[i] > big:
+            big = r[i]
+    return big
+
+
 def _check_circles(x, y, r, what="floe"):
     x = _as_f64(x, "x")
     y = _as_f64(y, "y")
     r = _as_f64(r, "r")
     if not (x.shape == y.shape == r.shape):
         raise ValueError(f"{what} x, y, r must have the same length")
-    if x.size:
+    if x.size and _circles_valid(x, y, r) < 0:
         if not (np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(r).all()):
             raise ValueError(f"{what} x, y, r must be finite")
         if (r < 0).any():
@@ -375,8 +390,11 @@ def _grid_geometry(x, y, r, domain, periodic_x, periodic_y, cell_size, max_cells
 
 
 def _check_periodic_size(r, lx_, ly_, periodic_x, periodic_y):
+    if not (periodic_x or periodic_y) or r.size == 0:
+        return
+    big = 2.0 * float(r.max())
     for per, L in ((periodic_x, lx_), (periodic_y, ly_)):
-        if per and r.size:
+        if per and big > L:
             bad = np.flatnonzero(2.0 * r > L)
             if bad.size:
                 raise ValueError(
@@ -464,6 +482,39 @@ def _pair_buffers(cap):
     return np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.float64), np.empty(cap, np.float64)
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _chunk_rows(start, n_chunks):
+    """Row blocks of the parallel pair search: chunk c gets ``3 entries + 16`` rows from ``row0[c]``."""
+    ncells = (start.shape[0] - 1) // 4
+    row0 = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        lo = min(c * _CELL_CHUNK, ncells)
+        hi = min((c + 1) * _CELL_CHUNK, ncells)
+        row0[c + 1] = row0[c] + 3 * (start[4 * hi] - start[4 * lo]) + 16
+    return row0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _compact_pairs(pi, pj, sx, sy, row0, count):
+    """The chunks' blocks of pairs concatenated in chunk order (every block fitted)."""
+    m = 0
+    for c in range(count.shape[0]):
+        m += count[c]
+    oi = np.empty(m, np.int64)
+    oj = np.empty(m, np.int64)
+    ox = np.empty(m, np.float64)
+    oy = np.empty(m, np.float64)
+    k = 0
+    for c in range(count.shape[0]):
+        for t in range(row0[c], row0[c] + count[c]):
+            oi[k] = pi[t]
+            oj[k] = pj[t]
+            ox[k] = sx[t]
+            oy[k] = sy[t]
+            k += 1
+    return oi, oj, ox, oy
+
+
 def _find_self_pairs(x, y, grid, lxp, lyp):
     """Pairs of the grid in cell order, parallel over chunks of cells when that pays.
 
@@ -484,13 +535,13 @@ def _find_self_pairs(x, y, grid, lxp, lyp):
             out = _pair_buffers(m)
             _self_pairs(0, ncells, *tail, *out, 0, m)
         return tuple(a[:m] for a in out) if m < out[0].size else out
-    bounds = np.minimum(np.arange(n_chunks + 1) * _CELL_CHUNK, ncells)
-    entries = np.diff(start[4 * bounds])
-    row0 = np.zeros(n_chunks + 1, np.int64)
-    np.cumsum(3 * entries + 16, out=row0[1:])
+    row0 = _chunk_rows(start, n_chunks)
     out = _pair_buffers(row0[-1])
     count = np.empty(n_chunks, np.int64)
     _self_pairs_chunks(n_chunks, *tail, *out, row0, count)
+    if (count <= np.diff(row0)).all():
+        return _compact_pairs(*out, row0, count)
+    bounds = np.minimum(np.arange(n_chunks + 1) * _CELL_CHUNK, ncells)
     parts = []
     for c in range(n_chunks):
         if count[c] <= row0[c + 1] - row0[c]:

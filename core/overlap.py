@@ -300,6 +300,23 @@ def _i64(a):
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
+def _per_pair(a, n_pairs):
+    """A scalar or per-pair shift as a contiguous float64 array of ``n_pairs``."""
+    if isinstance(a, np.ndarray) and a.shape == (n_pairs,) and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    return _f64(np.broadcast_to(np.asarray(a, dtype=np.float64), (n_pairs,)))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _columns(outf, n):
+    """Rows ``:n`` of the output block as one contiguous array per field (``cols[f]``)."""
+    cols = np.empty((outf.shape[1], n))
+    for r in range(n):
+        for f in range(outf.shape[1]):
+            cols[f, r] = outf[r, f]
+    return cols
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _overlap_chunks(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
@@ -346,7 +363,8 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, de
     """
     n_pairs = pair_i.shape[0]
     dpoff, dvoff, dvidx, dvbnd = dec
-    qbb = _piece_bboxes(px, py, dvoff, dvidx)
+    # Piece boxes are read only for pairs with a concave polygon.
+    qbb = _piece_bboxes(px, py, dvoff, dvidx) if not conv.all() else np.empty((0, 4))
     pending = np.zeros(n_pairs, dtype=np.bool_)
     maxv = max(3, int(np.diff(offsets).max())) if offsets.shape[0] > 1 else 3
     args = (px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, min_area,
@@ -425,8 +443,8 @@ def overlap_regions(
     pair_i = _i64(pair_i)
     pair_j = _i64(pair_j)
     n_pairs = pair_i.shape[0]
-    shift_x = _f64(np.broadcast_to(np.asarray(shift_x, dtype=np.float64), (n_pairs,)))
-    shift_y = _f64(np.broadcast_to(np.asarray(shift_y, dtype=np.float64), (n_pairs,)))
+    shift_x = _per_pair(shift_x, n_pairs)
+    shift_y = _per_pair(shift_y, n_pairs)
     npoly = offsets.shape[0] - 1
     if pair_j.shape[0] != n_pairs:
         raise ValueError("pair_i and pair_j must have the same length")
@@ -471,7 +489,7 @@ def overlap_regions(
         outf = outf[order]
         outi = outi[order]
         n = n + n2
-    cols = [np.ascontiguousarray(outf[:n, f]) for f in range(_NFIELDS_F)]
+    cols = _columns(outf, n)
     return OverlapRegions(
         pair=outi[:n, 0].copy(),
         area=cols[0],

@@ -106,3 +106,33 @@ def match_rows(new, old):
         _probe(0, new.shape[0], new, old, slots, hit)
     a = np.flatnonzero(hit >= 0)
     return a, hit[a]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _gather_hits(hit, values, out):
+    for a in range(hit.shape[0]):
+        out[a] = values[hit[a]] if hit[a] >= 0 else 0.0
+
+
+def carry_values(new, old, values):
+    """``out[a] = values[b]`` where ``new[a] == old[b]`` row-wise (see :func:`match_rows`), else 0.
+
+    The same join as :func:`match_rows` with the gather done in the kernel
+    (the spring history of contacts: one value per row of ``old``).
+    """
+    out = np.zeros(new.shape[0])
+    if new.shape[0] == 0 or old.shape[0] == 0:
+        return out
+    if new.shape[1] != old.shape[1] or new.dtype != np.int64 or old.dtype != np.int64:
+        raise ValueError(f"carry_values: tables of shape {new.shape} and {old.shape} do not have the same columns")
+    new = np.ascontiguousarray(new)
+    old = np.ascontiguousarray(old)
+    slots = _build_table(old)
+    hit = np.empty(new.shape[0], dtype=np.int64)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK)
+    if n_chunks:
+        _probe_chunks(n_chunks, new, old, slots, hit)
+    else:
+        _probe(0, new.shape[0], new, old, slots, hit)
+    _gather_hits(hit, np.ascontiguousarray(values, dtype=np.float64), out)
+    return out

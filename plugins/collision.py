@@ -60,7 +60,7 @@ contacts comes from the force kernel run in its ``bound_only`` mode.
 Kernels: ``_pair_normals`` (per pair), ``_region_forces`` (per region, writes
 only per-region arrays), ``_accumulate_forces`` (onto floes in region order),
 ``_contact_keys_kernel`` (spring-history keys, matched to the previous step's
-by the exact hash join :func:`floesim.row_match.match_rows`).  With two or
+by the exact hash join :func:`floesim.row_match.carry_values`).  With two or
 more threads and enough regions the per-region kernels run in fixed-size
 chunks (``_REGION_CHUNK``) and the accumulation per floe
 (``_accumulate_forces_chunks``: each floe adds its regions in region order,
@@ -84,7 +84,7 @@ from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
 from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
-from floesim.row_match import match_rows
+from floesim.row_match import carry_values
 from floesim.shape_cache import ShapeCache
 from floesim.state import FieldSpec
 
@@ -390,6 +390,52 @@ def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _split_by_circles(x, y, r, pair_i, pair_j, shift_x, shift_y):
+    """The pairs whose circles ``r`` overlap and the others, each in input order:
+    ``(i, j, shift_x, shift_y)`` twice (one pass instead of eight NumPy selections)."""
+    within = _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y)
+    m = 0
+    for k in range(within.shape[0]):
+        m += within[k]
+    rest = within.shape[0] - m
+    wi = np.empty(m, np.int64)
+    wj = np.empty(m, np.int64)
+    wx = np.empty(m)
+    wy = np.empty(m)
+    bi = np.empty(rest, np.int64)
+    bj = np.empty(rest, np.int64)
+    bx = np.empty(rest)
+    by = np.empty(rest)
+    a = 0
+    b = 0
+    for k in range(within.shape[0]):
+        if within[k]:
+            wi[a] = pair_i[k]
+            wj[a] = pair_j[k]
+            wx[a] = shift_x[k]
+            wy[a] = shift_y[k]
+            a += 1
+        else:
+            bi[b] = pair_i[k]
+            bj[b] = pair_j[k]
+            bx[b] = shift_x[k]
+            by[b] = shift_y[k]
+            b += 1
+    return (wi, wj, wx, wy), (bi, bj, bx, by)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _same_floats(a, b):
+    """Bit-for-bit equality of two float arrays of one length (NaN never equal, as ``np.array_equal``)."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for k in range(a.shape[0]):
+        if a[k] != b[k]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area, mass,
                            E, safety):
     """Smallest ``safety / sqrt(K chord (1/m_i + 1/m_j))`` over the floe pairs not ``skip``ped that
@@ -540,6 +586,8 @@ class Collision(Plugin):
     def _obstacle_pairs(self, state, n_floes, r=None):
         """Floe–obstacle candidates: (floe, obstacle index), obstacle polygons and velocities
         (``r``: bounding radii to use, default ``state.rmax``)."""
+        if self._no_obstacles is not None:
+            return self._no_obstacles  # (side types and coasts do not change during a run)
         d = self.domain
         slabs, vel = self._walls()
         n_coast = len(self.coast_offsets) - 1
@@ -607,13 +655,7 @@ class Collision(Plugin):
                                          periodic_x=d.periodic_x, periodic_y=d.periodic_y, cell_size=shapes.cell_size)
         approaching = None
         if grow is not None:
-            within = _circles_overlap(state.x, state.y, state.rmax, pi, pj, sx, sy)
-            if within.all():
-                approaching = (pi[:0], pj[:0], sx[:0], sy[:0])
-            else:
-                beyond = ~within
-                approaching = (pi[beyond], pj[beyond], sx[beyond], sy[beyond])
-                pi, pj, sx, sy = pi[within], pj[within], sx[within], sy[within]
+            (pi, pj, sx, sy), approaching = _split_by_circles(state.x, state.y, state.rmax, pi, pj, sx, sy)
         fi, oj, osx, osy, ox, oy, ooff, ovel, oconvex = self._obstacle_pairs(state, n)
         # One polygon list: floes, then obstacles (walls, coasts).
         all_x = np.concatenate((px, ox)) if ox.size else px
@@ -723,14 +765,14 @@ class Collision(Plugin):
 
     def _spring_history(self, state, regions, pair_i, pair_j, shift_x, shift_y):
         """Previous tangential displacement of each region's contact (0 for a new contact)."""
-        tangential = np.zeros(regions.n_regions)
         if self.params.friction != "spring":
-            return tangential
+            return np.zeros(regions.n_regions)
         keys = self._contact_keys(state, regions, pair_i, pair_j, shift_x, shift_y)
         old_keys, old_values = self._spring.get("keys"), self._spring.get("values")
-        if old_keys is not None and old_keys.shape[0] and keys.shape[0]:
-            hit_new, hit_old = match_rows(keys, old_keys)
-            tangential[hit_new] = old_values[hit_old]
+        if old_keys is not None:
+            tangential = carry_values(keys, old_keys, old_values)
+        else:
+            tangential = np.zeros(regions.n_regions)
         self._spring_keys = keys
         return tangential
 
@@ -848,7 +890,7 @@ class Collision(Plugin):
         r = state.rmax + grow
         n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
-        walls = fi[oj - n < len(self._walls()[0])]
+        walls = fi[oj - n < len(self._walls()[0])] if fi.size else fi
         if walls.size:
             walls = np.setdiff1d(walls, pairs[0][touching & (pairs[1] >= n)])
         if walls.size:
@@ -868,9 +910,9 @@ class Collision(Plugin):
         if cached is not None and len(cached[0]) == 11:  # (a checkpoint of an older layout: recompute)
             fp = cached[0]
             now = (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
-            if fp[:6] == now and np.array_equal(fp[6], state.x) and np.array_equal(fp[7], state.y) and \
-                    np.array_equal(fp[8], state.alpha) and np.array_equal(fp[9], state.shape_key) and \
-                    (grow is None or (fp[10] is not None and np.array_equal(fp[10], grow))):
+            if fp[:6] == now and _same_floats(fp[6], state.x) and _same_floats(fp[7], state.y) and \
+                    _same_floats(fp[8], state.alpha) and np.array_equal(fp[9], state.shape_key) and \
+                    (grow is None or (fp[10] is not None and _same_floats(fp[10], grow))):
                 return cached[1]
         found = self._find_contacts(state, grow)
         self._cached_contacts = (self._fingerprint(state, grow), found)
