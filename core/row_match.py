@@ -74,7 +74,7 @@ def _probe(lo, hi, new, old, slots, hit):
             s = (s + 1) & (slots.shape[0] - 1)
 
 
-_CHUNK = 2048  # rows of ``new`` per parallel chunk (see floesim.parallel)
+_CHUNK = 512  # rows of ``new`` per parallel chunk (see floesim.parallel)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
