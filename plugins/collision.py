@@ -113,6 +113,38 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
         pair_area[p] += area[r]
 
 
+_PAIR_CHUNK = 1024  # pairs per parallel chunk of the per-pair kernels (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
+    """:func:`_pair_normals` on chunks of pairs: regions are grouped by pair (ascending), so the
+    regions of pairs ``lo:hi`` are one run, found by binary search; each pair sums its regions
+    in region order, as the sequential loop does (bit-identical whatever the thread count)."""
+    for c in numba.prange(n_chunks):
+        lo = c * _PAIR_CHUNK
+        hi = min(lo + _PAIR_CHUNK, n_pairs)
+        r0 = np.searchsorted(pair, lo)
+        r1 = np.searchsorted(pair, hi)
+        for p in range(lo, hi):
+            pair_gx[p] = 0.0
+            pair_gy[p] = 0.0
+            pair_area[p] = 0.0
+        for r in range(r0, r1):
+            p = pair[r]
+            pair_gx[p] += 0.5 * (ejx[r] - eix[r])
+            pair_gy[p] += 0.5 * (ejy[r] - eiy[r])
+            pair_area[p] += area[r]
+
+
+def _launch_pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
+    n_chunks = parallel_chunks(n_pairs, _PAIR_CHUNK)
+    if n_chunks:
+        _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
+    else:
+        _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
@@ -465,6 +497,46 @@ def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, o
     return bound
 
 
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area,
+                           mass, E, safety):
+    """:func:`_approach_bound_kernel` on chunks of ``_PAIR_CHUNK`` pairs, then the smallest."""
+    n = pair_i.shape[0]
+    best = np.empty(n_chunks)
+    for c in numba.prange(n_chunks):
+        lo = c * _PAIR_CHUNK
+        hi = min(lo + _PAIR_CHUNK, n)
+        best[c] = _approach_bound_kernel(pair_i[lo:hi], pair_j[lo:hi], shift_x[lo:hi], shift_y[lo:hi], skip[lo:hi],
+                                         x, y, u, v, omega, rmax, h, area, mass, E, safety)
+    return best.min()
+
+
+def _approach_bound_of(pair_i, pair_j, shift_x, shift_y, skip, *args):
+    n_chunks = parallel_chunks(pair_i.shape[0], _PAIR_CHUNK)
+    if n_chunks:
+        return _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, *args)
+    return _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, *args)
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _suspect_contacts_chunks(n_chunks, pair, area, pair_i, pair_j, n_floes, floe_area, fraction, pair_gx, pair_gy,
+                             pair_area, bad, deep):
+    """:func:`_suspect_contacts` on ``n_chunks`` slices of the regions and of the pairs."""
+    n_regions = pair.shape[0]
+    n_pairs = pair_area.shape[0]
+    region_step = (n_regions + n_chunks - 1) // n_chunks
+    pair_step = (n_pairs + n_chunks - 1) // n_chunks
+    found = np.zeros(n_chunks, dtype=np.bool_)
+    for c in numba.prange(n_chunks):
+        r0 = min(c * region_step, n_regions)
+        r1 = min(r0 + region_step, n_regions)
+        p0 = min(c * pair_step, n_pairs)
+        p1 = min(p0 + pair_step, n_pairs)
+        found[c] = _suspect_contacts(pair[r0:r1], area[r0:r1], pair_i, pair_j, n_floes, floe_area, fraction,
+                                     pair_gx[p0:p1], pair_gy[p0:p1], pair_area[p0:p1], bad[r0:r1], deep[p0:p1])
+    return found.any()
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, pair_gx, pair_gy, pair_area,
                       bad, deep):
@@ -688,8 +760,8 @@ class Collision(Plugin):
         region_torque = np.zeros((nreg, 2))
         if tangential is None:
             tangential = np.zeros(nreg)
-        _pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
-                      regions.area, pair_gx, pair_gy, pair_area)
+        _launch_pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx,
+                             regions.edge_jy, regions.area, pair_gx, pair_gy, pair_area)
         args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
                 state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
                 state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
@@ -794,8 +866,10 @@ class Collision(Plugin):
         gx, gy, pair_area = pair_grad
         bad = np.empty(regions.n_regions, dtype=np.bool_)
         deep = np.empty(pair_area.size, dtype=np.bool_)
-        if not _suspect_contacts(regions.pair, regions.area, pair_i, pair_j, n, state.area,
-                                 self.params.pathological_fraction, gx, gy, pair_area, bad, deep):
+        args = (regions.pair, regions.area, pair_i, pair_j, n, state.area, self.params.pathological_fraction, gx, gy,
+                pair_area, bad, deep)
+        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK)
+        if not (_suspect_contacts_chunks(n_chunks, *args) if n_chunks else _suspect_contacts(*args)):
             return  # the usual case: nothing to count or name
         i = pair_i[regions.pair]
         j = pair_j[regions.pair]
@@ -885,8 +959,8 @@ class Collision(Plugin):
         args = (state.x, state.y, state.u, state.v, state.omega, state.rmax, state.h, state.area, state.mass,
                 E, safety)
         floe_pairs = np.flatnonzero(pairs[1] < n) if pairs[1].size and pairs[1][-1] >= n else slice(None)
-        bound = min(_approach_bound_kernel(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
-                    _approach_bound_kernel(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
+        bound = min(_approach_bound_of(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
+                    _approach_bound_of(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
         r = state.rmax + grow
         n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
