@@ -28,7 +28,17 @@ output: on a shared machine treat the figures as upper bounds and compare
 per-kernel times rather than whole steps.
 
     python benchmarks/bench_contacts.py [--sizes 1000 4000 16000] [--steps 20] [--threads 1 2] [--repeats 3]
-                                        [--substeps auto] [--dt 2]
+                                        [--substeps auto] [--dt 2] [--omp-wait default|passive]
+
+The quiet-machine measurement of the issue-7 targets (one-thread per force
+evaluation, two-thread speed-up of the step):
+
+    python benchmarks/bench_contacts.py --sizes 1000 16000 --threads 1 2 --repeats 5
+
+``--omp-wait passive`` sets ``OMP_WAIT_POLICY=passive`` before numba loads
+its OpenMP pool: idle workers sleep at once instead of spinning, which a
+loaded machine needs (spinning workers there take the cores the main thread
+waits for) and which costs a wake-up per parallel region on a quiet one.
 
 Prints markdown tables and writes benchmarks/results/contacts_<ocean>.json.
 """
@@ -51,7 +61,15 @@ def _max_threads(argv) -> int:
     return max(values or [1])
 
 
+def _option(argv, name, default=None):
+    """Value of ``name value`` on the command line (read before numba starts its threads)."""
+    return argv[argv.index(name) + 1] if name in argv and argv.index(name) + 1 < len(argv) else default
+
+
 os.environ.setdefault("NUMBA_NUM_THREADS", str(_max_threads(sys.argv)))
+if _option(sys.argv, "--omp-wait", "default") != "default":
+    # libgomp reads it when numba first loads its OpenMP pool, i.e. before any parallel kernel.
+    os.environ["OMP_WAIT_POLICY"] = _option(sys.argv, "--omp-wait")
 
 import argparse  # noqa: E402
 import time  # noqa: E402
@@ -220,6 +238,16 @@ def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
     return rows
 
 
+def _threading_layer():
+    """numba's threading layer (one tiny parallel kernel runs first, to load it)."""
+    @numba.njit(parallel=True)
+    def touch(a):
+        for k in numba.prange(a.shape[0]):
+            a[k] += 1.0
+    touch(np.zeros(4))
+    return numba.threading_layer()
+
+
 def _cell(v):
     return f"{v:.3g}" if isinstance(v, float) else str(v)
 
@@ -235,9 +263,15 @@ def main():
                     help="uniform current (drag without field evaluation) or the four-gyre field")
     ap.add_argument("--substeps", default="auto", help="run.substeps (auto: split each step to the contact bound)")
     ap.add_argument("--dt", type=float, default=2.0, help="run.dt, s")
+    ap.add_argument("--omp-wait", choices=["default", "passive", "active"], default="default",
+                    help="OMP_WAIT_POLICY of numba's OpenMP workers: default (libgomp spins a while between "
+                         "parallel regions), passive (sleep at once: for a shared, loaded machine)")
     ap.add_argument("--output", default=None, help="results file (default benchmarks/results/contacts_<ocean>.json)")
     args = ap.parse_args()
     machine = machine_description()
+    numba.set_num_threads(1)
+    machine["threading_layer"] = _threading_layer()
+    machine["omp_wait_policy"] = os.environ.get("OMP_WAIT_POLICY", "unset")
     print(machine_line(machine), flush=True)
     rows = []
     for n in args.sizes:

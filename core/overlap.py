@@ -340,13 +340,49 @@ def _per_pair(a, n_pairs):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _columns_rows(lo, hi, outf, cols):
+    for r in range(lo, hi):
+        for f in range(outf.shape[1]):
+            cols[f, r] = outf[r, f]
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _columns_chunks(n_chunks, outf, cols):
+    n = cols.shape[1]
+    for c in numba.prange(n_chunks):
+        _columns_rows(c * _ROW_CHUNK, min((c + 1) * _ROW_CHUNK, n), outf, cols)
+
+
 def _columns(outf, n):
     """Rows ``:n`` of the output block as one contiguous array per field (``cols[f]``)."""
     cols = np.empty((outf.shape[1], n))
-    for r in range(n):
-        for f in range(outf.shape[1]):
-            cols[f, r] = outf[r, f]
+    n_chunks = parallel_chunks(n, _ROW_CHUNK)
+    if n_chunks:
+        _columns_chunks(n_chunks, outf, cols)
+    else:
+        _columns_rows(0, n, outf, cols)
     return cols
+
+
+_ROW_CHUNK = 4096  # output rows per parallel chunk of the copies out of the kernel's blocks
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _gather_blocks(outf, outi, row0, rows):
+    """The chunks' blocks of rows (chunk c: ``rows[c]`` rows from ``row0[c]``) packed in chunk order."""
+    n_chunks = rows.shape[0]
+    dest = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        dest[c + 1] = dest[c] + rows[c]
+    of = np.empty((dest[n_chunks], outf.shape[1]))
+    oi = np.empty((dest[n_chunks], outi.shape[1]), np.int64)
+    for c in numba.prange(n_chunks):
+        for t in range(rows[c]):
+            for f in range(outf.shape[1]):
+                of[dest[c] + t, f] = outf[row0[c] + t, f]
+            for f in range(outi.shape[1]):
+                oi[dest[c] + t, f] = outi[row0[c] + t, f]
+    return of, oi
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -414,6 +450,9 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, de
     rows = np.empty(n_chunks, dtype=np.int64)
     _overlap_chunks(*args, row0, outf, outi, next_pair, rows, use_trace, have_dec, pending)
     stops = np.minimum(_CHUNK * (np.arange(n_chunks) + 1), n_pairs)
+    if (next_pair >= stops).all():  # the usual case: every chunk's rows fitted its block
+        outf, outi = _gather_blocks(outf, outi, row0, rows)
+        return outf, outi, outf.shape[0], pending
     parts_f, parts_i = [], []
     for c in range(n_chunks):
         parts_f.append(outf[row0[c]:row0[c] + rows[c]])
