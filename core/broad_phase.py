@@ -167,6 +167,93 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     return start, ent, ex, ey, er, ewx, ewy
 
 
+_GRID_CHUNK = 2048  # floes per parallel chunk of the grid build (see floesim.parallel)
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
+    """:func:`_build_grid` with the counting and filling passes on chunks of floes.
+
+    Chunk c counts its entries per bucket in its own row of ``counts``; the
+    prefix sum over buckets, and within a bucket over chunks in chunk order,
+    gives every chunk its own write cursor per bucket, so each bucket holds
+    chunk 0's floes, then chunk 1's ...: ascending floe index, exactly the
+    sequential build's arrays whatever the thread count.
+    """
+    n = lox.shape[0]
+    nb = 4 * ncx * ncy
+    counts = np.zeros((n_chunks, nb), np.int64)
+    for c in numba.prange(n_chunks):
+        for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
+            cy = wrap_index(loy[i], ncy)
+            for uy in range(loy[i], hiy[i] + 1):
+                cx = wrap_index(lox[i], ncx)
+                fy = 2 if uy == loy[i] else 0
+                for ux in range(lox[i], hix[i] + 1):
+                    f = fy + (1 if ux == lox[i] else 0)
+                    counts[c, 4 * (cy * ncx + cx) + f] += 1
+                    cx += 1
+                    if cx == ncx:
+                        cx = 0
+                cy += 1
+                if cy == ncy:
+                    cy = 0
+    start = np.zeros(nb + 1, np.int64)
+    k = 0
+    for b in range(nb):
+        start[b] = k
+        for c in range(n_chunks):
+            m = counts[c, b]
+            counts[c, b] = k  # becomes chunk c's write cursor in bucket b
+            k += m
+    start[nb] = k
+    ent = np.empty(k, np.int32)
+    ex = np.empty(k, np.float64)
+    ey = np.empty(k, np.float64)
+    er = np.empty(k, np.float64)
+    ewx = np.empty(k, np.int32)
+    ewy = np.empty(k, np.int32)
+    for c in numba.prange(n_chunks):
+        for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
+            cy = wrap_index(loy[i], ncy)
+            wy = (loy[i] - cy) // ncy
+            xi = x[i]
+            yi = y[i]
+            ri = r[i]
+            for uy in range(loy[i], hiy[i] + 1):
+                cx = wrap_index(lox[i], ncx)
+                wx = (lox[i] - cx) // ncx
+                fy = 2 if uy == loy[i] else 0
+                for ux in range(lox[i], hix[i] + 1):
+                    f = fy + (1 if ux == lox[i] else 0)
+                    bk = 4 * (cy * ncx + cx) + f
+                    e = counts[c, bk]
+                    ent[e] = i
+                    ex[e] = xi - wx * lx
+                    ey[e] = yi - wy * ly
+                    er[e] = ri
+                    ewx[e] = wx
+                    ewy[e] = wy
+                    counts[c, bk] = e + 1
+                    cx += 1
+                    if cx == ncx:
+                        cx = 0
+                        wx += 1
+                cy += 1
+                if cy == ncy:
+                    cy = 0
+                    wy += 1
+    return start, ent, ex, ey, er, ewx, ewy
+
+
+def _floe_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
+    """The floes' grid (:func:`_build_grid`), in parallel chunks when that pays."""
+    n_chunks = parallel_chunks(x.shape[0], _GRID_CHUNK)
+    if n_chunks:
+        return _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
+    return _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, pj, sx, sy, row0, cap):
     """All (i < j, shift) with overlapping circles, each reported once.
@@ -473,7 +560,7 @@ def candidate_pairs(x, y, r, domain=None, periodic_x=False, periodic_y=False,
                                 bool(periodic_x), bool(periodic_y))
     lxp = lx_ if periodic_x else 0.0
     lyp = ly_ if periodic_y else 0.0
-    grid = _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lxp, lyp)
+    grid = _floe_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lxp, lyp)
     out = _find_self_pairs(x, y, grid, lxp, lyp)
     return _sorted(*out) if sort else out
 

@@ -28,10 +28,14 @@ def _mix(h, value):
 
 @numba.njit(cache=True, error_model="numpy")
 def _row_hash(table, row):
+    """64-bit hash of one row: each column times its own odd constant, summed, then one
+    splitmix64 finalizer (a slot choice only: matches are decided by comparing every column)."""
     h = numba.uint64(0)
+    k = numba.uint64(0x9E3779B97F4A7C15)
     for c in range(table.shape[1]):
-        h = _mix(h, table[row, c])
-    return h
+        h += numba.uint64(table[row, c]) * k
+        k += numba.uint64(0x632BE59BD9B4E01A)  # even step: every column's multiplier stays odd
+    return _mix(numba.uint64(0), np.int64(h))
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -171,3 +171,106 @@ def test_contact_force_kernels_thread_independent():
         numba.set_num_threads(default)
     assert np.isfinite(results[0]).all() and np.abs(results[0][-n:]).max() > 0
     assert results[0].tobytes() == results[1].tobytes() == results[2].tobytes()
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_chunked_grid_build_equals_sequential():
+    """The broad-phase grid built by chunks of floes is the sequential one, array for array
+    (each bucket in ascending floe order), and the candidate pairs come out the same."""
+    rng = np.random.default_rng(11)
+    n = 3 * broad_phase._GRID_CHUNK + 17
+    side = 1e5
+    x, y = rng.uniform(0, side, n), rng.uniform(0, side, n)
+    r = rng.uniform(200, 1500, n)
+    r[:5] = 9000  # a few floes spanning many cells
+    geo = _grid_geometry(x, y, r, (0, side, 0, side), True, True, None, None)
+    x0, y0, lx, ly, ncx, ncy, ihx, ihy = geo
+    spans = broad_phase._spans(x, y, r, x0, y0, ihx, ihy, ncx, ncy, True, True)
+    default = numba.get_num_threads()
+    try:
+        serial = broad_phase._build_grid(x, y, r, *spans, ncx, ncy, lx, ly)
+        pairs = []
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            chunked = broad_phase._build_grid_chunks(4, x, y, r, *spans, ncx, ncy, lx, ly)
+            for a, b in zip(serial, chunked):
+                assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+            pairs.append(broad_phase.candidate_pairs(x, y, r, domain=(0, side, 0, side), periodic_x=True,
+                                                     periodic_y=True))
+    finally:
+        numba.set_num_threads(default)
+    for a, b in zip(*pairs):
+        assert a.tobytes() == b.tobytes()
+    assert pairs[0][0].size > n  # a dense enough scene for the test to mean something
+    ref = broad_phase.brute_force_pairs(x, y, r, domain=(0, side, 0, side), periodic_x=True, periodic_y=True)
+    got = broad_phase._sorted(*pairs[0])
+    for a, b in zip(ref, got):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_per_pair_contact_kernels_thread_independent():
+    """Pair normals (sums in region order), approach bound (a minimum), suspect-contact flags and
+    the narrow phase's block packing: chunked kernels give the sequential bits."""
+    C = collision_plugin
+    rng = np.random.default_rng(8)
+    n, n_pairs = 2000, 5 * C._PAIR_CHUNK + 3
+    pair = np.sort(rng.integers(0, n_pairs, 7 * C._REGION_CHUNK)).astype(np.int64)
+    pair[:3] = 0  # a pair with several regions at a chunk edge
+    nreg = pair.size
+    e = [rng.normal(size=nreg) * 1e3 for _ in range(4)]
+    area = rng.uniform(1, 1e4, nreg)
+    serial = [np.empty(n_pairs) for _ in range(3)]
+    C._pair_normals(pair, n_pairs, *e, area, *serial)
+    pair_i = rng.integers(0, n, n_pairs).astype(np.int64)
+    pair_j = ((pair_i + 1 + rng.integers(0, n - 1, n_pairs)) % n).astype(np.int64)
+    pair_j[-7:] = n  # obstacles
+    shift = np.zeros(n_pairs)
+    skip = rng.random(n_pairs) < 0.3
+    floe = [rng.normal(size=n) * 1e4, rng.normal(size=n) * 1e4, rng.normal(size=n) * 0.1, rng.normal(size=n) * 0.1,
+            rng.normal(size=n) * 1e-4, rng.uniform(500, 2000, n), rng.uniform(0.5, 2, n), rng.uniform(1e5, 4e6, n),
+            rng.uniform(1e8, 4e9, n)]
+    bound = C._approach_bound_kernel(pair_i, pair_j, shift, shift, skip, *floe, 5e7, 0.3)
+    floe_area = rng.uniform(1e5, 4e6, n + 1)
+    bad, deep = np.empty(nreg, np.bool_), np.empty(n_pairs, np.bool_)
+    found = C._suspect_contacts(pair, area, pair_i, pair_j, n, floe_area, 0.001, *serial, bad, deep)
+    default = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            chunked = [np.full(n_pairs, np.nan) for _ in range(3)]
+            C._pair_normals_chunks(-(-n_pairs // C._PAIR_CHUNK), pair, n_pairs, *e, area, *chunked)
+            for a, b in zip(serial, chunked):
+                assert a.tobytes() == b.tobytes()
+            assert C._approach_bound_chunks(-(-n_pairs // C._PAIR_CHUNK), pair_i, pair_j, shift, shift, skip, *floe, 5e7, 0.3) == bound
+            bad2, deep2 = np.empty(nreg, np.bool_), np.empty(n_pairs, np.bool_)
+            assert C._suspect_contacts_chunks(7, pair, area, pair_i, pair_j, n, floe_area, 0.001, *serial, bad2,
+                                              deep2) == found
+            assert (bad2 == bad).all() and (deep2 == deep).all()
+            rows = np.array([3, 0, 5, 2], np.int64)
+            row0 = np.array([0, 4, 8, 14, 20], np.int64)
+            outf = rng.normal(size=(20, 12))
+            outi = rng.integers(0, 99, (20, 2)).astype(np.int64)
+            of, oi = overlap._gather_blocks(outf, outi, row0, rows)
+            keep = np.concatenate([np.arange(row0[c], row0[c] + rows[c]) for c in range(4)])
+            assert of.tobytes() == outf[keep].tobytes() and oi.tobytes() == outi[keep].tobytes()
+    finally:
+        numba.set_num_threads(default)
+    assert found and bad.any() and 0 < bound < np.inf
+
+
+def test_carry_values_is_the_exact_join():
+    """Spring history carried by key: each new row gets the value of the equal old row, else 0."""
+    from floesim.row_match import carry_values, match_rows
+
+    rng = np.random.default_rng(2)
+    old = np.unique(rng.integers(-5, 40, (3000, 3)), axis=0).astype(np.int64)
+    values = rng.normal(size=old.shape[0])
+    new = np.concatenate((old[rng.permutation(old.shape[0])[:1500]], rng.integers(41, 60, (700, 3))))
+    out = carry_values(new, old, values)
+    a, b = match_rows(new, old)
+    expect = np.zeros(new.shape[0])
+    expect[a] = values[b]
+    assert a.size == 1500 and out.tobytes() == expect.tobytes()
+    assert carry_values(new[:0], old, values).size == 0
+    assert (carry_values(new, old[:0], values[:0]) == 0).all()
