@@ -317,7 +317,8 @@ def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, 
     return m
 
 
-_CELL_CHUNK = 64  # grid cells per parallel chunk of the pair search (see floesim.parallel)
+_CELL_CHUNK = 16  # grid cells per parallel chunk of the pair search (see floesim.parallel)
+_CELL_PARALLEL_MIN = 128  # cells below which the pair search runs serially
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -612,7 +613,7 @@ def _find_self_pairs(x, y, grid, lxp, lyp):
     """
     start = grid[0]
     ncells = (start.shape[0] - 1) // 4
-    n_chunks = parallel_chunks(ncells, _CELL_CHUNK)
+    n_chunks = parallel_chunks(ncells, _CELL_CHUNK, _CELL_PARALLEL_MIN)
     tail = (x, y) + grid + (lxp, lyp)
     if n_chunks == 0:
         cap = 6 * x.size + 64

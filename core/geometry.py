@@ -105,13 +105,14 @@ def bounding_radius(px, py, offsets):
     return out
 
 
-_WORLD_CHUNK = 256  # polygons per parallel chunk of to_world
+_WORLD_CHUNK = 64  # polygons per parallel chunk of to_world
+_WORLD_PARALLEL_MIN = 512  # polygons below which to_world runs serially
 
 
 def to_world(px, py, offsets, x, y, alpha, out_x, out_y):
     """Rotate body-frame vertices by ``alpha`` (rad) and translate to ``(x, y)`` (m), into ``out_x, out_y``."""
     n = offsets.shape[0] - 1
-    n_chunks = parallel_chunks(n, _WORLD_CHUNK)
+    n_chunks = parallel_chunks(n, _WORLD_CHUNK, _WORLD_PARALLEL_MIN)
     if n_chunks:
         _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y)
     else:

@@ -9,9 +9,12 @@ bit-identical whatever the thread count.  The chunk size is a constant of
 each kernel, never derived from the thread count.
 
 The launcher asks :func:`parallel_chunks` whether the parallel driver pays:
-with one thread, or with too few items for two chunks, it calls the serial
-range function directly (a parallel launch costs tens of microseconds, far
-more on a loaded machine, which dominates small scenes).  The thread count is
+with one thread, or with too few items (fewer than two chunks, or than the
+kernel's ``min_items``), it calls the serial range function directly (a parallel launch costs tens of microseconds, far
+more on a loaded machine, which dominates small scenes).  Chunks are kept
+small next to that threshold (a few tens of microseconds of work): numba
+hands each thread an equal share of the chunks, so 5 chunks on 2 threads
+make one thread do 3, while 20 split 10 and 10.  The thread count is
 read here, in Python: ``numba.get_num_threads()`` inside a cached parallel
 kernel would defeat caching.  ``run.threads`` sets it (``numba.set_num_threads``).
 """
@@ -21,8 +24,9 @@ from __future__ import annotations
 import numba
 
 
-def parallel_chunks(n_items: int, chunk: int) -> int:
-    """Number of chunks of ``chunk`` items for the parallel driver, or 0: run the serial range function."""
-    if n_items < 2 * chunk or numba.get_num_threads() < 2:
+def parallel_chunks(n_items: int, chunk: int, min_items: int = 0) -> int:
+    """Number of chunks of ``chunk`` items for the parallel driver, or 0: run the serial range function
+    (fewer than ``max(2 chunk, min_items)`` items, or one thread)."""
+    if n_items < 2 * chunk or n_items < min_items or numba.get_num_threads() < 2:
         return 0
     return (n_items + chunk - 1) // chunk

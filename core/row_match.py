@@ -78,7 +78,8 @@ def _probe(lo, hi, new, old, slots, hit):
             s = (s + 1) & (slots.shape[0] - 1)
 
 
-_CHUNK = 512  # rows of ``new`` per parallel chunk (see floesim.parallel)
+_CHUNK = 128  # rows of ``new`` per parallel chunk (see floesim.parallel)
+_PARALLEL_MIN = 1024  # rows below which the probe runs serially
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -103,7 +104,7 @@ def match_rows(new, old):
         return empty, empty.copy()
     slots = _build_table(old)
     hit = np.empty(new.shape[0], dtype=np.int64)
-    n_chunks = parallel_chunks(new.shape[0], _CHUNK)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
     if n_chunks:
         _probe_chunks(n_chunks, new, old, slots, hit)
     else:
@@ -133,7 +134,7 @@ def carry_values(new, old, values):
     old = np.ascontiguousarray(old)
     slots = _build_table(old)
     hit = np.empty(new.shape[0], dtype=np.int64)
-    n_chunks = parallel_chunks(new.shape[0], _CHUNK)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
     if n_chunks:
         _probe_chunks(n_chunks, new, old, slots, hit)
     else:

@@ -113,7 +113,8 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
         pair_area[p] += area[r]
 
 
-_PAIR_CHUNK = 1024  # pairs per parallel chunk of the per-pair kernels (see floesim.parallel)
+_PAIR_CHUNK = 256  # pairs per parallel chunk of the per-pair kernels (see floesim.parallel)
+_PAIR_PARALLEL_MIN = 2048  # pairs below which they run serially
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -138,7 +139,7 @@ def _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair
 
 
 def _launch_pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
-    n_chunks = parallel_chunks(n_pairs, _PAIR_CHUNK)
+    n_chunks = parallel_chunks(n_pairs, _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
     if n_chunks:
         _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
     else:
@@ -258,7 +259,8 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
         region_torque[r, 1] = -(rjx * fy - rjy * fx)
 
 
-_REGION_CHUNK = 512  # regions per parallel chunk of the force kernels (see floesim.parallel)
+_REGION_CHUNK = 128  # regions per parallel chunk of the force kernels (see floesim.parallel)
+_REGION_PARALLEL_MIN = 1024  # regions below which they run serially
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -349,7 +351,8 @@ def _regions_by_floe(pair, pair_i, pair_j, n_floes):
     return start, entry
 
 
-_FLOE_CHUNK = 256  # floes per parallel chunk of the force accumulation
+_FLOE_CHUNK = 64  # floes per parallel chunk of the force accumulation
+_FLOE_PARALLEL_MIN = 512  # floes below which it runs serially
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -512,7 +515,7 @@ def _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, x, 
 
 
 def _approach_bound_of(pair_i, pair_j, shift_x, shift_y, skip, *args):
-    n_chunks = parallel_chunks(pair_i.shape[0], _PAIR_CHUNK)
+    n_chunks = parallel_chunks(pair_i.shape[0], _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
     if n_chunks:
         return _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, *args)
     return _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, *args)
@@ -768,13 +771,13 @@ class Collision(Plugin):
                 self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
                 tangential, self.params.stable_dt_safety, bound_only,
                 region_f, region_n, region_dt, region_torque)
-        n_chunks = parallel_chunks(nreg, _REGION_CHUNK)
+        n_chunks = parallel_chunks(nreg, _REGION_CHUNK, _REGION_PARALLEL_MIN)
         if n_chunks:
             _region_forces_chunks(n_chunks, *args)
         else:
             _region_forces(0, nreg, *args)
         if not bound_only:
-            n_chunks = parallel_chunks(state.n, _FLOE_CHUNK) if nreg >= 2 * _REGION_CHUNK else 0
+            n_chunks = parallel_chunks(state.n, _FLOE_CHUNK, _FLOE_PARALLEL_MIN) if nreg >= _REGION_PARALLEL_MIN else 0
             if n_chunks:
                 start, entry = _regions_by_floe(regions.pair, pairs[0], pairs[1], state.n)
                 _accumulate_forces_chunks(n_chunks, start, entry, regions.pair, regions.cx, regions.cy, pairs[2],
@@ -828,7 +831,7 @@ class Collision(Plugin):
         keys = np.empty((regions.n_regions, 3), dtype=np.int64)
         args = (regions.pair, pair_i, pair_j, shift_x, shift_y, state.n, state.id, state.x, state.y,
                 d.periodic_x, d.periodic_y, float(d.width), float(d.height), keys)
-        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK)
+        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK, _REGION_PARALLEL_MIN)
         if n_chunks:
             _contact_keys_chunks(n_chunks, *args)
         else:
@@ -868,7 +871,7 @@ class Collision(Plugin):
         deep = np.empty(pair_area.size, dtype=np.bool_)
         args = (regions.pair, regions.area, pair_i, pair_j, n, state.area, self.params.pathological_fraction, gx, gy,
                 pair_area, bad, deep)
-        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK)
+        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK, _REGION_PARALLEL_MIN)
         if not (_suspect_contacts_chunks(n_chunks, *args) if n_chunks else _suspect_contacts(*args)):
             return  # the usual case: nothing to count or name
         i = pair_i[regions.pair]

@@ -75,13 +75,14 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         collision = one.plugins[1]
         *_, ncx, ncy, _, _ = _grid_geometry(state.x, state.y, state.rmax, (d.x0, d.x1, d.y0, d.y1), True, True,
                                             collision._shapes.cell_size, None)
-        assert parallel_chunks(ncx * ncy, broad_phase._CELL_CHUNK) > 0
+        assert parallel_chunks(ncx * ncy, broad_phase._CELL_CHUNK, broad_phase._CELL_PARALLEL_MIN) > 0
         assert parallel_chunks(collision.contacts["pair_i"].size, overlap._CHUNK) > 0
         assert parallel_chunks(state.n, drag._CHUNK) > 0
         assert parallel_chunks(state.n, rasterize._CHUNK) > 0
-        assert parallel_chunks(state.n, geometry._WORLD_CHUNK) > 0
-        assert parallel_chunks(collision.contacts["regions"].n_regions, collision_plugin._REGION_CHUNK) > 0
-        assert parallel_chunks(state.n, collision_plugin._FLOE_CHUNK) > 0
+        assert parallel_chunks(state.n, geometry._WORLD_CHUNK, geometry._WORLD_PARALLEL_MIN) > 0
+        assert parallel_chunks(collision.contacts["regions"].n_regions, collision_plugin._REGION_CHUNK,
+                               collision_plugin._REGION_PARALLEL_MIN) > 0
+        assert parallel_chunks(state.n, collision_plugin._FLOE_CHUNK, collision_plugin._FLOE_PARALLEL_MIN) > 0
     finally:
         numba.set_num_threads(default)
     assert collision.contacts["regions"].n_regions > 1000
