@@ -35,6 +35,12 @@ evaluation, two-thread speed-up of the step):
 
     python benchmarks/bench_contacts.py --sizes 1000 16000 --threads 1 2 --repeats 5
 
+On a loaded machine the wall-time speed-up says nothing; the column
+``speedup_main_thread_estimate`` (one-thread process CPU over the main
+thread's CPU in the multi-thread run: serial work plus its share of every
+parallel region) estimates the quiet-machine speed-up when run with
+``--omp-wait passive`` (spinning workers at barriers would be counted).
+
 ``--omp-wait passive`` sets ``OMP_WAIT_POLICY=passive`` before numba loads
 its OpenMP pool: idle workers sleep at once instead of spinning, which a
 loaded machine needs (spinning workers there take the cores the main thread
@@ -110,6 +116,7 @@ def packed_simulation(n, seed=0, ocean="uniform", extra=(), dt=2.0):
 
 
 _CPU = {}  # label -> median process CPU seconds per call, filled by timed()
+_MAIN = {}  # label -> median CPU seconds of the calling (main) thread per call
 
 
 def timed(fn, repeats, label=None):
@@ -121,15 +128,19 @@ def timed(fn, repeats, label=None):
     """
     wall = np.empty(repeats)
     cpu = np.empty(repeats)
+    main = np.empty(repeats)
     out = None
     for k in range(repeats):
         c0 = time.process_time()
+        m0 = time.thread_time()
         t0 = time.perf_counter()
         out = fn()
         wall[k] = time.perf_counter() - t0
         cpu[k] = time.process_time() - c0
+        main[k] = time.thread_time() - m0
     if label is not None:
         _CPU[label] = float(np.median(cpu))
+        _MAIN[label] = float(np.median(main))
     return float(np.median(wall)), out
 
 
@@ -194,6 +205,10 @@ def measure(sim, steps, ocean):
         # stable-step query (approach bound, bound-only force pass) and the other phases.
         "other_ms": 1e3 * max(t_step - substeps * (t_collision + t_drag + t_integrate), 0.0),
         "step_cpu_ms": 1e3 * _CPU["step"],
+        # The main thread's own CPU time: serial work plus its share of each parallel region
+        # (not the time it waits at a barrier or for a core) — with passive OpenMP waiting, an
+        # estimate of the quiet-machine step that load does not inflate.
+        "step_main_thread_cpu_ms": 1e3 * _MAIN["step"],
         "substep_cpu_ms": 1e3 * _CPU["step"] / substeps,
         "broad_cpu_ms": 1e3 * _CPU["broad"],
         "narrow_cpu_ms": 1e3 * _CPU["narrow"],
@@ -225,7 +240,7 @@ def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
     rows = []
     for t in threads:
         row = dict(runs[t][-1])
-        for c in COLS + CPU_COLS + ["raw_clip_pairs_per_s", "pipeline_pairs_per_s"]:
+        for c in COLS + CPU_COLS + ["step_main_thread_cpu_ms", "raw_clip_pairs_per_s", "pipeline_pairs_per_s"]:
             row[c] = float(np.median([r[c] for r in runs[t]]))
         row["step_ms_min"] = float(min(r["step_ms"] for r in runs[t]))
         row["threads"] = t
@@ -235,6 +250,8 @@ def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
     for row in rows:
         row["speedup_step"] = base["step_ms"] / row["step_ms"]
         row["speedup_min_step"] = base["step_ms_min"] / row["step_ms_min"]
+        # one-thread process CPU over this run's main-thread CPU (see step_main_thread_cpu_ms)
+        row["speedup_main_thread_estimate"] = base["step_cpu_ms"] / row["step_main_thread_cpu_ms"]
     return rows
 
 
@@ -291,11 +308,13 @@ def main():
     for r in rows:
         print(f"| {r['floes']} | {r['threads']} | " + " | ".join(_cell(r[c]) for c in CPU_COLS) + " |")
     print("\nthread scaling (step time, median and best of the repeats):")
-    print("| floes | threads | step ms | speed-up | best step ms | best speed-up |")
-    print("|---|---|---|---|---|---|")
+    print("| floes | threads | step ms | speed-up | best step ms | best speed-up | main-thread CPU ms | estimate |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['floes']} | {r['threads']} | {r['step_ms']:.3g} | {r['speedup_step']:.2f} | "
-              f"{r['step_ms_min']:.3g} | {r['speedup_min_step']:.2f} |")
+              f"{r['step_ms_min']:.3g} | {r['speedup_min_step']:.2f} | {r['step_main_thread_cpu_ms']:.3g} | "
+              f"{r['speedup_main_thread_estimate']:.2f} |")
+    print("(estimate: one-thread process CPU / main-thread CPU of the run; meaningful with --omp-wait passive)")
     print(f"\nscaling exponent of the step time ({args.threads[0]} thread(s)): {exponent:.2f}")
 
     def pick(n, t):
