@@ -167,7 +167,8 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     return start, ent, ex, ey, er, ewx, ewy
 
 
-_GRID_CHUNK = 2048  # floes per parallel chunk of the grid build (see floesim.parallel)
+_GRID_CHUNK = 256  # floes per parallel chunk of the grid build (see floesim.parallel)
+_GRID_PARALLEL_MIN = 1024  # floes below which the grid is built serially
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -248,7 +249,7 @@ def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
 
 def _floe_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     """The floes' grid (:func:`_build_grid`), in parallel chunks when that pays."""
-    n_chunks = parallel_chunks(x.shape[0], _GRID_CHUNK)
+    n_chunks = parallel_chunks(x.shape[0], _GRID_CHUNK, _GRID_PARALLEL_MIN)
     if n_chunks:
         return _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
     return _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)

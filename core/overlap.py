@@ -332,6 +332,15 @@ def _i64(a):
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _indices_within(pair_i, pair_j, n):
+    """Whether every pair index is in ``0 .. n - 1`` (one pass instead of four reductions)."""
+    for k in range(pair_i.shape[0]):
+        if pair_i[k] < 0 or pair_j[k] < 0 or pair_i[k] >= n or pair_j[k] >= n:
+            return False
+    return True
+
+
 def _per_pair(a, n_pairs):
     """A scalar or per-pair shift as a contiguous float64 array of ``n_pairs``."""
     if isinstance(a, np.ndarray) and a.shape == (n_pairs,) and a.dtype == np.float64 and a.flags.c_contiguous:
@@ -519,7 +528,7 @@ def overlap_regions(
     npoly = offsets.shape[0] - 1
     if pair_j.shape[0] != n_pairs:
         raise ValueError("pair_i and pair_j must have the same length")
-    if n_pairs and (min(pair_i.min(), pair_j.min()) < 0 or max(pair_i.max(), pair_j.max()) >= npoly):
+    if n_pairs and not _indices_within(pair_i, pair_j, npoly):
         raise IndexError("pair index out of range")
     if is_convex is None:
         conv = polygon_is_convex(px, py, offsets)

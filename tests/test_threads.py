@@ -179,7 +179,7 @@ def test_chunked_grid_build_equals_sequential():
     """The broad-phase grid built by chunks of floes is the sequential one, array for array
     (each bucket in ascending floe order), and the candidate pairs come out the same."""
     rng = np.random.default_rng(11)
-    n = 3 * broad_phase._GRID_CHUNK + 17
+    n = 12 * broad_phase._GRID_CHUNK + 17
     side = 1e5
     x, y = rng.uniform(0, side, n), rng.uniform(0, side, n)
     r = rng.uniform(200, 1500, n)
@@ -193,7 +193,8 @@ def test_chunked_grid_build_equals_sequential():
         pairs = []
         for threads in (1, 2):
             numba.set_num_threads(threads)
-            chunked = broad_phase._build_grid_chunks(4, x, y, r, *spans, ncx, ncy, lx, ly)
+            chunked = broad_phase._build_grid_chunks(-(-n // broad_phase._GRID_CHUNK), x, y, r, *spans, ncx, ncy, lx,
+                                                     ly)
             for a, b in zip(serial, chunked):
                 assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
             pairs.append(broad_phase.candidate_pairs(x, y, r, domain=(0, side, 0, side), periodic_x=True,
