@@ -47,6 +47,8 @@ separate function :func:`candidate_obstacle_pairs`, which returns
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -71,7 +73,7 @@ _PRE = 1.0 + 1e-6
 # ---------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _spans(x, y, r, x0, y0, inv_hx, inv_hy, ncx, ncy, per_x, per_y):
     """Integer cell span [lo, hi] of every bounding box (unwrapped if periodic,
     clamped to the grid otherwise)."""
@@ -94,7 +96,7 @@ def _spans(x, y, r, x0, y0, inv_hx, inv_hy, ncx, ncy, per_x, per_y):
     return lox, hix, loy, hiy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     """Counting sort of (floe, cell) entries (two passes + prefix sum).
 
@@ -165,7 +167,95 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     return start, ent, ex, ey, er, ewx, ewy
 
 
-@numba.njit(cache=True)
+_GRID_CHUNK = 256  # floes per parallel chunk of the grid build (see floesim.parallel)
+_GRID_PARALLEL_MIN = 1024  # floes below which the grid is built serially
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
+    """:func:`_build_grid` with the counting and filling passes on chunks of floes.
+
+    Chunk c counts its entries per bucket in its own row of ``counts``; the
+    prefix sum over buckets, and within a bucket over chunks in chunk order,
+    gives every chunk its own write cursor per bucket, so each bucket holds
+    chunk 0's floes, then chunk 1's ...: ascending floe index, exactly the
+    sequential build's arrays whatever the thread count.
+    """
+    n = lox.shape[0]
+    nb = 4 * ncx * ncy
+    counts = np.zeros((n_chunks, nb), np.int64)
+    for c in numba.prange(n_chunks):
+        for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
+            cy = wrap_index(loy[i], ncy)
+            for uy in range(loy[i], hiy[i] + 1):
+                cx = wrap_index(lox[i], ncx)
+                fy = 2 if uy == loy[i] else 0
+                for ux in range(lox[i], hix[i] + 1):
+                    f = fy + (1 if ux == lox[i] else 0)
+                    counts[c, 4 * (cy * ncx + cx) + f] += 1
+                    cx += 1
+                    if cx == ncx:
+                        cx = 0
+                cy += 1
+                if cy == ncy:
+                    cy = 0
+    start = np.zeros(nb + 1, np.int64)
+    k = 0
+    for b in range(nb):
+        start[b] = k
+        for c in range(n_chunks):
+            m = counts[c, b]
+            counts[c, b] = k  # becomes chunk c's write cursor in bucket b
+            k += m
+    start[nb] = k
+    ent = np.empty(k, np.int32)
+    ex = np.empty(k, np.float64)
+    ey = np.empty(k, np.float64)
+    er = np.empty(k, np.float64)
+    ewx = np.empty(k, np.int32)
+    ewy = np.empty(k, np.int32)
+    for c in numba.prange(n_chunks):
+        for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
+            cy = wrap_index(loy[i], ncy)
+            wy = (loy[i] - cy) // ncy
+            xi = x[i]
+            yi = y[i]
+            ri = r[i]
+            for uy in range(loy[i], hiy[i] + 1):
+                cx = wrap_index(lox[i], ncx)
+                wx = (lox[i] - cx) // ncx
+                fy = 2 if uy == loy[i] else 0
+                for ux in range(lox[i], hix[i] + 1):
+                    f = fy + (1 if ux == lox[i] else 0)
+                    bk = 4 * (cy * ncx + cx) + f
+                    e = counts[c, bk]
+                    ent[e] = i
+                    ex[e] = xi - wx * lx
+                    ey[e] = yi - wy * ly
+                    er[e] = ri
+                    ewx[e] = wx
+                    ewy[e] = wy
+                    counts[c, bk] = e + 1
+                    cx += 1
+                    if cx == ncx:
+                        cx = 0
+                        wx += 1
+                cy += 1
+                if cy == ncy:
+                    cy = 0
+                    wy += 1
+    return start, ent, ex, ey, er, ewx, ewy
+
+
+def _floe_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
+    """The floes' grid (:func:`_build_grid`), in parallel chunks when that pays."""
+    n_chunks = parallel_chunks(x.shape[0], _GRID_CHUNK, _GRID_PARALLEL_MIN)
+    if n_chunks:
+        return _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
+    return _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, pj, sx, sy, row0, cap):
     """All (i < j, shift) with overlapping circles, each reported once.
 
@@ -228,10 +318,11 @@ def _self_pairs(c_lo, c_hi, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, 
     return m
 
 
-_CELL_CHUNK = 64  # grid cells per parallel chunk of the pair search (see floesim.parallel)
+_CELL_CHUNK = 16  # grid cells per parallel chunk of the pair search (see floesim.parallel)
+_CELL_PARALLEL_MIN = 128  # cells below which the pair search runs serially
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _self_pairs_chunks(n_chunks, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly, pi, pj, sx, sy, row0, count):
     """Chunk c (cells ``c * _CELL_CHUNK ...``) fills rows ``row0[c]:row0[c + 1]``; ``count[c]`` its true count."""
     ncells = (start.shape[0] - 1) // 4
@@ -240,7 +331,7 @@ def _self_pairs_chunks(n_chunks, x, y, start, ent, ex, ey, er, ewx, ewy, lx, ly,
                                ewx, ewy, lx, ly, pi, pj, sx, sy, row0[c], row0[c + 1] - row0[c])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _cross_pairs(x, y, r, lox, hix, loy, hiy, ox, oy, start, ent, ex, ey, er,
                  ewx, ewy, ncx, ncy, lx, ly, cap):
     """(floe, obstacle, shift) with overlapping circles, each reported once.
@@ -303,13 +394,26 @@ def _as_f64(a, name):
     return a
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _circles_valid(x, y, r):
+    """Largest radius if every centre and radius is finite and every radius >= 0, else -1
+    (one pass instead of five NumPy reductions; the caller then names the fault)."""
+    big = 0.0
+    for i in range(x.shape[0]):
+        if not (math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(r[i]) and r[i] >= 0.0):
+            return -1.0
+        if r[i] > big:
+            big = r[i]
+    return big
+
+
 def _check_circles(x, y, r, what="floe"):
     x = _as_f64(x, "x")
     y = _as_f64(y, "y")
     r = _as_f64(r, "r")
     if not (x.shape == y.shape == r.shape):
         raise ValueError(f"{what} x, y, r must have the same length")
-    if x.size:
+    if x.size and _circles_valid(x, y, r) < 0:
         if not (np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(r).all()):
             raise ValueError(f"{what} x, y, r must be finite")
         if (r < 0).any():
@@ -375,8 +479,11 @@ def _grid_geometry(x, y, r, domain, periodic_x, periodic_y, cell_size, max_cells
 
 
 def _check_periodic_size(r, lx_, ly_, periodic_x, periodic_y):
+    if not (periodic_x or periodic_y) or r.size == 0:
+        return
+    big = 2.0 * float(r.max())
     for per, L in ((periodic_x, lx_), (periodic_y, ly_)):
-        if per and r.size:
+        if per and big > L:
             bad = np.flatnonzero(2.0 * r > L)
             if bad.size:
                 raise ValueError(
@@ -455,13 +562,46 @@ def candidate_pairs(x, y, r, domain=None, periodic_x=False, periodic_y=False,
                                 bool(periodic_x), bool(periodic_y))
     lxp = lx_ if periodic_x else 0.0
     lyp = ly_ if periodic_y else 0.0
-    grid = _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lxp, lyp)
+    grid = _floe_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lxp, lyp)
     out = _find_self_pairs(x, y, grid, lxp, lyp)
     return _sorted(*out) if sort else out
 
 
 def _pair_buffers(cap):
     return np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.float64), np.empty(cap, np.float64)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _chunk_rows(start, n_chunks):
+    """Row blocks of the parallel pair search: chunk c gets ``3 entries + 16`` rows from ``row0[c]``."""
+    ncells = (start.shape[0] - 1) // 4
+    row0 = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        lo = min(c * _CELL_CHUNK, ncells)
+        hi = min((c + 1) * _CELL_CHUNK, ncells)
+        row0[c + 1] = row0[c] + 3 * (start[4 * hi] - start[4 * lo]) + 16
+    return row0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _compact_pairs(pi, pj, sx, sy, row0, count):
+    """The chunks' blocks of pairs concatenated in chunk order (every block fitted)."""
+    m = 0
+    for c in range(count.shape[0]):
+        m += count[c]
+    oi = np.empty(m, np.int64)
+    oj = np.empty(m, np.int64)
+    ox = np.empty(m, np.float64)
+    oy = np.empty(m, np.float64)
+    k = 0
+    for c in range(count.shape[0]):
+        for t in range(row0[c], row0[c] + count[c]):
+            oi[k] = pi[t]
+            oj[k] = pj[t]
+            ox[k] = sx[t]
+            oy[k] = sy[t]
+            k += 1
+    return oi, oj, ox, oy
 
 
 def _find_self_pairs(x, y, grid, lxp, lyp):
@@ -474,7 +614,7 @@ def _find_self_pairs(x, y, grid, lxp, lyp):
     """
     start = grid[0]
     ncells = (start.shape[0] - 1) // 4
-    n_chunks = parallel_chunks(ncells, _CELL_CHUNK)
+    n_chunks = parallel_chunks(ncells, _CELL_CHUNK, _CELL_PARALLEL_MIN)
     tail = (x, y) + grid + (lxp, lyp)
     if n_chunks == 0:
         cap = 6 * x.size + 64
@@ -484,13 +624,13 @@ def _find_self_pairs(x, y, grid, lxp, lyp):
             out = _pair_buffers(m)
             _self_pairs(0, ncells, *tail, *out, 0, m)
         return tuple(a[:m] for a in out) if m < out[0].size else out
-    bounds = np.minimum(np.arange(n_chunks + 1) * _CELL_CHUNK, ncells)
-    entries = np.diff(start[4 * bounds])
-    row0 = np.zeros(n_chunks + 1, np.int64)
-    np.cumsum(3 * entries + 16, out=row0[1:])
+    row0 = _chunk_rows(start, n_chunks)
     out = _pair_buffers(row0[-1])
     count = np.empty(n_chunks, np.int64)
     _self_pairs_chunks(n_chunks, *tail, *out, row0, count)
+    if (count <= np.diff(row0)).all():
+        return _compact_pairs(*out, row0, count)
+    bounds = np.minimum(np.arange(n_chunks + 1) * _CELL_CHUNK, ncells)
     parts = []
     for c in range(n_chunks):
         if count[c] <= row0[c + 1] - row0[c]:

@@ -134,10 +134,42 @@ class OverlapRegions(NamedTuple):
 
 def _poly_bboxes(px, py, offsets):
     """Bounding boxes of whole polygons: each is its own single piece."""
+    n_chunks = parallel_chunks(offsets.shape[0] - 1, _CHUNK)
+    if n_chunks:
+        return _poly_bboxes_chunks(n_chunks, px, py, offsets)
     return _piece_bboxes(px, py, offsets, np.arange(px.shape[0], dtype=np.int64))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _poly_bboxes_chunks(n_chunks, px, py, offsets):
+    """:func:`_poly_bboxes` on chunks of ``_CHUNK`` polygons (each box depends on its polygon only)."""
+    n = offsets.shape[0] - 1
+    bb = np.empty((n, 4))
+    for c in numba.prange(n_chunks):
+        for q in range(c * _CHUNK, min((c + 1) * _CHUNK, n)):
+            x0 = np.inf
+            y0 = np.inf
+            x1 = -np.inf
+            y1 = -np.inf
+            for v in range(offsets[q], offsets[q + 1]):
+                x = px[v]
+                y = py[v]
+                if x < x0:
+                    x0 = x
+                if x > x1:
+                    x1 = x
+                if y < y0:
+                    y0 = y
+                if y > y1:
+                    y1 = y
+            bb[q, 0] = x0
+            bb[q, 1] = y0
+            bb[q, 2] = x1
+            bb[q, 3] = y1
+    return bb
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _piece_bboxes(px, py, voff, vidx):
     npc = voff.shape[0] - 1
     bb = np.empty((npc, 4))
@@ -165,7 +197,7 @@ def _piece_bboxes(px, py, voff, vidx):
     return bb
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _overlap_kernel(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
     dpoff, dvoff, dvidx, dvbnd, qbb, min_area, maxv, start, stop, outf, outi, out_n,
@@ -300,7 +332,69 @@ def _i64(a):
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, error_model="numpy")
+def _indices_within(pair_i, pair_j, n):
+    """Whether every pair index is in ``0 .. n - 1`` (one pass instead of four reductions)."""
+    for k in range(pair_i.shape[0]):
+        if pair_i[k] < 0 or pair_j[k] < 0 or pair_i[k] >= n or pair_j[k] >= n:
+            return False
+    return True
+
+
+def _per_pair(a, n_pairs):
+    """A scalar or per-pair shift as a contiguous float64 array of ``n_pairs``."""
+    if isinstance(a, np.ndarray) and a.shape == (n_pairs,) and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    return _f64(np.broadcast_to(np.asarray(a, dtype=np.float64), (n_pairs,)))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _columns_rows(lo, hi, outf, cols):
+    for r in range(lo, hi):
+        for f in range(outf.shape[1]):
+            cols[f, r] = outf[r, f]
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _columns_chunks(n_chunks, outf, cols):
+    n = cols.shape[1]
+    for c in numba.prange(n_chunks):
+        _columns_rows(c * _ROW_CHUNK, min((c + 1) * _ROW_CHUNK, n), outf, cols)
+
+
+def _columns(outf, n):
+    """Rows ``:n`` of the output block as one contiguous array per field (``cols[f]``)."""
+    cols = np.empty((outf.shape[1], n))
+    n_chunks = parallel_chunks(n, _ROW_CHUNK)
+    if n_chunks:
+        _columns_chunks(n_chunks, outf, cols)
+    else:
+        _columns_rows(0, n, outf, cols)
+    return cols
+
+
+_ROW_CHUNK = 4096  # output rows per parallel chunk of the copies out of the kernel's blocks
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _gather_blocks(outf, outi, row0, rows):
+    """The chunks' blocks of rows (chunk c: ``rows[c]`` rows from ``row0[c]``) packed in chunk order."""
+    n_chunks = rows.shape[0]
+    dest = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        dest[c + 1] = dest[c] + rows[c]
+    of = np.empty((dest[n_chunks], outf.shape[1]))
+    oi = np.empty((dest[n_chunks], outi.shape[1]), np.int64)
+    for c in numba.prange(n_chunks):
+        for t in range(rows[c]):
+            for f in range(outf.shape[1]):
+                of[dest[c] + t, f] = outf[row0[c] + t, f]
+            for f in range(outi.shape[1]):
+                oi[dest[c] + t, f] = outi[row0[c] + t, f]
+    return of, oi
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _overlap_chunks(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
     dpoff, dvoff, dvidx, dvbnd, qbb, min_area, maxv, row0, outf, outi, next_pair, rows,
@@ -346,7 +440,8 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, de
     """
     n_pairs = pair_i.shape[0]
     dpoff, dvoff, dvidx, dvbnd = dec
-    qbb = _piece_bboxes(px, py, dvoff, dvidx)
+    # Piece boxes are read only for pairs with a concave polygon.
+    qbb = _piece_bboxes(px, py, dvoff, dvidx) if not conv.all() else np.empty((0, 4))
     pending = np.zeros(n_pairs, dtype=np.bool_)
     maxv = max(3, int(np.diff(offsets).max())) if offsets.shape[0] > 1 else 3
     args = (px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, min_area,
@@ -364,6 +459,9 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, de
     rows = np.empty(n_chunks, dtype=np.int64)
     _overlap_chunks(*args, row0, outf, outi, next_pair, rows, use_trace, have_dec, pending)
     stops = np.minimum(_CHUNK * (np.arange(n_chunks) + 1), n_pairs)
+    if (next_pair >= stops).all():  # the usual case: every chunk's rows fitted its block
+        outf, outi = _gather_blocks(outf, outi, row0, rows)
+        return outf, outi, outf.shape[0], pending
     parts_f, parts_i = [], []
     for c in range(n_chunks):
         parts_f.append(outf[row0[c]:row0[c] + rows[c]])
@@ -425,12 +523,12 @@ def overlap_regions(
     pair_i = _i64(pair_i)
     pair_j = _i64(pair_j)
     n_pairs = pair_i.shape[0]
-    shift_x = _f64(np.broadcast_to(np.asarray(shift_x, dtype=np.float64), (n_pairs,)))
-    shift_y = _f64(np.broadcast_to(np.asarray(shift_y, dtype=np.float64), (n_pairs,)))
+    shift_x = _per_pair(shift_x, n_pairs)
+    shift_y = _per_pair(shift_y, n_pairs)
     npoly = offsets.shape[0] - 1
     if pair_j.shape[0] != n_pairs:
         raise ValueError("pair_i and pair_j must have the same length")
-    if n_pairs and (min(pair_i.min(), pair_j.min()) < 0 or max(pair_i.max(), pair_j.max()) >= npoly):
+    if n_pairs and not _indices_within(pair_i, pair_j, npoly):
         raise IndexError("pair index out of range")
     if is_convex is None:
         conv = polygon_is_convex(px, py, offsets)
@@ -471,7 +569,7 @@ def overlap_regions(
         outf = outf[order]
         outi = outi[order]
         n = n + n2
-    cols = [np.ascontiguousarray(outf[:n, f]) for f in range(_NFIELDS_F)]
+    cols = _columns(outf, n)
     return OverlapRegions(
         pair=outi[:n, 0].copy(),
         area=cols[0],

@@ -17,7 +17,7 @@ from .parallel import parallel_chunks
 _EMPTY = -1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _mix(h, value):
     """Fold one int64 ``value`` into the running 64-bit hash ``h`` (splitmix64 finalizer)."""
     z = h ^ (numba.uint64(value) + numba.uint64(0x9E3779B97F4A7C15))
@@ -26,15 +26,19 @@ def _mix(h, value):
     return z ^ (z >> numba.uint64(31))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _row_hash(table, row):
+    """64-bit hash of one row: each column times its own odd constant, summed, then one
+    splitmix64 finalizer (a slot choice only: matches are decided by comparing every column)."""
     h = numba.uint64(0)
+    k = numba.uint64(0x9E3779B97F4A7C15)
     for c in range(table.shape[1]):
-        h = _mix(h, table[row, c])
-    return h
+        h += numba.uint64(table[row, c]) * k
+        k += numba.uint64(0x632BE59BD9B4E01A)  # even step: every column's multiplier stays odd
+    return _mix(numba.uint64(0), np.int64(h))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rows_equal(a, ra, b, rb):
     for c in range(a.shape[1]):
         if a[ra, c] != b[rb, c]:
@@ -42,7 +46,7 @@ def _rows_equal(a, ra, b, rb):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _build_table(old):
     """Open-addressing table of the rows of ``old`` (linear probing, load <= 1/2): row index per slot."""
     n_old = old.shape[0]
@@ -59,7 +63,7 @@ def _build_table(old):
     return slots
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _probe(lo, hi, new, old, slots, hit):
     """``hit[a]``: the row of ``old`` equal to ``new[a]``, or -1, for ``a`` in ``lo:hi``."""
     mask = numba.uint64(slots.shape[0] - 1)
@@ -74,10 +78,11 @@ def _probe(lo, hi, new, old, slots, hit):
             s = (s + 1) & (slots.shape[0] - 1)
 
 
-_CHUNK = 2048  # rows of ``new`` per parallel chunk (see floesim.parallel)
+_CHUNK = 128  # rows of ``new`` per parallel chunk (see floesim.parallel)
+_PARALLEL_MIN = 1024  # rows below which the probe runs serially
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _probe_chunks(n_chunks, new, old, slots, hit):
     for c in numba.prange(n_chunks):
         _probe(c * _CHUNK, min((c + 1) * _CHUNK, new.shape[0]), new, old, slots, hit)
@@ -99,10 +104,40 @@ def match_rows(new, old):
         return empty, empty.copy()
     slots = _build_table(old)
     hit = np.empty(new.shape[0], dtype=np.int64)
-    n_chunks = parallel_chunks(new.shape[0], _CHUNK)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
     if n_chunks:
         _probe_chunks(n_chunks, new, old, slots, hit)
     else:
         _probe(0, new.shape[0], new, old, slots, hit)
     a = np.flatnonzero(hit >= 0)
     return a, hit[a]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _gather_hits(hit, values, out):
+    for a in range(hit.shape[0]):
+        out[a] = values[hit[a]] if hit[a] >= 0 else 0.0
+
+
+def carry_values(new, old, values):
+    """``out[a] = values[b]`` where ``new[a] == old[b]`` row-wise (see :func:`match_rows`), else 0.
+
+    The same join as :func:`match_rows` with the gather done in the kernel
+    (the spring history of contacts: one value per row of ``old``).
+    """
+    out = np.zeros(new.shape[0])
+    if new.shape[0] == 0 or old.shape[0] == 0:
+        return out
+    if new.shape[1] != old.shape[1] or new.dtype != np.int64 or old.dtype != np.int64:
+        raise ValueError(f"carry_values: tables of shape {new.shape} and {old.shape} do not have the same columns")
+    new = np.ascontiguousarray(new)
+    old = np.ascontiguousarray(old)
+    slots = _build_table(old)
+    hit = np.empty(new.shape[0], dtype=np.int64)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
+    if n_chunks:
+        _probe_chunks(n_chunks, new, old, slots, hit)
+    else:
+        _probe(0, new.shape[0], new, old, slots, hit)
+    _gather_hits(hit, np.ascontiguousarray(values, dtype=np.float64), out)
+    return out

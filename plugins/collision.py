@@ -68,7 +68,7 @@ contacts comes from the force kernel run in its ``bound_only`` mode.
 Kernels: ``_pair_normals`` (per pair), ``_region_forces`` (per region, writes
 only per-region arrays), ``_accumulate_forces`` (onto floes in region order),
 ``_contact_keys_kernel`` (spring-history keys, matched to the previous step's
-by the exact hash join :func:`floesim.row_match.match_rows`).  With two or
+by the exact hash join :func:`floesim.row_match.carry_values`).  With two or
 more threads and enough regions the per-region kernels run in fixed-size
 chunks (``_REGION_CHUNK``) and the accumulation per floe
 (``_accumulate_forces_chunks``: each floe adds its regions in region order,
@@ -92,7 +92,7 @@ from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
 from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
-from floesim.row_match import match_rows
+from floesim.row_match import carry_values
 from floesim.shape_cache import ShapeCache
 from floesim.state import FieldSpec
 
@@ -102,7 +102,7 @@ ACTIONS = ("warn", "error")
 STRESS = "stress"
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
     """Per pair: the overlap-area gradient summed over its regions and the total area.
 
@@ -121,7 +121,40 @@ def _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pai
         pair_area[p] += area[r]
 
 
-@numba.njit(cache=True)
+_PAIR_CHUNK = 256  # pairs per parallel chunk of the per-pair kernels (see floesim.parallel)
+_PAIR_PARALLEL_MIN = 2048  # pairs below which they run serially
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
+    """:func:`_pair_normals` on chunks of pairs: regions are grouped by pair (ascending), so the
+    regions of pairs ``lo:hi`` are one run, found by binary search; each pair sums its regions
+    in region order, as the sequential loop does (bit-identical whatever the thread count)."""
+    for c in numba.prange(n_chunks):
+        lo = c * _PAIR_CHUNK
+        hi = min(lo + _PAIR_CHUNK, n_pairs)
+        r0 = np.searchsorted(pair, lo)
+        r1 = np.searchsorted(pair, hi)
+        for p in range(lo, hi):
+            pair_gx[p] = 0.0
+            pair_gy[p] = 0.0
+            pair_area[p] = 0.0
+        for r in range(r0, r1):
+            p = pair[r]
+            pair_gx[p] += 0.5 * (ejx[r] - eix[r])
+            pair_gy[p] += 0.5 * (ejy[r] - eiy[r])
+            pair_area[p] += area[r]
+
+
+def _launch_pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
+    n_chunks = parallel_chunks(n_pairs, _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
+    if n_chunks:
+        _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
+    else:
+        _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
@@ -244,10 +277,11 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
         region_torque[r, 1] = -(rjx * fy - rjy * fx)
 
 
-_REGION_CHUNK = 512  # regions per parallel chunk of the force kernels (see floesim.parallel)
+_REGION_CHUNK = 128  # regions per parallel chunk of the force kernels (see floesim.parallel)
+_REGION_PARALLEL_MIN = 1024  # regions below which they run serially
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                           pair_i, pair_j, shift_x, shift_y, n_floes,
                           x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
@@ -261,7 +295,7 @@ def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                        region_f, region_n, region_dt, region_torque)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _add_region(f, r, side, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
                 region_f, region_torque, force_x, force_y, torque, stress):
     """Add region ``r``'s force, torque and stress onto floe ``f``, its floe i (``side`` 0) or j (1).
@@ -296,7 +330,7 @@ def _add_region(f, r, side, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
     stress[f, 1, 0] += sxy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
                        region_f, region_torque, force_x, force_y, torque, stress):
     """Add the region forces onto both floes, sequentially in region order."""
@@ -309,7 +343,7 @@ def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, 
                         region_f, region_torque, force_x, force_y, torque, stress)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _regions_by_floe(pair, pair_i, pair_j, n_floes):
     """The regions acting on each floe, in region order: entries ``start[f]:start[f + 1]``
     of ``entry`` (``2 r + side``, side 0 for floe i of the region's pair, 1 for floe j)."""
@@ -335,10 +369,11 @@ def _regions_by_floe(pair, pair_i, pair_j, n_floes):
     return start, entry
 
 
-_FLOE_CHUNK = 256  # floes per parallel chunk of the force accumulation
+_FLOE_CHUNK = 64  # floes per parallel chunk of the force accumulation
+_FLOE_PARALLEL_MIN = 512  # floes below which it runs serially
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
                               region_f, region_torque, force_x, force_y, torque, stress):
     """:func:`_accumulate_forces` per floe: each floe adds its regions in region order, so the
@@ -351,7 +386,7 @@ def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shi
                             region_f, region_torque, force_x, force_y, torque, stress)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _contact_keys_kernel(lo, hi, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
                          periodic_x, periodic_y, width, height, keys):
     """Rows ``(lo, hi, tag)`` of :meth:`Collision._contact_keys` for regions ``lo:hi`` (regions grouped
@@ -385,7 +420,7 @@ def _contact_keys_kernel(lo, hi, pair, pair_i, pair_j, shift_x, shift_y, n_floes
         keys[r, 2] = ((sign * image_x + 512) * 1024 + sign * image_y + 512) * 16 + ordinal
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _contact_keys_chunks(n_chunks, pair, pair_i, pair_j, shift_x, shift_y, n_floes, ids, x, y,
                          periodic_x, periodic_y, width, height, keys):
     for c in numba.prange(n_chunks):
@@ -393,7 +428,7 @@ def _contact_keys_chunks(n_chunks, pair, pair_i, pair_j, shift_x, shift_y, n_flo
                              shift_x, shift_y, n_floes, ids, x, y, periodic_x, periodic_y, width, height, keys)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
     """Per pair: do the circles ``r`` of i and of j's image overlap (the broad phase's exact test)."""
     out = np.empty(pair_i.shape[0], dtype=np.bool_)
@@ -407,7 +442,53 @@ def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
+def _split_by_circles(x, y, r, pair_i, pair_j, shift_x, shift_y):
+    """The pairs whose circles ``r`` overlap and the others, each in input order:
+    ``(i, j, shift_x, shift_y)`` twice (one pass instead of eight NumPy selections)."""
+    within = _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y)
+    m = 0
+    for k in range(within.shape[0]):
+        m += within[k]
+    rest = within.shape[0] - m
+    wi = np.empty(m, np.int64)
+    wj = np.empty(m, np.int64)
+    wx = np.empty(m)
+    wy = np.empty(m)
+    bi = np.empty(rest, np.int64)
+    bj = np.empty(rest, np.int64)
+    bx = np.empty(rest)
+    by = np.empty(rest)
+    a = 0
+    b = 0
+    for k in range(within.shape[0]):
+        if within[k]:
+            wi[a] = pair_i[k]
+            wj[a] = pair_j[k]
+            wx[a] = shift_x[k]
+            wy[a] = shift_y[k]
+            a += 1
+        else:
+            bi[b] = pair_i[k]
+            bj[b] = pair_j[k]
+            bx[b] = shift_x[k]
+            by[b] = shift_y[k]
+            b += 1
+    return (wi, wj, wx, wy), (bi, bj, bx, by)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _same_floats(a, b):
+    """Bit-for-bit equality of two float arrays of one length (NaN never equal, as ``np.array_equal``)."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for k in range(a.shape[0]):
+        if a[k] != b[k]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area, mass,
                            E, safety):
     """Smallest ``safety / sqrt(K chord (1/m_i + 1/m_j))`` over the floe pairs not ``skip``ped that
@@ -437,7 +518,47 @@ def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, o
     return bound
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area,
+                           mass, E, safety):
+    """:func:`_approach_bound_kernel` on chunks of ``_PAIR_CHUNK`` pairs, then the smallest."""
+    n = pair_i.shape[0]
+    best = np.empty(n_chunks)
+    for c in numba.prange(n_chunks):
+        lo = c * _PAIR_CHUNK
+        hi = min(lo + _PAIR_CHUNK, n)
+        best[c] = _approach_bound_kernel(pair_i[lo:hi], pair_j[lo:hi], shift_x[lo:hi], shift_y[lo:hi], skip[lo:hi],
+                                         x, y, u, v, omega, rmax, h, area, mass, E, safety)
+    return best.min()
+
+
+def _approach_bound_of(pair_i, pair_j, shift_x, shift_y, skip, *args):
+    n_chunks = parallel_chunks(pair_i.shape[0], _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
+    if n_chunks:
+        return _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, *args)
+    return _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, *args)
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _suspect_contacts_chunks(n_chunks, pair, area, pair_i, pair_j, n_floes, floe_area, fraction, pair_gx, pair_gy,
+                             pair_area, bad, deep):
+    """:func:`_suspect_contacts` on ``n_chunks`` slices of the regions and of the pairs."""
+    n_regions = pair.shape[0]
+    n_pairs = pair_area.shape[0]
+    region_step = (n_regions + n_chunks - 1) // n_chunks
+    pair_step = (n_pairs + n_chunks - 1) // n_chunks
+    found = np.zeros(n_chunks, dtype=np.bool_)
+    for c in numba.prange(n_chunks):
+        r0 = min(c * region_step, n_regions)
+        r1 = min(r0 + region_step, n_regions)
+        p0 = min(c * pair_step, n_pairs)
+        p1 = min(p0 + pair_step, n_pairs)
+        found[c] = _suspect_contacts(pair[r0:r1], area[r0:r1], pair_i, pair_j, n_floes, floe_area, fraction,
+                                     pair_gx[p0:p1], pair_gy[p0:p1], pair_area[p0:p1], bad[r0:r1], deep[p0:p1])
+    return found.any()
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, pair_gx, pair_gy, pair_area,
                       bad, deep):
     """Mark regions larger than ``fraction`` of the smaller floe (``bad``) and pairs whose
@@ -456,7 +577,7 @@ def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, 
     return found
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _touching_pairs(pair, n_pairs):
     """Mask of the pairs that have at least one overlap region."""
     touching = np.zeros(n_pairs, dtype=np.bool_)
@@ -564,6 +685,8 @@ class Collision(Plugin):
     def _obstacle_pairs(self, state, n_floes, r=None):
         """Floe–obstacle candidates: (floe, obstacle index), obstacle polygons and velocities
         (``r``: bounding radii to use, default ``state.rmax``)."""
+        if self._no_obstacles is not None:
+            return self._no_obstacles  # (side types and coasts do not change during a run)
         d = self.domain
         slabs, vel = self._walls()
         n_coast = len(self.coast_offsets) - 1
@@ -631,13 +754,7 @@ class Collision(Plugin):
                                          periodic_x=d.periodic_x, periodic_y=d.periodic_y, cell_size=shapes.cell_size)
         approaching = None
         if grow is not None:
-            within = _circles_overlap(state.x, state.y, state.rmax, pi, pj, sx, sy)
-            if within.all():
-                approaching = (pi[:0], pj[:0], sx[:0], sy[:0])
-            else:
-                beyond = ~within
-                approaching = (pi[beyond], pj[beyond], sx[beyond], sy[beyond])
-                pi, pj, sx, sy = pi[within], pj[within], sx[within], sy[within]
+            (pi, pj, sx, sy), approaching = _split_by_circles(state.x, state.y, state.rmax, pi, pj, sx, sy)
         fi, oj, osx, osy, ox, oy, ooff, ovel, oconvex = self._obstacle_pairs(state, n)
         # One polygon list: floes, then obstacles (walls, coasts).
         all_x = np.concatenate((px, ox)) if ox.size else px
@@ -670,21 +787,21 @@ class Collision(Plugin):
         region_torque = np.zeros((nreg, 2))
         if tangential is None:
             tangential = np.zeros(nreg)
-        _pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx, regions.edge_jy,
-                      regions.area, pair_gx, pair_gy, pair_area)
+        _launch_pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx,
+                             regions.edge_jy, regions.area, pair_gx, pair_gy, pair_area)
         args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
                 state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
                 state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
                 self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
                 tangential, self.params.stable_dt_safety, self.params.damping, bound_only,
                 region_f, region_n, region_dt, region_torque)
-        n_chunks = parallel_chunks(nreg, _REGION_CHUNK)
+        n_chunks = parallel_chunks(nreg, _REGION_CHUNK, _REGION_PARALLEL_MIN)
         if n_chunks:
             _region_forces_chunks(n_chunks, *args)
         else:
             _region_forces(0, nreg, *args)
         if not bound_only:
-            n_chunks = parallel_chunks(state.n, _FLOE_CHUNK) if nreg >= 2 * _REGION_CHUNK else 0
+            n_chunks = parallel_chunks(state.n, _FLOE_CHUNK, _FLOE_PARALLEL_MIN) if nreg >= _REGION_PARALLEL_MIN else 0
             if n_chunks:
                 start, entry = _regions_by_floe(regions.pair, pairs[0], pairs[1], state.n)
                 _accumulate_forces_chunks(n_chunks, start, entry, regions.pair, regions.cx, regions.cy, pairs[2],
@@ -741,7 +858,7 @@ class Collision(Plugin):
         keys = np.empty((regions.n_regions, 3), dtype=np.int64)
         args = (regions.pair, pair_i, pair_j, shift_x, shift_y, state.n, state.id, state.x, state.y,
                 d.periodic_x, d.periodic_y, float(d.width), float(d.height), keys)
-        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK)
+        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK, _REGION_PARALLEL_MIN)
         if n_chunks:
             _contact_keys_chunks(n_chunks, *args)
         else:
@@ -750,14 +867,14 @@ class Collision(Plugin):
 
     def _spring_history(self, state, regions, pair_i, pair_j, shift_x, shift_y):
         """Previous tangential displacement of each region's contact (0 for a new contact)."""
-        tangential = np.zeros(regions.n_regions)
         if self.params.friction != "spring":
-            return tangential
+            return np.zeros(regions.n_regions)
         keys = self._contact_keys(state, regions, pair_i, pair_j, shift_x, shift_y)
         old_keys, old_values = self._spring.get("keys"), self._spring.get("values")
-        if old_keys is not None and old_keys.shape[0] and keys.shape[0]:
-            hit_new, hit_old = match_rows(keys, old_keys)
-            tangential[hit_new] = old_values[hit_old]
+        if old_keys is not None:
+            tangential = carry_values(keys, old_keys, old_values)
+        else:
+            tangential = np.zeros(regions.n_regions)
         self._spring_keys = keys
         return tangential
 
@@ -779,8 +896,10 @@ class Collision(Plugin):
         gx, gy, pair_area = pair_grad
         bad = np.empty(regions.n_regions, dtype=np.bool_)
         deep = np.empty(pair_area.size, dtype=np.bool_)
-        if not _suspect_contacts(regions.pair, regions.area, pair_i, pair_j, n, state.area,
-                                 self.params.pathological_fraction, gx, gy, pair_area, bad, deep):
+        args = (regions.pair, regions.area, pair_i, pair_j, n, state.area, self.params.pathological_fraction, gx, gy,
+                pair_area, bad, deep)
+        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK, _REGION_PARALLEL_MIN)
+        if not (_suspect_contacts_chunks(n_chunks, *args) if n_chunks else _suspect_contacts(*args)):
             return  # the usual case: nothing to count or name
         i = pair_i[regions.pair]
         j = pair_j[regions.pair]
@@ -874,12 +993,12 @@ class Collision(Plugin):
         args = (state.x, state.y, state.u, state.v, state.omega, state.rmax, state.h, state.area, state.mass,
                 E, safety)
         floe_pairs = np.flatnonzero(pairs[1] < n) if pairs[1].size and pairs[1][-1] >= n else slice(None)
-        bound = min(_approach_bound_kernel(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
-                    _approach_bound_kernel(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
+        bound = min(_approach_bound_of(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
+                    _approach_bound_of(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
         r = state.rmax + grow
         n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
-        walls = fi[oj - n < len(self._walls()[0])]
+        walls = fi[oj - n < len(self._walls()[0])] if fi.size else fi
         if walls.size:
             walls = np.setdiff1d(walls, pairs[0][touching & (pairs[1] >= n)])
         if walls.size:
@@ -899,9 +1018,9 @@ class Collision(Plugin):
         if cached is not None and len(cached[0]) == 11:  # (a checkpoint of an older layout: recompute)
             fp = cached[0]
             now = (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1)
-            if fp[:6] == now and np.array_equal(fp[6], state.x) and np.array_equal(fp[7], state.y) and \
-                    np.array_equal(fp[8], state.alpha) and np.array_equal(fp[9], state.shape_key) and \
-                    (grow is None or (fp[10] is not None and np.array_equal(fp[10], grow))):
+            if fp[:6] == now and _same_floats(fp[6], state.x) and _same_floats(fp[7], state.y) and \
+                    _same_floats(fp[8], state.alpha) and np.array_equal(fp[9], state.shape_key) and \
+                    (grow is None or (fp[10] is not None and _same_floats(fp[10], grow))):
                 return cached[1]
         found = self._find_contacts(state, grow)
         self._cached_contacts = (self._fingerprint(state, grow), found)
