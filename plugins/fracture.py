@@ -89,7 +89,7 @@ def build_criterion(spec, params, key="fracture") -> FractureCriterion:
                               f"or {{_target_: module.Class, ...}})")
         if spec == "hibler":
             return Hibler(params.P_star, params.C, params.e, params.concentration)
-        return MohrCoulomb(params.q, params.sigma_c, params.sigma_11)
+        return MohrCoulomb(params.q, params.sigma_c, params.cap_pressure)
     if isinstance(spec, dict) and "_target_" in spec:
         kwargs = {k: v for k, v in spec.items() if k != "_target_"}
         mod, _, attr = str(spec["_target_"]).rpartition(".")
@@ -125,7 +125,7 @@ class Fracture(Plugin):
         # Mohr-Coulomb
         q: float = 5.2
         sigma_c: float = 2.5e5  # Pa
-        sigma_11: Optional[float] = -3.375e4  # Pa, the peers' compressive vertex (None: open cone)
+        cap_pressure: Optional[float] = 20375.0  # Pa, mean compression closing the cone (peers'); None: open
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

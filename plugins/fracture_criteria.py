@@ -87,35 +87,31 @@ class MohrCoulomb(FractureCriterion):
     ``q sigma1 - sigma2 > sigma_c`` (uniaxial tensile strength ``sigma_c / q``;
     the cone's apex is isotropic tension ``sigma_c / (q - 1)``).  MATLAB SubZero
     (``fracture.m``) and Subzero.jl (``MohrsConeFractureCriteria``) close the
-    cone into a triangle in (sigma1, sigma2) space whose third vertex pair is
-    ``(-sigma_11, -(q sigma_11 + sigma_c))`` and its mirror image: the third
-    side is the cap ``sigma1 + sigma2 = -((1 + q) sigma_11 + sigma_c)``, and a
-    floe also fails where it is squeezed beyond it, i.e. where its mean
-    compressive stress exceeds ``p_cap = ((1 + q) sigma_11 + sigma_c) / 2``
-    (20.4 kPa for the peers' ``sigma_11 = -3.375e4`` Pa; the uniaxial
-    compressive strength is then ``2 p_cap``, not ``sigma_c``).  Without the
-    cap (``sigma_11=None``: the paper's equation alone) a confined floe never
+    cone into a triangle in (sigma1, sigma2) space with the vertex
+    ``(-Sig11, -(q Sig11 + sigma_c))`` and its mirror image, ``Sig11 =
+    -3.375e4`` Pa: its third side is the cap ``sigma1 + sigma2 = -2 p_cap``,
+    ``p_cap = ((1 + q) Sig11 + sigma_c) / 2`` = 20 375 Pa.  Here the cap is
+    given by that mean compressive stress, ``cap_pressure`` (Pa; its default
+    is the peers' triangle, and unlike ``Sig11`` it stays a cap when
+    ``sigma_c`` changes): a floe also fails where ``-(sigma1 + sigma2)/2 >
+    cap_pressure``, however it is confined (the uniaxial compressive strength
+    is then ``min(sigma_c, 2 cap_pressure)``).  Without the cap
+    (``cap_pressure=None``: the paper's equation alone) a confined floe never
     fails: a packed box under compression jams into an elastic solid storing
-    the walls' work until a floe squeezed between two deep overlaps pops out.
+    the walls' work until a floe squeezed between two deep overlaps pops out
+    (docs/notes/compression_runaway.md).
     """
 
-    def __init__(self, q=5.2, sigma_c=2.5e5, sigma_11=-3.375e4):
+    def __init__(self, q=5.2, sigma_c=2.5e5, cap_pressure=20375.0):
         if not q > 1:
             raise ConfigError(f"q: must be > 1 (the cone must close in tension), got {q}")
         if not sigma_c > 0:
             raise ConfigError(f"sigma_c: must be positive (Pa), got {sigma_c}")
+        if cap_pressure is not None and not cap_pressure > 0:
+            raise ConfigError(f"cap_pressure: the mean compressive stress of the cap must be positive (Pa) or null, "
+                              f"got {cap_pressure}")
         self.q, self.sigma_c = float(q), float(sigma_c)
-        self.sigma_11 = None if sigma_11 is None else float(sigma_11)
-        if self.sigma_11 is not None and not self.cap_pressure > 0:
-            raise ConfigError(f"sigma_11: the cap must lie in compression, sigma_11 > -sigma_c / (1 + q) = "
-                              f"{-sigma_c / (1 + q):.6g} Pa, got {sigma_11}")
-
-    @property
-    def cap_pressure(self):
-        """Mean compressive stress ``-(sigma1 + sigma2)/2`` (Pa) at which the cap fails a floe (inf: no cap)."""
-        if self.sigma_11 is None:
-            return np.inf
-        return 0.5 * ((1.0 + self.q) * self.sigma_11 + self.sigma_c)
+        self.cap_pressure = np.inf if cap_pressure is None else float(cap_pressure)
 
     def failed(self, state, sigma1, sigma2):
         return (self.q * sigma1 - sigma2 > self.sigma_c) | (sigma1 + sigma2 < -2.0 * self.cap_pressure)

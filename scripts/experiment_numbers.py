@@ -32,7 +32,7 @@ def ice_area(tree):
                        minlength=tree["summary"].sizes["time"])
 
 
-def mohr_coulomb_margin(tree, q=5.2, sigma_c=2.5e5, sigma_11=-3.375e4):
+def mohr_coulomb_margin(tree, q=5.2, sigma_c=2.5e5, cap_pressure=20375.0):
     """Per floe at the last output: median sigma1/sigma2 of the accumulated stress (fracture's measure),
     the largest (q sigma1 - sigma2) / sigma_c (the Coulomb side: a floe fails above 1) and the largest
     mean compression over the cap's (-(sigma1 + sigma2)/2 / p_cap, likewise)."""
@@ -43,7 +43,7 @@ def mohr_coulomb_margin(tree, q=5.2, sigma_c=2.5e5, sigma_11=-3.375e4):
     s1, s2 = principal_stresses(np.asarray(last.stress_accumulated.values, dtype=float).reshape(-1, 2, 2))
     both = (s1 < 0) & (s2 < 0)
     margin = (q * s1 - s2) / sigma_c
-    cap = -(s1 + s2) / 2 / MohrCoulomb(q, sigma_c, sigma_11).cap_pressure
+    cap = -(s1 + s2) / 2 / MohrCoulomb(q, sigma_c, cap_pressure).cap_pressure
     return (f"last output: {both.mean():.0%} of floes with both principal stresses compressive, median "
             f"sigma1/sigma2 {np.median(s1[both] / s2[both]):.2f}, median sigma1 {np.median(s1) / 1e3:.0f} kPa, "
             f"sigma2 {np.median(s2) / 1e3:.0f} kPa; max (q sigma1 - sigma2)/sigma_c {margin.max():.2f}, "

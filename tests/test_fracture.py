@@ -179,17 +179,17 @@ def test_hibler_concentration_is_ice_over_ocean_area(tmp_path):
 
 
 def test_mohr_coulomb_cone_is_the_peers_triangle():
-    """The closed cone equals the triangle MATLAB SubZero and Subzero.jl build from (q, sigma_c,
-    sigma_11): vertices -(S1, S2), -(S11, S22), -(S22, S11) with S1 = (1/q + 1) sigma_c / (1/q - q),
-    S2 = q S1 + sigma_c, S22 = q S11 + sigma_c; 20 000 random principal-stress points (sigma1 >= sigma2)
-    classified by shapely agree with ``failed`` except within 1e-6 Pa of a side."""
+    """The default closed cone equals the triangle MATLAB SubZero and Subzero.jl build from (q,
+    sigma_c, Sig11 = -3.375e4): vertices -(S1, S2), -(S11, S22), -(S22, S11) with S1 = (1/q + 1)
+    sigma_c / (1/q - q), S2 = q S1 + sigma_c, S22 = q S11 + sigma_c; 20 000 random principal-stress
+    points (sigma1 >= sigma2) classified by shapely agree with ``failed`` except within 1e-6 Pa of a side."""
     q, sc, s11 = 5.2, 2.5e5, -3.375e4
-    crit = MohrCoulomb(q, sc, s11)
+    crit = MohrCoulomb()
     s1 = (1 / q + 1) * sc / (1 / q - q)
     s2 = q * s1 + sc
     s22 = q * s11 + sc
     triangle = shapely.Polygon([(-s1, -s2), (-s11, -s22), (-s22, -s11)])
-    assert crit.cap_pressure == pytest.approx(-triangle.exterior.coords[1][0] / 2 - triangle.exterior.coords[1][1] / 2)
+    assert crit.cap_pressure == pytest.approx(((1 + q) * s11 + sc) / 2, rel=1e-15)
     rng = np.random.default_rng(7)
     a, b = rng.uniform(-3e5, 1e5, (2, 20000))
     sigma1, sigma2 = np.maximum(a, b), np.minimum(a, b)
@@ -203,13 +203,16 @@ def test_mohr_coulomb_cone_is_the_peers_triangle():
     p = np.array([-2.0e4, -2.1e4])
     assert list(crit.failed(_stress_state([1.0, 1.0]), p, p)) == [False, True]
     assert not MohrCoulomb(q, sc, None).failed(_stress_state([1.0]), np.array([-1e7]), np.array([-1e7])).any()
-    with pytest.raises(floesim.ConfigError, match="sigma_11"):
-        MohrCoulomb(q, sc, -5e4)  # its cap would lie in tension
+    # Weak ice (sigma_c 5e4): still a cap at 20 375 Pa, uniaxial compressive strength min(sigma_c, 2 p_cap).
+    weak = MohrCoulomb(q, 5e4)
+    assert list(weak.failed(_stress_state([1.0, 1.0]), np.zeros(2), np.array([-4.07e4, -4.08e4]))) == [False, True]
+    with pytest.raises(floesim.ConfigError, match="cap_pressure"):
+        MohrCoulomb(q, sc, -1.0)
 
 
 def test_mohr_coulomb_envelope_closed_form():
     q, sc = 5.2, 2.5e5
-    crit = MohrCoulomb(q, sc, sigma_11=None)
+    crit = MohrCoulomb(q, sc, cap_pressure=None)
     sigma1 = np.array([sc / (q - 1), 4e4, 0.0, -1e5, -1e6])
     sigma2 = q * sigma1 - sc  # on the envelope, sigma2 <= sigma1
     assert np.all(sigma2 <= sigma1 + 1e-6)

@@ -117,7 +117,8 @@ def test_winner_probability_follows_eq12():
 def test_thickness_distribution_of_a_compressed_packed_box_widens():
     """Walls close 1 % of the box: ridging turns the lost area into thickness, unevenly
     (the delta distribution of h spreads), with the ice volume (mass) conserved."""
-    cfg = floesim.compose(["scene=compression", "floes.count=80", "floes.h=0.5", "ridging=default", "ridging.every=5",
+    cfg = floesim.compose(["scene=compression", "fracture=none", "floes.count=80", "floes.h=0.5", "ridging=default",
+                           "ridging.every=5",
                            "ridging.P_ridge=1.0", "ridging.min_area=1e6", "domain.north.velocity=0.5",
                            "domain.south.velocity=0.5"])
     sim = floesim.Simulation(cfg, output=False)

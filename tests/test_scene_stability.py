@@ -32,7 +32,7 @@ def test_shipped_scene_keeps_the_stable_bound(scene, steps):
 def test_compression_runs_a_simulated_day():
     """Issue 7: the compression scene at its defaults runs 40 000 steps (27.8 h) with the stable bound
     exceeded on < 1 % of steps and no instability (~8 min of CPU).  With the open Mohr–Coulomb cone
-    (``fracture.sigma_11=null``) a confined floe popped out at 10 m/s at step 37 390
+    (``fracture.cap_pressure=null``) a confined floe popped out at 10 m/s at step 37 390
     (docs/notes/compression_runaway.md)."""
     steps = 40000
     sim, col, summary = run_scene("compression", steps)

@@ -156,7 +156,7 @@ def test_contact_force_kernels_thread_independent():
             region = [np.zeros((nreg, 4)), np.zeros((nreg, 2)), np.zeros(nreg), np.zeros((nreg, 2))]
             args = (pair, area, cx, cy, chord, gx, gy, pair_i, pair_j, shift_x, shift_y, n, x, y, u, v, omega, h,
                     floe_area, mass, inertia, np.zeros(2), np.zeros(2), 5e7, 1.9e7, 0.25, 1.0, 1, tangential, 0.3,
-                    False, *region)
+                    0.2, False, *region)  # damping 0.2: the dashpot too
             floe = [np.ones(n), np.ones(n), np.ones(n), np.ones((n, 2, 2))]
             if parallel:
                 C._region_forces_chunks(-(-nreg // C._REGION_CHUNK), *args)
@@ -232,7 +232,8 @@ def test_per_pair_contact_kernels_thread_independent():
     floe = [rng.normal(size=n) * 1e4, rng.normal(size=n) * 1e4, rng.normal(size=n) * 0.1, rng.normal(size=n) * 0.1,
             rng.normal(size=n) * 1e-4, rng.uniform(500, 2000, n), rng.uniform(0.5, 2, n), rng.uniform(1e5, 4e6, n),
             rng.uniform(1e8, 4e9, n)]
-    bound = C._approach_bound_kernel(pair_i, pair_j, shift, shift, skip, *floe, 5e7, 0.3)
+    fp = pair_j < n  # the approach bound takes floe pairs only (as Collision._approach_bound passes them)
+    bound = C._approach_bound_kernel(pair_i[fp], pair_j[fp], shift[fp], shift[fp], skip[fp], *floe, 5e7, 0.3)
     floe_area = rng.uniform(1e5, 4e6, n + 1)
     bad, deep = np.empty(nreg, np.bool_), np.empty(n_pairs, np.bool_)
     found = C._suspect_contacts(pair, area, pair_i, pair_j, n, floe_area, 0.001, *serial, bad, deep)
@@ -244,7 +245,9 @@ def test_per_pair_contact_kernels_thread_independent():
             C._pair_normals_chunks(-(-n_pairs // C._PAIR_CHUNK), pair, n_pairs, *e, area, *chunked)
             for a, b in zip(serial, chunked):
                 assert a.tobytes() == b.tobytes()
-            assert C._approach_bound_chunks(-(-n_pairs // C._PAIR_CHUNK), pair_i, pair_j, shift, shift, skip, *floe, 5e7, 0.3) == bound
+            m = int(fp.sum())
+            assert C._approach_bound_chunks(-(-m // C._PAIR_CHUNK), pair_i[fp], pair_j[fp], shift[fp], shift[fp],
+                                            skip[fp], *floe, 5e7, 0.3) == bound
             bad2, deep2 = np.empty(nreg, np.bool_), np.empty(n_pairs, np.bool_)
             assert C._suspect_contacts_chunks(7, pair, area, pair_i, pair_j, n, floe_area, 0.001, *serial, bad2,
                                               deep2) == found

@@ -14,7 +14,7 @@ C: 20.0
 e: 2.0
 concentration: null   # null: ice area / ocean area (domain minus land) at each call; 1.0: P = P* h (MATLAB SubZero passes compactness = 1)
 # Mohr-Coulomb: fails where q sigma1 - sigma2 > sigma_c (tension positive), or beyond the cap
-# sigma1 + sigma2 < -((1 + q) sigma_11 + sigma_c) that closes the cone as in MATLAB SubZero and Subzero.jl
+# sigma1 + sigma2 < -2 cap_pressure that closes the cone as in MATLAB SubZero and Subzero.jl
 q: 5.2
 sigma_c: 2.5e5        # Pa
-sigma_11: -3.375e4    # Pa, the peers' compressive vertex (cap at mean compression 20.4 kPa); null: open cone
+cap_pressure: 20375.0 # Pa, mean compressive stress closing the cone: the peers' triangle (Sig11 = -3.375e4); null: open cone
