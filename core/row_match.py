@@ -88,6 +88,18 @@ def _probe_chunks(n_chunks, new, old, slots, hit):
         _probe(c * _CHUNK, min((c + 1) * _CHUNK, new.shape[0]), new, old, slots, hit)
 
 
+def _hits(new, old):
+    """Per row of ``new``: the index of the equal row of ``old``, or -1 (hash join, chunks in parallel)."""
+    slots = _build_table(old)
+    hit = np.empty(new.shape[0], dtype=np.int64)
+    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
+    if n_chunks:
+        _probe_chunks(n_chunks, new, old, slots, hit)
+    else:
+        _probe(0, new.shape[0], new, old, slots, hit)
+    return hit
+
+
 def match_rows(new, old):
     """Indices ``(a, b)`` with ``new[a] == old[b]`` row-wise, ``a`` ascending.
 
@@ -102,13 +114,7 @@ def match_rows(new, old):
     if new.shape[0] == 0 or old.shape[0] == 0:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty.copy()
-    slots = _build_table(old)
-    hit = np.empty(new.shape[0], dtype=np.int64)
-    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
-    if n_chunks:
-        _probe_chunks(n_chunks, new, old, slots, hit)
-    else:
-        _probe(0, new.shape[0], new, old, slots, hit)
+    hit = _hits(new, old)
     a = np.flatnonzero(hit >= 0)
     return a, hit[a]
 
@@ -132,12 +138,6 @@ def carry_values(new, old, values):
         raise ValueError(f"carry_values: tables of shape {new.shape} and {old.shape} do not have the same columns")
     new = np.ascontiguousarray(new)
     old = np.ascontiguousarray(old)
-    slots = _build_table(old)
-    hit = np.empty(new.shape[0], dtype=np.int64)
-    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
-    if n_chunks:
-        _probe_chunks(n_chunks, new, old, slots, hit)
-    else:
-        _probe(0, new.shape[0], new, old, slots, hit)
+    hit = _hits(new, old)
     _gather_hits(hit, np.ascontiguousarray(values, dtype=np.float64), out)
     return out
