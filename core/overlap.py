@@ -134,38 +134,46 @@ class OverlapRegions(NamedTuple):
 
 def _poly_bboxes(px, py, offsets):
     """Bounding boxes of whole polygons: each is its own single piece."""
+    vidx = np.arange(px.shape[0], dtype=np.int64)
     n_chunks = parallel_chunks(offsets.shape[0] - 1, _CHUNK)
     if n_chunks:
-        return _poly_bboxes_chunks(n_chunks, px, py, offsets)
-    return _piece_bboxes(px, py, offsets, np.arange(px.shape[0], dtype=np.int64))
+        return _piece_bboxes_chunks(n_chunks, px, py, offsets, vidx)
+    return _piece_bboxes(px, py, offsets, vidx)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _write_box(bb, q, px, py, voff, vidx):
+    """Row ``q`` of ``bb``: (x0, y0, x1, y1) of the vertices ``vidx[voff[q]:voff[q + 1]]``."""
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for t in range(voff[q], voff[q + 1]):
+        v = vidx[t]
+        x = px[v]
+        y = py[v]
+        if x < x0:
+            x0 = x
+        if x > x1:
+            x1 = x
+        if y < y0:
+            y0 = y
+        if y > y1:
+            y1 = y
+    bb[q, 0] = x0
+    bb[q, 1] = y0
+    bb[q, 2] = x1
+    bb[q, 3] = y1
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _poly_bboxes_chunks(n_chunks, px, py, offsets):
-    """:func:`_poly_bboxes` on chunks of ``_CHUNK`` polygons (each box depends on its polygon only)."""
-    n = offsets.shape[0] - 1
+def _piece_bboxes_chunks(n_chunks, px, py, voff, vidx):
+    """:func:`_piece_bboxes` on chunks of ``_CHUNK`` pieces (each box depends on its piece only)."""
+    n = voff.shape[0] - 1
     bb = np.empty((n, 4))
     for c in numba.prange(n_chunks):
         for q in range(c * _CHUNK, min((c + 1) * _CHUNK, n)):
-            x0 = np.inf
-            y0 = np.inf
-            x1 = -np.inf
-            y1 = -np.inf
-            for v in range(offsets[q], offsets[q + 1]):
-                x = px[v]
-                y = py[v]
-                if x < x0:
-                    x0 = x
-                if x > x1:
-                    x1 = x
-                if y < y0:
-                    y0 = y
-                if y > y1:
-                    y1 = y
-            bb[q, 0] = x0
-            bb[q, 1] = y0
-            bb[q, 2] = x1
-            bb[q, 3] = y1
+            _write_box(bb, q, px, py, voff, vidx)
     return bb
 
 
@@ -174,26 +182,7 @@ def _piece_bboxes(px, py, voff, vidx):
     npc = voff.shape[0] - 1
     bb = np.empty((npc, 4))
     for q in range(npc):
-        x0 = np.inf
-        y0 = np.inf
-        x1 = -np.inf
-        y1 = -np.inf
-        for t in range(voff[q], voff[q + 1]):
-            v = vidx[t]
-            x = px[v]
-            y = py[v]
-            if x < x0:
-                x0 = x
-            if x > x1:
-                x1 = x
-            if y < y0:
-                y0 = y
-            if y > y1:
-                y1 = y
-        bb[q, 0] = x0
-        bb[q, 1] = y0
-        bb[q, 2] = x1
-        bb[q, 3] = y1
+        _write_box(bb, q, px, py, voff, vidx)
     return bb
 
 
