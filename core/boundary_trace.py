@@ -26,13 +26,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .parallel import parallel_chunks
 from .region_assembly import write_region
 
 _GH_EPS_T = 1e-9  # boundary tracing: intersection this close to an edge end -> degenerate
 _GH_EPS_PAR = 1e-6  # boundary tracing: |sin| of edge angle below -> parallel, check separation
+_POLY_CHUNK = 64  # polygons per parallel chunk of the run-box build (see floesim.parallel)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _acc_point(acc, x, y, kind):
     """Append point (x, y) to the ring accumulated in acc (see _trace_regions);
     the segment from the previous point lies on polygon i (kind 1) or j (2)."""
@@ -55,124 +57,279 @@ def _acc_point(acc, x, y, kind):
     acc[9] = y
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _point_in_ring(x, y, rx, ry, n):
-    inside = False
-    for e in range(n):
-        e1 = e + 1
-        if e1 == n:
-            e1 = 0
-        y0 = ry[e]
-        y1 = ry[e1]
-        if (y0 > y) != (y1 > y):
-            xi = rx[e] + (y - y0) * (rx[e1] - rx[e]) / (y1 - y0)
-            if x < xi:
-                inside = not inside
-    return inside
+CHUNK_EDGES = 8  # edges per chunk box: the tracer culls whole runs of edges before single ones
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _acc_ring(acc, x, y, r, kind):
+    """A whole ring (the region when one polygon lies inside the other) into ``acc``, its points
+    relative to its first vertex (``acc[10:12]``), on polygon i (``kind`` 1) or j (2)."""
+    for f in range(12):
+        acc[f] = 0.0
+    x0, y0 = _vertex(x, y, r, 0)
+    acc[10] = x0
+    acc[11] = y0
+    n = r[1]
+    for t in range(1, n + 1):
+        xt, yt = _vertex(x, y, r, t if t < n else 0)
+        _acc_point(acc, xt - x0, yt - y0, kind)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _ring_box(x, y, n, pad):
-    """Bounding box ``(x0, y0, x1, y1)`` of the first ``n`` points, grown by ``pad``."""
+def ring_chunk_boxes(x, y, s, n, cbb, c0):
+    """Boxes of the ring ``x, y[s:s + n]``'s edges in runs of :data:`CHUNK_EDGES` (edge ``e`` joins
+    vertices ``e`` and ``e + 1 mod n``): ``cbb[c0 + c] = (x0, y0, x1, y1)`` of run ``c``, in the
+    ring's own frame.  Returns the number of runs, ``ceil(n / CHUNK_EDGES)``."""
+    nc = (n + CHUNK_EDGES - 1) // CHUNK_EDGES
+    for c in range(nc):
+        e0 = c * CHUNK_EDGES
+        e1 = min(n, e0 + CHUNK_EDGES)
+        x0 = x[s + e0]
+        y0 = y[s + e0]
+        x1 = x0
+        y1 = y0
+        for e in range(e0 + 1, e1 + 1):
+            t = s + (e if e < n else 0)
+            x0 = min(x0, x[t])
+            y0 = min(y0, y[t])
+            x1 = max(x1, x[t])
+            y1 = max(y1, y[t])
+        cbb[c0 + c, 0] = x0
+        cbb[c0 + c, 1] = y0
+        cbb[c0 + c, 2] = x1
+        cbb[c0 + c, 3] = y1
+    return nc
+
+
+@numba.njit(cache=True, error_model="numpy")
+def chunk_offsets(offsets):
+    """First chunk-box row of every polygon of a flat layout (``n_polygons + 1`` entries)."""
+    npoly = offsets.shape[0] - 1
+    coff = np.empty(npoly + 1, dtype=np.int64)
+    coff[0] = 0
+    for k in range(npoly):
+        coff[k + 1] = coff[k] + (offsets[k + 1] - offsets[k] + CHUNK_EDGES - 1) // CHUNK_EDGES
+    return coff
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _chunk_box_rows(px, py, offsets, coff, cbb, k0, k1):
+    for k in range(k0, k1):
+        ring_chunk_boxes(px, py, offsets[k], offsets[k + 1] - offsets[k], cbb, coff[k])
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _chunk_box_chunks(n_chunks, px, py, offsets, coff, cbb):
+    npoly = offsets.shape[0] - 1
+    for c in numba.prange(n_chunks):
+        _chunk_box_rows(px, py, offsets, coff, cbb, c * _POLY_CHUNK, min(npoly, (c + 1) * _POLY_CHUNK))
+
+
+def polygon_chunk_boxes(px, py, offsets):
+    """``(coff, cbb)``: the edge-run boxes of every polygon (world frame), polygon ``k``'s in rows
+    ``coff[k]:coff[k + 1]`` (see :func:`ring_chunk_boxes`); parallel over polygons."""
+    coff = chunk_offsets(offsets)
+    cbb = np.empty((coff[-1], 4))
+    npoly = offsets.shape[0] - 1
+    n_chunks = parallel_chunks(npoly, _POLY_CHUNK)
+    if n_chunks:
+        _chunk_box_chunks(n_chunks, px, py, offsets, coff, cbb)
+    else:
+        _chunk_box_rows(px, py, offsets, coff, cbb, 0, npoly)
+    return coff, cbb
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _chunk_box(cbb, c, sx, sy, ox, oy, pad):
+    """Run ``c``'s box shifted by ``(sx, sy)``, relative to ``(ox, oy)``, grown by ``pad``: the same
+    floating-point operations as on the vertices, so it is exactly their box (rounding is monotone)."""
+    return ((cbb[c, 0] + sx) - ox - pad, (cbb[c, 1] + sy) - oy - pad, (cbb[c, 2] + sx) - ox + pad,
+            (cbb[c, 3] + sy) - oy + pad)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _ring_box(cbb, r, pad):
+    """Box of ring ``r`` (a :func:`ring`) from its run boxes ``cbb`` (as :func:`_chunk_box`)."""
+    s, n, c0, sx, sy, ox, oy = r
     x0 = np.inf
     y0 = np.inf
     x1 = -np.inf
     y1 = -np.inf
-    for t in range(n):
-        x0 = min(x0, x[t])
-        y0 = min(y0, y[t])
-        x1 = max(x1, x[t])
-        y1 = max(y1, y[t])
-    return x0 - pad, y0 - pad, x1 + pad, y1 + pad
+    for c in range(c0, c0 + (n + CHUNK_EDGES - 1) // CHUNK_EDGES):
+        bx0, by0, bx1, by1 = _chunk_box(cbb, c, sx, sy, ox, oy, pad)
+        x0 = min(x0, bx0)
+        y0 = min(y0, by0)
+        x1 = max(x1, bx1)
+        y1 = max(y1, by1)
+    return x0, y0, x1, y1
 
 
-@numba.njit(cache=True, error_model="numpy")
-def find_crossings(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i):
-    """Crossings of the boundaries of rings a (ni) and b (nj): ``ix_f[q] = (position along a,
-    position along b, x, y)``, ``ix_i[q] = (edge of a, edge of b, 1 if a enters b here)``.
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _point_in_ring(x, y, rx, ry, cbb, r, pad):
+    """Even-odd test of ``(x, y)`` against ring ``r`` (a :func:`ring` of ``rx, ry`` with run boxes
+    ``cbb``), skipping the runs of edges that the ray towards +x cannot cross (``pad`` covers the
+    rounding of the crossing abscissa)."""
+    s, n, c0, sx, sy, ox, oy = r
+    inside = False
+    for c in range((n + CHUNK_EDGES - 1) // CHUNK_EDGES):
+        bx0, by0, bx1, by1 = _chunk_box(cbb, c0 + c, sx, sy, ox, oy, 0.0)
+        if y < by0 or y >= by1 or x > bx1 + pad:
+            continue
+        for e in range(c * CHUNK_EDGES, min(n, (c + 1) * CHUNK_EDGES)):
+            x0, y0 = _vertex(rx, ry, r, e)
+            x1, y1 = _vertex(rx, ry, r, e + 1 if e + 1 < n else 0)
+            if (y0 > y) != (y1 > y):
+                xi = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+                if x < xi:
+                    inside = not inside
+    return inside
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def ring(s, n, c0, sx, sy, ox, oy):
+    """A ring for the tracer (scalars only; the vertex and run-box arrays travel beside it, as
+    tuples of arrays cost a reference count per array at every unpacking): vertices
+    ``(x[s + t] + sx) - ox, (y[s + t] + sy) - oy`` for ``t < n`` (a polygon of a flat layout,
+    shifted, relative to the pair's origin), its run boxes from row ``c0`` of the run-box array
+    (unshifted frame of ``x, y``)."""
+    return (s, n, c0, sx, sy, ox, oy)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _vertex(x, y, r, t):
+    return (x[r[0] + t] + r[3]) - r[5], (y[r[0] + t] + r[4]) - r[6]
+
+
+@numba.njit(cache=True)
+def edge_scratch(maxv):
+    """Scratch of :func:`find_crossings` for rings of up to ``maxv`` vertices."""
+    nc = (maxv + CHUNK_EDGES - 1) // CHUNK_EDGES + 1
+    return (np.empty((maxv, 4)), np.empty(maxv, dtype=np.int64), np.empty((nc, 2), dtype=np.int64),
+            np.empty((nc, 4)), np.empty(nc, dtype=np.int64))
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def find_crossings(ax, ay, acb, ra, bx, by, bcb, rb, tol_len, ebb, near_b, nbc, nbb, lst, ix_f, ix_i):
+    """Crossings of the boundaries of rings ``ra`` (of ``ax, ay``, run boxes ``acb``) and ``rb``
+    (of ``bx, by``, ``bcb``) (:func:`ring` tuples): ``ix_f[q] =
+    (position along a, position along b, x, y)``, ``ix_i[q] = (edge of a, edge of b, 1 if a enters
+    b here)``.
 
     Returns their number, -1 if anything is degenerate (see :func:`trace_regions`), -2 if the
     scratch is too small.  Only edges reaching into the other ring's bounding box (grown by
-    ``tol_len``) are tested against each other (``near_b``: scratch for the indices of b's), in
-    ring order: the same crossings, found in the same order, as testing all ``ni x nj`` edge
-    pairs, at a cost that grows with the edges near the contact rather than with the rings'
-    sizes (a welded floe of hundreds of vertices touching a small one).
+    ``tol_len``) are tested against each other, found through their runs' boxes (``ebb ... lst``:
+    :func:`edge_scratch`), in ring order: the same crossings, found in the same order, as testing
+    all ``ni x nj`` edge pairs, at a cost that grows with the edges near the contact rather than
+    with the rings' sizes (a welded floe of hundreds of vertices touching a small one).
     """
+    ni = ra[1]
+    nj = rb[1]
+    ca = ra[2]
+    cb = rb[2]
     cap = ix_f.shape[0]
-    ba_x0, ba_y0, ba_x1, ba_y1 = _ring_box(ax, ay, ni, tol_len)
-    bb_x0, bb_y0, bb_x1, bb_y1 = _ring_box(bx, by, nj, tol_len)
+    ba_x0, ba_y0, ba_x1, ba_y1 = _ring_box(acb, ra, tol_len)
+    bb_x0, bb_y0, bb_x1, bb_y1 = _ring_box(bcb, rb, tol_len)
+    # b's edges reaching into a's grown box, grouped by run (runs kept with their grown boxes)
     n_near = 0
-    for e in range(nj):
-        e1 = e + 1
-        if e1 == nj:
-            e1 = 0
-        ebb[e, 0] = min(bx[e], bx[e1]) - tol_len
-        ebb[e, 1] = min(by[e], by[e1]) - tol_len
-        ebb[e, 2] = max(bx[e], bx[e1]) + tol_len
-        ebb[e, 3] = max(by[e], by[e1]) + tol_len
-        if not (ebb[e, 0] > ba_x1 or ebb[e, 2] < ba_x0 or ebb[e, 1] > ba_y1 or ebb[e, 3] < ba_y0):
+    m = 0
+    for d in range((nj + CHUNK_EDGES - 1) // CHUNK_EDGES):
+        x0, y0, x1, y1 = _chunk_box(bcb, cb + d, rb[3], rb[4], rb[5], rb[6], tol_len)
+        if x0 > ba_x1 or x1 < ba_x0 or y0 > ba_y1 or y1 < ba_y0:
+            continue
+        lo = n_near
+        for e in range(d * CHUNK_EDGES, min(nj, (d + 1) * CHUNK_EDGES)):
+            xe0, ye0 = _vertex(bx, by, rb, e)
+            xe1, ye1 = _vertex(bx, by, rb, e + 1 if e + 1 < nj else 0)
+            ex0 = min(xe0, xe1) - tol_len
+            ey0 = min(ye0, ye1) - tol_len
+            ex1 = max(xe0, xe1) + tol_len
+            ey1 = max(ye0, ye1) + tol_len
+            if ex0 > ba_x1 or ex1 < ba_x0 or ey0 > ba_y1 or ey1 < ba_y0:
+                continue
             near_b[n_near] = e
+            ebb[n_near, 0] = ex0
+            ebb[n_near, 1] = ey0
+            ebb[n_near, 2] = ex1
+            ebb[n_near, 3] = ey1
             n_near += 1
+        if n_near > lo:
+            nbc[m, 0] = lo
+            nbc[m, 1] = n_near
+            nbb[m, 0] = x0
+            nbb[m, 1] = y0
+            nbb[m, 2] = x1
+            nbb[m, 3] = y1
+            m += 1
+    if m == 0:
+        return 0
     eps = _GH_EPS_T
     k = 0
-    for a in range(ni):
-        a1 = a + 1
-        if a1 == ni:
-            a1 = 0
-        x0 = ax[a]
-        y0 = ay[a]
-        rx = ax[a1] - x0
-        ry = ay[a1] - y0
-        xa0 = min(x0, ax[a1])
-        xa1 = max(x0, ax[a1])
-        ya0 = min(y0, ay[a1])
-        ya1 = max(y0, ay[a1])
-        # Every edge box of b lies in b's grown box: an edge of a outside it meets none.
-        if xa0 > bb_x1 or xa1 < bb_x0 or ya0 > bb_y1 or ya1 < bb_y0:
+    for c in range((ni + CHUNK_EDGES - 1) // CHUNK_EDGES):
+        # Every edge box of b lies in b's grown box: a run of a outside it meets none.
+        cx0, cy0, cx1, cy1 = _chunk_box(acb, ca + c, ra[3], ra[4], ra[5], ra[6], 0.0)
+        if cx0 > bb_x1 or cx1 < bb_x0 or cy0 > bb_y1 or cy1 < bb_y0:
             continue
-        rl = abs(rx) + abs(ry)
-        for q in range(n_near):
-            b = near_b[q]
-            if ebb[b, 0] > xa1 or ebb[b, 2] < xa0 or ebb[b, 1] > ya1 or ebb[b, 3] < ya0:
+        nl = 0
+        for q in range(m):
+            if not (nbb[q, 0] > cx1 or nbb[q, 2] < cx0 or nbb[q, 1] > cy1 or nbb[q, 3] < cy0):
+                lst[nl] = q
+                nl += 1
+        for a in range(c * CHUNK_EDGES, min(ni, (c + 1) * CHUNK_EDGES)):
+            x0, y0 = _vertex(ax, ay, ra, a)
+            xa1_, ya1_ = _vertex(ax, ay, ra, a + 1 if a + 1 < ni else 0)
+            rx = xa1_ - x0
+            ry = ya1_ - y0
+            xa0 = min(x0, xa1_)
+            xa1 = max(x0, xa1_)
+            ya0 = min(y0, ya1_)
+            ya1 = max(y0, ya1_)
+            if xa0 > bb_x1 or xa1 < bb_x0 or ya0 > bb_y1 or ya1 < bb_y0:
                 continue
-            b1 = b + 1
-            if b1 == nj:
-                b1 = 0
-            sx = bx[b1] - bx[b]
-            sy = by[b1] - by[b]
-            qx = bx[b] - x0
-            qy = by[b] - y0
-            den = rx * sy - ry * sx
-            if abs(den) <= _GH_EPS_PAR * rl * (abs(sx) + abs(sy)):
-                # (nearly) parallel: fine only if clearly apart
-                d0 = rx * qy - ry * qx
-                d1 = rx * (by[b1] - y0) - ry * (bx[b1] - x0)
-                thr = tol_len * rl
-                if (d0 > thr and d1 > thr) or (d0 < -thr and d1 < -thr):
+            rl = abs(rx) + abs(ry)
+            for l in range(nl):
+                g = lst[l]
+                if nbb[g, 0] > xa1 or nbb[g, 2] < xa0 or nbb[g, 1] > ya1 or nbb[g, 3] < ya0:
                     continue
-                return -1
-            t = (qx * sy - qy * sx) / den
-            u = (qx * ry - qy * rx) / den
-            if t < -eps or t > 1.0 + eps or u < -eps or u > 1.0 + eps:
-                continue
-            if t < eps or t > 1.0 - eps or u < eps or u > 1.0 - eps:
-                return -1
-            if k >= cap:
-                return -2
-            ix_f[k, 0] = a + t  # position along ring a
-            ix_f[k, 1] = b + u  # position along ring b
-            ix_f[k, 2] = x0 + t * rx
-            ix_f[k, 3] = y0 + t * ry
-            ix_i[k, 0] = a
-            ix_i[k, 1] = b
-            ix_i[k, 2] = 1 if den < 0.0 else 0  # ring a enters ring b here
-            k += 1
+                for q in range(nbc[g, 0], nbc[g, 1]):
+                    if ebb[q, 0] > xa1 or ebb[q, 2] < xa0 or ebb[q, 1] > ya1 or ebb[q, 3] < ya0:
+                        continue
+                    b = near_b[q]
+                    xb0, yb0 = _vertex(bx, by, rb, b)
+                    xb1, yb1 = _vertex(bx, by, rb, b + 1 if b + 1 < nj else 0)
+                    sx = xb1 - xb0
+                    sy = yb1 - yb0
+                    qx = xb0 - x0
+                    qy = yb0 - y0
+                    den = rx * sy - ry * sx
+                    if abs(den) <= _GH_EPS_PAR * rl * (abs(sx) + abs(sy)):
+                        # (nearly) parallel: fine only if clearly apart
+                        d0 = rx * qy - ry * qx
+                        d1 = rx * (yb1 - y0) - ry * (xb1 - x0)
+                        thr = tol_len * rl
+                        if (d0 > thr and d1 > thr) or (d0 < -thr and d1 < -thr):
+                            continue
+                        return -1
+                    t = (qx * sy - qy * sx) / den
+                    u = (qx * ry - qy * rx) / den
+                    if t < -eps or t > 1.0 + eps or u < -eps or u > 1.0 + eps:
+                        continue
+                    if t < eps or t > 1.0 - eps or u < eps or u > 1.0 - eps:
+                        return -1
+                    if k >= cap:
+                        return -2
+                    ix_f[k, 0] = a + t  # position along ring a
+                    ix_f[k, 1] = b + u  # position along ring b
+                    ix_f[k, 2] = x0 + t * rx
+                    ix_f[k, 3] = y0 + t * ry
+                    ix_i[k, 0] = a
+                    ix_i[k, 1] = b
+                    ix_i[k, 2] = 1 if den < 0.0 else 0  # ring a enters ring b here
+                    k += 1
     return k
 
 
-@numba.njit(cache=True, error_model="numpy")
-def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc,
-                  cpx, cpy):
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def trace_regions(ax, ay, acb, ra, bx, by, bcb, rb, tol_len, ebb, near_b, nbc, nbb, lst, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc, cpx, cpy):
     """Overlap regions of rings a (ni) and b (nj) by tracing their boundaries.
 
     For generic configurations only: returns -1 as soon as anything is
@@ -187,33 +344,19 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA
     Crossings: :func:`find_crossings`.
     """
     rcap = rg.shape[0]
-    k = find_crossings(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i)
+    k = find_crossings(ax, ay, acb, ra, bx, by, bcb, rb, tol_len, ebb, near_b, nbc, nbb, lst, ix_f, ix_i)
     if k < 0:
         return k
     if k == 0:
         # no boundary contact: one inside the other, or disjoint
-        if _point_in_ring(ax[0], ay[0], bx, by, nj):
-            src = 0
-        elif _point_in_ring(bx[0], by[0], ax, ay, ni):
-            src = 1
+        xa, ya = _vertex(ax, ay, ra, 0)
+        xb, yb = _vertex(bx, by, rb, 0)
+        if _point_in_ring(xa, ya, bx, by, bcb, rb, tol_len):
+            _acc_ring(rg[0], ax, ay, ra, 1)
+        elif _point_in_ring(xb, yb, ax, ay, acb, ra, tol_len):
+            _acc_ring(rg[0], bx, by, rb, 2)
         else:
             return 0
-        for f in range(12):
-            rg[0, f] = 0.0
-        if src == 0:
-            rg[0, 10] = ax[0]
-            rg[0, 11] = ay[0]
-            rg[0, 8] = 0.0
-            rg[0, 9] = 0.0
-            for t in range(1, ni + 1):
-                tt = t if t < ni else 0
-                _acc_point(rg[0], ax[tt] - ax[0], ay[tt] - ay[0], 1)
-        else:
-            rg[0, 10] = bx[0]
-            rg[0, 11] = by[0]
-            for t in range(1, nj + 1):
-                tt = t if t < nj else 0
-                _acc_point(rg[0], bx[tt] - bx[0], by[tt] - by[0], 2)
         rc[0, 0] = 0
         rc[0, 1] = 0
         return 1
@@ -244,14 +387,14 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA
             cpx[ncp] = ix_f[cur, 2]
             cpy[ncp] = ix_f[cur, 3]
             ncp += 1
-            nx = _walk_leg(acc, cur, 0, ax, ay, ni, ordA, posA, k, ix_f, ix_i, xr, yr)  # along a, inside b
+            nx = _walk_leg(acc, cur, 0, ax, ay, ra, ordA, posA, k, ix_f, ix_i, xr, yr)  # along a, inside b
             if vis[nx] or ix_i[nx, 2] != 0:
                 return -1
             vis[nx] = True
             cpx[ncp] = ix_f[nx, 2]
             cpy[ncp] = ix_f[nx, 3]
             ncp += 1
-            cur = _walk_leg(acc, nx, 1, bx, by, nj, ordB, posB, k, ix_f, ix_i, xr, yr)  # along b, inside a
+            cur = _walk_leg(acc, nx, 1, bx, by, rb, ordB, posB, k, ix_f, ix_i, xr, yr)  # along b, inside a
             if cur == s0:
                 break
             steps += 1
@@ -262,7 +405,7 @@ def trace_regions(ax, ay, ni, bx, by, nj, tol_len, ebb, near_b, ix_f, ix_i, ordA
     return nring
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def order_crossings(ix_f, ix_i, k, ordA, ordB, posA, posB, vis):
     """The ``k`` crossings in order along each ring (``ordA``, ``ordB``; ``posA``, ``posB`` their
     ranks), none visited yet.  False unless entries and exits alternate along both rings (an
@@ -281,7 +424,7 @@ def order_crossings(ix_f, ix_i, k, ordA, ordB, posA, posB, vis):
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _sort_along(order, ix_f, ring, k):
     """``order[:k]``: the crossings sorted by their position along ring ``ring`` (0: a, 1: b).
     Insertion sort: k is small."""
@@ -297,17 +440,19 @@ def _sort_along(order, ix_f, ring, k):
         order[r + 1] = v
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _walk_leg(acc, cur, ring, rx, ry, n, order, pos, k, ix_f, ix_i, xr, yr):
-    """One leg of a region ring: from crossing ``cur`` along ring ``ring`` (0: a, 1: b; its ``n``
-    vertices ``rx, ry``) to the next crossing in that ring's ``order``.  The leg's vertices go into
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _walk_leg(acc, cur, ring, rx, ry, r, order, pos, k, ix_f, ix_i, xr, yr):
+    """One leg of a region ring: from crossing ``cur`` along ring ``ring`` (0: a, 1: b; ``r`` its
+    :func:`ring` tuple, of ``rx, ry``) to the next crossing in that ring's ``order``.  The leg's vertices go into
     ``acc`` (relative to ``xr, yr``) as lying on that ring; returns the crossing reached."""
+    n = r[1]
     nxt = order[pos[cur] + 1 if pos[cur] + 1 < k else 0]
     e = ix_i[cur, ring]
     if not (ix_i[nxt, ring] == e and ix_f[nxt, ring] > ix_f[cur, ring]):
         while True:
             e = e + 1 if e + 1 < n else 0
-            _acc_point(acc, rx[e] - xr, ry[e] - yr, ring + 1)
+            vx, vy = _vertex(rx, ry, r, e)
+            _acc_point(acc, vx - xr, vy - yr, ring + 1)
             if e == ix_i[nxt, ring]:
                 break
     _acc_point(acc, ix_f[nxt, 2] - xr, ix_f[nxt, 3] - yr, ring + 1)
@@ -323,7 +468,7 @@ def trace_scratch(icap):
             np.empty(icap), np.empty(icap))
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def write_traced(rg, rc, cpx, cpy, nring, tol_in, min_area, p, ox, oy, outf, outi, out_n):
     """Rows of the traced regions that are neither slivers nor below ``min_area``, from row
     ``out_n`` on; returns how many, or -1 (nothing written) if they do not fit."""

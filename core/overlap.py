@@ -89,7 +89,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .boundary_trace import trace_regions, trace_scratch, write_traced
+from .boundary_trace import edge_scratch, polygon_chunk_boxes, ring, trace_regions, trace_scratch, write_traced
 from .convex_clip import TOL_ADJ, TOL_FLAG, TOL_IN, boxes_apart, clip, clipped_moments, edge_sums, walk_crossings
 from .convex_pieces import (Decomposition, decompose_kernel, decompose_polygons, empty_decomposition,
                             polygon_is_convex)
@@ -189,7 +189,7 @@ def _piece_bboxes(px, py, voff, vidx):
 @numba.njit(cache=True, error_model="numpy")
 def _overlap_kernel(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
-    dpoff, dvoff, dvidx, dvbnd, qbb, min_area, maxv, start, stop, outf, outi, out_n,
+    dpoff, dvoff, dvidx, dvbnd, qbb, coff, cbb, min_area, maxv, start, stop, outf, outi, out_n,
     use_trace, have_dec, pending,
 ):
     """Fill outf/outi from row out_n on, pairs start..stop-1; returns (next_pair, out_n).
@@ -211,13 +211,9 @@ def _overlap_kernel(
     qk = np.empty(maxv, dtype=np.int8)
     cpx = np.empty(wcap)
     cpy = np.empty(wcap)
-    gax = np.empty(maxv)  # boundary tracing: both rings relative to (ox, oy)
-    gay = np.empty(maxv)
-    gbx = np.empty(maxv)
-    gby = np.empty(maxv)
-    ebb = np.empty((maxv, 4))
-    near_b = np.empty(maxv, dtype=np.int64)
-    tscr = trace_scratch(64)
+    ebb, near_b, nbc, nbb, lst = edge_scratch(maxv)  # boundary tracing
+    # Unpacked once, not per pair: every unpacking of a tuple of arrays costs a reference count per array.
+    ix_f, ix_i, ord_a, ord_b, pos_a, pos_b, vis, rg, rc, gcx, gcy = trace_scratch(64)
     pscr = piece_scratch(256, 32)
 
     for p in range(start, stop):
@@ -271,20 +267,15 @@ def _overlap_kernel(
             continue
 
         if use_trace:
-            # ---------------- generic pair: trace the two boundaries directly
-            for t in range(ni):
-                gax[t] = px[si + t] - ox
-                gay[t] = py[si + t] - oy
-            for t in range(nj):
-                gbx[t] = px[sj + t] + sx - ox
-                gby[t] = py[sj + t] + sy - oy
+            # ---------------- generic pair: trace the two boundaries directly (relative to (ox, oy))
+            ra = ring(si, ni, coff[i], 0.0, 0.0, ox, oy)
+            rb = ring(sj, nj, coff[j], sx, sy, ox, oy)
             while True:
-                ix_f, ix_i, ord_a, ord_b, pos_a, pos_b, vis, rg, rc, gcx, gcy = tscr
-                nring = trace_regions(gax, gay, ni, gbx, gby, nj, tol_adj, ebb, near_b, ix_f, ix_i, ord_a, ord_b,
-                                      pos_a, pos_b, vis, rg, rc, gcx, gcy)
+                nring = trace_regions(px, py, cbb, ra, px, py, cbb, rb, tol_adj, ebb, near_b, nbc, nbb, lst, ix_f,
+                                      ix_i, ord_a, ord_b, pos_a, pos_b, vis, rg, rc, gcx, gcy)
                 if nring != -2:
                     break
-                tscr = trace_scratch(2 * ix_f.shape[0])
+                ix_f, ix_i, ord_a, ord_b, pos_a, pos_b, vis, rg, rc, gcx, gcy = trace_scratch(2 * ix_f.shape[0])
             if nring >= 0:
                 rows = write_traced(rg, rc, gcx, gcy, nring, tol_in, min_area, p, ox, oy, outf, outi, out_n)
                 if rows < 0:
@@ -386,7 +377,7 @@ def _gather_blocks(outf, outi, row0, rows):
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _overlap_chunks(
     px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
-    dpoff, dvoff, dvidx, dvbnd, qbb, min_area, maxv, row0, outf, outi, next_pair, rows,
+    dpoff, dvoff, dvidx, dvbnd, qbb, coff, cbb, min_area, maxv, row0, outf, outi, next_pair, rows,
     use_trace, have_dec, pending,
 ):
     """Chunk c (pairs ``c * _CHUNK ...``) fills rows ``row0[c]:row0[c + 1]``;
@@ -399,7 +390,7 @@ def _overlap_chunks(
         r1 = row0[c + 1]
         next_pair[c], rows[c] = _overlap_kernel(
             px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb,
-            dpoff, dvoff, dvidx, dvbnd, qbb, min_area, maxv, c * _CHUNK, stop, outf[r0:r1], outi[r0:r1], 0,
+            dpoff, dvoff, dvidx, dvbnd, qbb, coff, cbb, min_area, maxv, c * _CHUNK, stop, outf[r0:r1], outi[r0:r1], 0,
             use_trace, have_dec, pending,
         )
 
@@ -421,9 +412,11 @@ def _serial_rows(args, start, stop, cap, use_trace, have_dec, pending):
         outf, outi = of, oi
 
 
-def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, min_area, use_trace, have_dec):
+def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, runs, min_area, use_trace,
+                have_dec):
     """Parallel kernel launch over chunks of pairs; returns (outf, outi, n_rows, pending).
 
+    ``runs``: the polygons' edge-run boxes ``(coff, cbb)`` for the boundary tracer.
     Rows come out in pair order.  A chunk whose block of rows fills up (a pair
     with many regions) finishes serially with growing buffers.
     """
@@ -433,8 +426,8 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, de
     qbb = _piece_bboxes(px, py, dvoff, dvidx) if not conv.all() else np.empty((0, 4))
     pending = np.zeros(n_pairs, dtype=np.bool_)
     maxv = max(3, int(np.diff(offsets).max())) if offsets.shape[0] > 1 else 3
-    args = (px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, min_area,
-            maxv)
+    args = (px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, *runs,
+            min_area, maxv)
     n_chunks = parallel_chunks(n_pairs, _CHUNK)
     if n_chunks == 0:
         outf, outi, n = _serial_rows(args, 0, n_pairs, max(16, n_pairs + n_pairs // 8), use_trace, have_dec, pending)
@@ -535,9 +528,12 @@ def overlap_regions(
     if dec[0].shape[0] < npoly + 1:
         dec = _extend_decomposition(dec, px, py, offsets, conv)
     pbb = _poly_bboxes(px, py, offsets)
+    # Edge-run boxes are read only by the tracer, for pairs with a concave polygon.
+    runs = polygon_chunk_boxes(px, py, offsets) if use_trace and not conv.all() else \
+        (np.zeros(npoly + 1, dtype=np.int64), np.empty((0, 4)))
     min_area = float(min_area)
     outf, outi, n, pending = _run_kernel(
-        px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, min_area, use_trace, have_dec
+        px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, runs, min_area, use_trace, have_dec
     )
     if pending.any():
         # degenerate pairs: convex pieces of just the polygons involved
@@ -547,7 +543,7 @@ def overlap_regions(
         need[pair_j[idx]] = True
         dec2 = decompose_kernel(px, py, offsets, conv, need)
         of2, oi2, n2, _ = _run_kernel(
-            px, py, offsets, pair_i[idx], pair_j[idx], shift_x[idx], shift_y[idx], conv, pbb, dec2, min_area,
+            px, py, offsets, pair_i[idx], pair_j[idx], shift_x[idx], shift_y[idx], conv, pbb, dec2, runs, min_area,
             False, True,
         )
         oi2 = oi2[:n2].copy()

@@ -28,7 +28,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .boundary_trace import _point_in_ring, find_crossings, order_crossings, trace_scratch
+from .boundary_trace import (CHUNK_EDGES, _point_in_ring, edge_scratch, find_crossings, order_crossings, ring,
+                             ring_chunk_boxes, trace_scratch)
 from .convex_clip import TOL_ADJ
 
 
@@ -81,7 +82,7 @@ def _leg_backward(x, y, n, cur, prv, ix_f, ix_i, out_x, out_y, v):
 
 
 @numba.njit(cache=True)
-def _trace_one(ax, ay, ni, bx, by, nj, tol, ebb, near_b, scr, ox, oy, out_x, out_y, start, ring_off, n_rings,
+def _trace_one(ax, ay, ni, bx, by, nj, tol, cba, cbb, escr, scr, ox, oy, out_x, out_y, start, ring_off, n_rings,
                ring_event, event, union):
     """Rings of ``a − b`` (or ``a ∪ b`` if ``union``; a, b relative to ``(ox, oy)``) from vertex
     ``start`` and ring ``n_rings`` on.
@@ -89,13 +90,18 @@ def _trace_one(ax, ay, ni, bx, by, nj, tol, ebb, near_b, scr, ox, oy, out_x, out
     Returns ``(status, vertices used, rings written)``: status 1 traced, 0 left to the caller,
     -2 scratch too small."""
     ix_f, ix_i, ord_a, ord_b, pos_a, pos_b, vis, _rg, _rc, _cx, _cy = scr
-    k = find_crossings(ax, ay, ni, bx, by, nj, tol, ebb, near_b, ix_f, ix_i)
+    ring_chunk_boxes(ax, ay, 0, ni, cba, 0)
+    ring_chunk_boxes(bx, by, 0, nj, cbb, 0)
+    ra = ring(0, ni, 0, 0.0, 0.0, 0.0, 0.0)
+    rb = ring(0, nj, 0, 0.0, 0.0, 0.0, 0.0)
+    ebb, near_b, nbc, nbb, lst = escr
+    k = find_crossings(ax, ay, cba, ra, bx, by, cbb, rb, tol, ebb, near_b, nbc, nbb, lst, ix_f, ix_i)
     if k == -2:
         return -2, 0, 0
     if k < 0:
         return 0, 0, 0
     if k == 0:
-        if not union and _point_in_ring(ax[0], ay[0], bx, by, nj):
+        if not union and _point_in_ring(ax[0], ay[0], bx, by, cbb, rb, tol):
             return 1, 0, 0  # a inside b: no part left
         return 0, 0, 0  # b inside a (a hole), disjoint, or a union without crossings
     if not order_crossings(ix_f, ix_i, k, ord_a, ord_b, pos_a, pos_b, vis):
@@ -178,8 +184,9 @@ def overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event
     gay = np.empty(maxv)
     gbx = np.empty(maxv)
     gby = np.empty(maxv)
-    ebb = np.empty((maxv, 4))
-    near_b = np.empty(maxv, dtype=np.int64)
+    escr = edge_scratch(maxv)
+    cba = np.empty(((maxv + CHUNK_EDGES - 1) // CHUNK_EDGES, 4))
+    cbb = np.empty_like(cba)
     scr = trace_scratch(64)
     ring_off[0] = 0
     v = 0
@@ -217,8 +224,8 @@ def overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event
         # the overlap tracer's tolerance, relative to the pair's extent and position
         tol = TOL_ADJ * (max(x1 - x0, y1 - y0) + max(abs(ox), abs(oy)))
         while True:
-            status, used, rings = _trace_one(gax, gay, ni, gbx, gby, nj, tol, ebb, near_b, scr, ox, oy, out_x, out_y,
-                                             v, ring_off, r, ring_event, e, union)
+            status, used, rings = _trace_one(gax, gay, ni, gbx, gby, nj, tol, cba, cbb, escr, scr, ox, oy, out_x,
+                                             out_y, v, ring_off, r, ring_event, e, union)
             if status != -2:
                 break
             scr = trace_scratch(2 * scr[0].shape[0])

@@ -29,7 +29,7 @@ import numpy as np
 from .convex_clip import boxes_apart, clip, clipped_moments, edge_sums, walk_crossings
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def write_region(outf, outi, row, p, area, mx, my, ox, oy, cpx, cpy, ncp, enx, eny, ejx, ejy):
     """Row ``row``: pair, area, centroid (from moments ``mx, my`` about ``(ox, oy)``), the chord of the
     farthest-apart crossing points ``cpx, cpy[:ncp]`` (lexicographic order), edge-normal sums."""

@@ -310,6 +310,39 @@ def test_large_concave_floe_against_small_neighbours_vs_shapely(seed, scale, met
 
 
 @HYP
+@given(seed=seeds, scale=scales, far=st.booleans())
+def test_floes_inside_and_in_the_notches_of_a_large_floe_vs_shapely(seed, scale, far):
+    """Small floes (stars of up to 40 vertices) dropped anywhere in the bounding box of a 120-400
+    vertex star: inside it (no boundary crossing: the tracer's point-in-ring test, culled by runs of
+    edges), in a notch (boxes overlap, polygons do not) or across its boundary; the large floe as
+    ring a and as ring b, periodic shifts included."""
+    rng = np.random.default_rng(seed)
+    origin = rng.uniform(-10, 10, 2) * scale if far else np.zeros(2)
+    big = rigid(rng, random_star(rng, 120, 400, rmin=0.5), 10 * scale, origin)
+    polys = [big]
+    for _ in range(PAIRS_PER_EXAMPLE):
+        at = origin + rng.uniform(-9.0, 9.0, 2) * scale
+        maker = (random_star, random_convex)[rng.integers(2)]
+        P = random_star(rng, 9, 40) if maker is random_star else random_convex(rng)
+        polys.append(rigid(rng, P, 0.5 * scale, at))
+    px, py, off = pack(polys)
+    shift = rng.uniform(-30, 30, 2) * scale
+    # the small floes are stored shifted back by the periodic shift the pairs apply
+    px[off[1]:] -= shift[0]
+    py[off[1]:] -= shift[1]
+    pj = np.arange(1, PAIRS_PER_EXAMPLE + 1, dtype=np.int64)
+    pi = np.zeros_like(pj)
+    r, n_regions = compare_with_shapely(px, py, off, pi, pj, shift[0], shift[1], scale, 1e-10 * scale**2)
+    assert n_regions >= PAIRS_PER_EXAMPLE // 4  # inside or across: the checks are not vacuous
+    px2, py2 = px.copy(), py.copy()  # the large floe as ring b: shift it, not the small ones
+    px2[off[1]:] += shift[0]
+    py2[off[1]:] += shift[1]
+    px2[:off[1]] -= shift[0]
+    py2[:off[1]] -= shift[1]
+    compare_with_shapely(px2, py2, off, pj, pi, shift[0], shift[1], scale, 1e-10 * scale**2)
+
+
+@HYP
 @given(seed=seeds, scale=scales)
 def test_mixed_pairs_vs_shapely(seed, scale):
     rng = np.random.default_rng(seed)
