@@ -436,6 +436,19 @@ class FloeState:
             self.topology_version += 1
         return self.shape_key[rows].copy()
 
+    def set_thickness(self, h):
+        """Every floe's thickness to ``h`` (m, one value per floe), shapes, velocities and spins
+        kept: :meth:`reshape` of all rows with ``motion="hold"`` and no polygons (the same values),
+        without its row bookkeeping (thermodynamics every step).  Mass and inertia follow."""
+        h = np.asarray(h, dtype=np.float64)
+        if h.shape != (self.n,):
+            raise FloeError(f"set_thickness: expected {self.n} thicknesses, got shape {h.shape}")
+        _check_thickness(h, ids=self.id)
+        polar = self.inertia / (self.ice_density * self.h)
+        self.h[:] = h
+        np.multiply(self.ice_density * h, self.area, out=self.mass)
+        np.multiply(self.ice_density * h, polar, out=self.inertia)
+
     # ------------------------------------------------------ diagnostics
     def total_mass(self) -> float:
         return float(self.mass.sum())

@@ -113,8 +113,11 @@ class SemtnerThermodynamics(Plugin):
             flux = self.heat_flux.at(state.x[melting], state.y[melting], t_mid)
             h_new[melting] -= flux * dt / (state.ice_density * p.L)
         gone = h_new <= p.h_min
-        alive = np.flatnonzero(~gone)
-        state.reshape(alive, h=h_new[alive], motion="hold")
+        if gone.any():
+            alive = np.flatnonzero(~gone)
+            state.reshape(alive, h=h_new[alive], motion="hold")
+        else:  # (every floe stays: no row bookkeeping)
+            state.set_thickness(h_new)
         if self.lateral and melting.any():
             melted_away = self._lateral_melt(state, melting & ~gone, dt, t_mid, clock.time)
             # Parts of split floes were appended after the existing rows.

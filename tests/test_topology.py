@@ -1,5 +1,7 @@
 """State machinery for topology changes: field inheritance, in-place reshape, lineage, caches."""
 
+import copy
+
 import numpy as np
 import pytest
 import shapely
@@ -124,6 +126,25 @@ def test_reshape_thickness_only_hold():
     assert np.array_equal(s.u, u0) and np.array_equal(s.omega, w0) and np.array_equal(s.shape_key, keys0)
     with pytest.raises(FloeError, match="floe id 2: thickness"):
         s.reshape([2], h=[0.0])
+
+
+def test_set_thickness_is_reshape_of_every_floe_with_hold():
+    """The thermodynamics fast path gives reshape's very numbers (mass, inertia), keeps the motion
+    and the shape keys, and refuses a non-positive thickness naming the floe."""
+    s, _ = _random_state(5)
+    t = copy.deepcopy(s)
+    h = np.linspace(0.5, 2.5, s.n)
+    s.set_thickness(h)
+    t.reshape(np.arange(t.n), h=h, motion="hold")
+    for name in ("h", "mass", "inertia", "u", "v", "omega", "shape_key", "area", "x", "y"):
+        assert np.array_equal(getattr(s, name), getattr(t, name)), name
+    assert s.topology_version == t.topology_version
+    bad = h.copy()
+    bad[3] = -1.0
+    with pytest.raises(FloeError, match=f"floe id {int(s.id[3])}: thickness"):
+        s.set_thickness(bad)
+    with pytest.raises(FloeError, match=f"expected {s.n} thicknesses"):
+        s.set_thickness(h[:2])
 
 
 def test_lineage_output_and_ancestors(tmp_path):
