@@ -34,6 +34,11 @@ converged reference of the same case:
     calls, and the dt rows would measure a change of the fracture model
     rather than the integration error.
 
+(c) ``compression_intact`` — the same scene and metrics with ``fracture=none``:
+    the floe set is the same in every run, so the error of the integration
+    itself is measurable (with fracture, which floes break and how many
+    pieces survive changes with dt: (b)'s reference does not converge).
+
 A setting's **error** is the larger of its case's two relative errors; its
 **cost** is the process CPU time of the stepping loop per simulated hour on
 one thread (``NUMBA_NUM_THREADS=1``; time spent waiting for a core on a
@@ -72,7 +77,7 @@ for 1 h (``--hours 6`` runs the full horizon), and the whole script takes
 for 1 000 s; ~1 min of CPU).
 
     NUMBA_NUM_THREADS=1 python benchmarks/bench_pareto.py [--quick] [--floes 1000] [--hours 1]
-        [--seconds 10000] [--cases gyres compression] [--ref-dt 0.25] [--out FILE]
+        [--seconds 10000] [--cases gyres compression compression_intact] [--ref-dt 0.25] [--out FILE]
     python benchmarks/bench_pareto.py --combine a.json b.json   # merge per-case runs into --out
 
 Prints a markdown table per case and writes ``benchmarks/results/pareto.json``
@@ -192,6 +197,12 @@ COMPRESSION_SETTINGS = _settings([
      ["run.dt=10", "drag.points=20", "stress_history=none", "fracture.stress=instantaneous"]),
 ])
 
+# Case (c): the compression scene without fracture (and so without small-floe removal's effect): the same
+# floe set in every run, so the integration error is measurable (with fracture, which floes break changes
+# with dt and the reference does not converge: case (b)'s floor).
+INTACT_SETTINGS = [Setting(s.label.replace(" (fracture on instantaneous stress)", ""), s.knob,
+                           tuple(o for o in s.overrides if not o.startswith("fracture."))) for s in COMPRESSION_SETTINGS]
+
 QUICK_KNOBS = ("baseline", "dt", "integrator", "combined")
 
 
@@ -282,6 +293,8 @@ def make_cases(floes=1000, hours=1.0, seconds=10000.0, ref_dt=0.25, quick=False)
         Case("gyres", hours * 3600.0, gyres_ref, GYRES_SETTINGS, floes=floes, metric_names=("position", "stress")),
         Case("compression", seconds, compression_ref, COMPRESSION_SETTINGS, metric_names=("sigma_yy", "kinetic_energy"),
              extra=("fracture.every=250s",)),
+        Case("compression_intact", seconds, compression_ref, INTACT_SETTINGS,
+             metric_names=("sigma_yy", "kinetic_energy"), extra=("fracture=none",)),
     ]
     if quick:
         for case in cases:
@@ -510,7 +523,8 @@ def main(argv=None) -> None:
     ap.add_argument("--hours", type=float, default=None, help="gyre scene horizon (default 1; quick 0.25)")
     ap.add_argument("--seconds", type=float, default=None, help="compression horizon (default 10000; quick 1000)")
     ap.add_argument("--ref-dt", type=float, default=0.25, help="reference time step, s")
-    ap.add_argument("--cases", nargs="+", default=["gyres", "compression"], choices=["gyres", "compression"])
+    ap.add_argument("--cases", nargs="+", default=["gyres", "compression", "compression_intact"],
+                    choices=["gyres", "compression", "compression_intact"])
     ap.add_argument("--out", default=None, help="results file (default results/pareto.json; quick: pareto_quick.json)")
     ap.add_argument("--combine", nargs="+", metavar="JSON",
                     help="run nothing: merge the cases of these results files into --out (tables and plot)")
