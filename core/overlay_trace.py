@@ -14,12 +14,14 @@ Union: from an entry of a into b, follow b forward (outside a) to the next
 crossing, an exit, then a forward (outside b) to the next entry, ...; one
 ring that visits every crossing is the union, any further ring a hole.
 
-Anything else is left to the caller (``ok[e]`` False; it then uses GEOS): a
-degenerate pair (as for the overlap tracer: a crossing within 1e-9 of an
-edge end, nearly parallel touching edges, an odd count or a broken in/out
-alternation), for a difference b inside a (a hole) or disjoint rings
-(nothing removed), for a union no crossing or a hole, a ring of
-non-positive area, or output that does not fit.  About 1 µs per pair of
+A result with a hole — a difference with b inside a, a union of several
+rings — is flagged (``holed[e]``) and not written: floes carry no holes, so
+welding and ridging refuse such events without asking GEOS for the holed
+polygon.  Anything else is left to the caller (``ok[e]`` False; it then uses
+GEOS): a degenerate pair (as for the overlap tracer: a crossing within 1e-9
+of an edge end, nearly parallel touching edges, an odd count or a broken
+in/out alternation), disjoint rings (nothing removed), a union without
+crossings, a ring of non-positive area, or output that does not fit.  About 1 µs per pair of
 6-10-vertex polygons against ~16 µs for GEOS's ``difference``/``union``.
 """
 
@@ -87,8 +89,9 @@ def _trace_one(ax, ay, ni, bx, by, nj, tol, cba, cbb, escr, scr, ox, oy, out_x, 
     """Rings of ``a − b`` (or ``a ∪ b`` if ``union``; a, b relative to ``(ox, oy)``) from vertex
     ``start`` and ring ``n_rings`` on.
 
-    Returns ``(status, vertices used, rings written)``: status 1 traced, 0 left to the caller,
-    -2 scratch too small."""
+    Returns ``(status, vertices used, rings written)``: status 1 traced, 2 the result has a hole
+    (a union of several rings; a difference with b inside a: nothing written), 0 left to the
+    caller, -2 scratch too small."""
     ix_f, ix_i, ord_a, ord_b, pos_a, pos_b, vis, _rg, _rc, _cx, _cy = scr
     ring_chunk_boxes(ax, ay, 0, ni, cba, 0)
     ring_chunk_boxes(bx, by, 0, nj, cbb, 0)
@@ -101,9 +104,12 @@ def _trace_one(ax, ay, ni, bx, by, nj, tol, cba, cbb, escr, scr, ox, oy, out_x, 
     if k < 0:
         return 0, 0, 0
     if k == 0:
-        if not union and _point_in_ring(ax[0], ay[0], bx, by, cbb, rb, tol):
-            return 1, 0, 0  # a inside b: no part left
-        return 0, 0, 0  # b inside a (a hole), disjoint, or a union without crossings
+        if not union:
+            if _point_in_ring(ax[0], ay[0], bx, by, cbb, rb, tol):
+                return 1, 0, 0  # a inside b: no part left
+            if _point_in_ring(bx[0], by[0], ax, ay, cba, ra, tol):
+                return 2, 0, 0  # b inside a: a hole
+        return 0, 0, 0  # disjoint, or a union without crossings
     if not order_crossings(ix_f, ix_i, k, ord_a, ord_b, pos_a, pos_b, vis):
         return 0, 0, 0
     cap_v = out_x.shape[0]
@@ -116,8 +122,10 @@ def _trace_one(ax, ay, ni, bx, by, nj, tol, cba, cbb, escr, scr, ox, oy, out_x, 
         s0 = ord_a[q0]
         if ix_i[s0, 2] != first or vis[s0]:
             continue
-        if r >= cap_r or (union and r > n_rings):
-            return 0, 0, 0  # a union of several rings has a hole: left to the caller
+        if union and r > n_rings:
+            return 2, 0, 0  # a union of several rings has a hole
+        if r >= cap_r:
+            return 0, 0, 0
         ring_start = v
         cur = s0
         steps = 0
@@ -159,7 +167,7 @@ def _trace_one(ax, ay, ni, bx, by, nj, tol, cba, cbb, escr, scr, ox, oy, out_x, 
     if union:
         for q in range(k):
             if not vis[q]:
-                return 0, 0, 0  # crossings left over: more rings (holes)
+                return 2, 0, 0  # crossings left over: more rings (holes)
     for t in range(start, v):
         out_x[t] += ox
         out_y[t] += oy
@@ -167,14 +175,16 @@ def _trace_one(ax, ay, ni, bx, by, nj, tol, cba, cbb, escr, scr, ox, oy, out_x, 
 
 
 @numba.njit(cache=True)
-def overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, union):
+def overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, holed, union):
     """Parts of ``a_e − b_e`` (``union``: the single ring of ``a_e ∪ b_e``) for every pair ``e``
     (world-frame rings ``a_e``, ``b_e``: CCW, not closed, flat with offsets ``aoff``, ``boff``).
 
     Writes the parts' rings into ``out_x, out_y`` (ring ``r`` is
-    ``ring_off[r]:ring_off[r + 1]``, of pair ``ring_event[r]``) and ``ok[e]``
-    (False: left to the caller, see the module docstring).  Returns the
-    number of rings.
+    ``ring_off[r]:ring_off[r + 1]``, of pair ``ring_event[r]``), ``ok[e]``
+    (False: left to the caller, see the module docstring) and ``holed[e]``
+    (the result is known to have a hole: a union of several rings, or a
+    difference with b inside a; ``ok[e]`` is False, no ring written).  Returns
+    the number of rings.
     """
     m = aoff.shape[0] - 1
     maxv = 3
@@ -197,6 +207,7 @@ def overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event
         sb = boff[e]
         nj = boff[e + 1] - sb
         ok[e] = False
+        holed[e] = False
         if ni < 3 or nj < 3:
             continue
         ox = ax[sa]
@@ -233,4 +244,5 @@ def overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event
             ok[e] = True
             v += used
             r += rings
+        holed[e] = status == 2
     return r

@@ -225,7 +225,8 @@ def _trace_cuts(ev, m, x, y, off):
         out_x, out_y = np.empty(cap), np.empty(cap)
         ring_off, ring_event = np.zeros(cap + 1, dtype=np.int64), np.empty(cap, dtype=np.int64)
         ok = np.zeros(events.size, dtype=np.bool_)
-        n_rings = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, False)
+        holed = np.zeros(events.size, dtype=np.bool_)  # (a neighbour inside the floe: left to GEOS below)
+        n_rings = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, holed, False)
         ring_off, ring_event = ring_off[:n_rings + 1], ring_event[:n_rings]
         ring_area = polygon_properties(out_x, out_y, ring_off)[0] if n_rings else np.zeros(0)
         parts = np.bincount(ring_event, minlength=events.size)

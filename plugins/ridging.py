@@ -116,12 +116,10 @@ class RidgingRafting(PairProcess):
         """Move the overlap of each ``loser`` with ``winner`` (translated by ``dx, dy``; ``overlap``
         the overlap areas, m²) onto the winner."""
         rho = state.ice_density
-        parts, event = traced_overlay(state, loser, winner, dx, dy, state.area[loser] - overlap)
+        parts, event, holed = traced_overlay(state, loser, winner, dx, dy, state.area[loser] - overlap)
         # Events whose difference has a hole (a winner lying inside the loser) are skipped whole:
         # floes carry no holes, and the loser keeps its ice (counted in /summary/ridging_refused_holes).
-        holed = np.bincount(event, weights=shapely.get_num_interior_rings(parts) > 0, minlength=loser.size) > 0
-        holed_removed = state.area[loser] - np.bincount(event, weights=shapely.area(parts), minlength=loser.size)
-        self.refused_holes += int((holed & (holed_removed > 0)).sum())
+        self.refused_holes += int((holed & (overlap > 0)).sum())
         # So are those whose difference removed nothing (round-off contacts), measured with the
         # moments kernel that the bookkeeping below (and the state) uses.
         p_area, p_cx, p_cy, p_polar = polygon_moments(parts) if parts.size else (np.zeros(0),) * 4

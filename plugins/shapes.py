@@ -96,12 +96,14 @@ def checked_overlay(operation, a, b, expected_area, rel_tol=1e-6):
 
 def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, rel_tol=1e-6):
     """Polygon parts of ``a − b`` (``union``: ``a ∪ b``) for floes ``a = rows_a[e]`` and
-    ``b = rows_b[e]`` translated by ``dx[e], dy[e]`` (m), as ``(parts, event)`` sorted by event.
+    ``b = rows_b[e]`` translated by ``dx[e], dy[e]`` (m), as ``(parts, event, holed)``: parts
+    sorted by event, and per event whether the result has a hole (then it has no parts here
+    when the tracer found the hole; GEOS's holed polygon when GEOS did).
 
     The boundary tracer (:func:`floesim.overlay_trace.overlay_rings`) where it applies and its
     parts' area matches ``expected_area`` (m², known independently: the overlap kernel's) to
     ``rel_tol`` of the two floes' areas; GEOS (:func:`checked_overlay`) for the rest (degenerate
-    contacts; a hole; no contact), its polygon parts of positive area.
+    contacts; no contact), its polygon parts of positive area.
     """
     m = len(rows_a)
     ax, ay, aoff = world_rings(state, rows_a)
@@ -112,7 +114,8 @@ def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, re
     out_x, out_y = np.empty(cap), np.empty(cap)
     ring_off, ring_event = np.zeros(cap + 1, dtype=np.int64), np.empty(cap, dtype=np.int64)
     ok = np.zeros(m, dtype=np.bool_)
-    n_rings = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, union)
+    holed = np.zeros(m, dtype=np.bool_)
+    n_rings = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, holed, union)
     ring_off, ring_event = ring_off[:n_rings + 1], ring_event[:n_rings]
     ring_area = polygon_properties(out_x, out_y, ring_off)[0] if n_rings else np.zeros(0)
     traced_area = np.bincount(ring_event, weights=ring_area, minlength=m)
@@ -123,7 +126,7 @@ def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, re
         vertex = np.repeat(keep, np.diff(ring_off))
         kept_off = np.concatenate(([0], np.cumsum(np.diff(ring_off)[keep]))).astype(np.int64)
         parts.append(_shapely_polygons(out_x[:ring_off[-1]][vertex], out_y[:ring_off[-1]][vertex], kept_off))
-    rest = np.flatnonzero(~ok)
+    rest = np.flatnonzero(~ok & ~holed)
     if rest.size:
         a = floe_polygons(state, rows_a[rest])
         b = translated(floe_polygons(state, rows_b[rest]), dx[rest], dy[rest])
@@ -132,6 +135,7 @@ def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, re
         polygon = (shapely.get_type_id(g_parts) == 3) & (shapely.area(g_parts) > 0)
         parts.append(g_parts[polygon])
         events.append(rest[g_event[polygon]])
+        holed[rest[g_event[polygon][shapely.get_num_interior_rings(g_parts[polygon]) > 0]]] = True
     parts, event = np.concatenate(parts), np.concatenate(events)
     order = np.argsort(event, kind="stable")
-    return parts[order], event[order]
+    return parts[order], event[order], holed

@@ -39,7 +39,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
 
 import floesim
 from floesim.errors import ConfigError
@@ -116,13 +115,11 @@ class Welding(PairProcess):
     def weld(self, state, i, j, shift_x, shift_y, overlap, time):
         """Weld floe rows ``i`` with rows ``j`` (translated by the shifts; ``overlap`` their
         overlap areas, m²); each row at most once."""
-        parts, pair = traced_overlay(state, i, j, shift_x, shift_y, state.area[i] + state.area[j] - overlap,
-                                     union=True)
+        parts, pair, holed = traced_overlay(state, i, j, shift_x, shift_y, state.area[i] + state.area[j] - overlap,
+                                            union=True)
         # A union of overlapping floes is one polygon; with a hole it is refused.
-        holed = shapely.get_num_interior_rings(parts) > 0
-        self.refused_holes += int(np.unique(pair[holed]).size)
-        one_part = np.bincount(pair, minlength=i.size) == 1
-        single = one_part & ~(np.bincount(pair, weights=holed, minlength=i.size) > 0)
+        self.refused_holes += int(holed.sum())
+        single = (np.bincount(pair, minlength=i.size) == 1) & ~holed
         union = np.empty(i.size, dtype=object)
         first = np.r_[True, pair[1:] != pair[:-1]] if pair.size else np.zeros(0, dtype=bool)
         union[pair[first]] = parts[first]

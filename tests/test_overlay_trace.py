@@ -27,10 +27,11 @@ def traced(a_polys, b_polys, union=False):
     out_x, out_y = np.empty(cap), np.empty(cap)
     ring_off, ring_event = np.zeros(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
     ok = np.zeros(len(a_polys), dtype=np.bool_)
-    n = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, union)
+    holed = np.zeros(len(a_polys), dtype=np.bool_)
+    n = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, holed, union)
     end = ring_off[n]
     parts = _shapely_polygons(out_x[:end], out_y[:end], ring_off[:n + 1]) if n else np.zeros(0, dtype=object)
-    return parts, ring_event[:n], ok
+    return parts, ring_event[:n], ok, holed
 
 
 @pytest.mark.parametrize("seed, scale, origin", [(0, 1.0, 0.0), (1, 1e3, 0.0), (2, 1e4, 3e5), (3, 2e3, -1e6)])
@@ -42,7 +43,7 @@ def test_difference_of_star_pairs_equals_geos(seed, scale, origin):
         a.append(star(rng, int(rng.integers(3, 40)), scale, centre))
         b.append(star(rng, int(rng.integers(3, 40)), scale * rng.uniform(0.3, 1.5),
                       centre + rng.uniform(-1.5, 1.5, 2) * scale))
-    parts, event, ok = traced(a, b)
+    parts, event, ok, holed = traced(a, b)
     geos = shapely.difference(_shapely_polygons(*flat(a)), _shapely_polygons(*flat(b)))
     assert ok.sum() >= 150  # the others are disjoint or holed: the comparison is not vacuous
     assert shapely.is_valid(parts).all() and (shapely.get_num_interior_rings(parts) == 0).all()
@@ -56,8 +57,12 @@ def test_difference_of_star_pairs_equals_geos(seed, scale, origin):
         if mine.size:
             union = shapely.union_all(mine)
             assert shapely.symmetric_difference(union, geos[e]).area <= 1e-9 * a_area[e], e
-    # Pairs left to GEOS are the holed and disjoint ones, and degenerate ones (none here).
-    left = ~ok
+    # Flagged holed: GEOS's difference has a hole there (b inside a; none may occur in this draw, see
+    # test_inside_outside_and_degenerate_pairs), and nothing was written.
+    assert not (holed & ok).any() and not np.isin(np.flatnonzero(holed), event).any()
+    assert (shapely.get_num_interior_rings(geos[holed]) > 0).all()
+    # Pairs left to GEOS are the disjoint ones, and degenerate ones (none here).
+    left = ~ok & ~holed
     holed_or_same = shapely.get_num_interior_rings(geos[left]) + np.isclose(shapely.area(geos[left]), a_area[left],
                                                                             rtol=1e-12)
     assert np.all(holed_or_same > 0)
@@ -69,9 +74,10 @@ def test_inside_outside_and_degenerate_pairs():
     far = small + 100.0
     bite = np.array([[8, 4], [12, 4], [12, 6], [8, 6]], dtype=float)
     shared_edge = np.array([[10, 0], [20, 0], [20, 10], [10, 10]], dtype=float)
-    parts, event, ok = traced([small, big, big, big, big], [big, small, far, bite, shared_edge])
-    # a inside b: nothing left, traced; b inside a (a hole) and disjoint: left to the caller
+    parts, event, ok, holed = traced([small, big, big, big, big], [big, small, far, bite, shared_edge])
+    # a inside b: nothing left, traced; b inside a: a hole, flagged; disjoint: left to the caller
     assert ok.tolist() == [True, False, False, True, False]
+    assert holed.tolist() == [False, True, False, False, False]
     assert event.tolist() == [3]
     assert np.isclose(parts[0].area, 100 - 4, rtol=1e-14)
     assert shapely.equals(parts[0], shapely.difference(shapely.Polygon(big), shapely.Polygon(bite)))
@@ -80,7 +86,7 @@ def test_inside_outside_and_degenerate_pairs():
 def test_difference_that_splits_the_loser_gives_its_parts_counter_clockwise():
     loser = np.array([[0, 0], [10, 0], [10, 2], [0, 2]], dtype=float)
     bar = np.array([[4, -1], [6, -1], [6, 3], [4, 3]], dtype=float) + [0.1, 0.05]
-    parts, event, ok = traced([loser], [bar])
+    parts, event, ok, holed = traced([loser], [bar])
     assert ok[0] and event.tolist() == [0, 0]
     assert np.allclose(np.sort(shapely.area(parts)), [7.8, 8.2], rtol=1e-13)
     assert all(shapely.Polygon(p.exterior).exterior.is_ccw for p in parts)
@@ -100,7 +106,7 @@ def star_pairs(seed, scale, origin, n=300):
 @pytest.mark.parametrize("seed, scale, origin", [(4, 1.0, 0.0), (5, 1e3, 0.0), (6, 1e4, 3e5)])
 def test_union_of_star_pairs_equals_geos(seed, scale, origin):
     a, b = star_pairs(seed, scale, origin)
-    parts, event, ok = traced(a, b, union=True)
+    parts, event, ok, holed = traced(a, b, union=True)
     geos = shapely.union(_shapely_polygons(*flat(a)), _shapely_polygons(*flat(b)))
     assert ok.sum() >= 100  # the comparison is not vacuous
     assert np.array_equal(event, np.flatnonzero(ok))  # one ring per traced union
@@ -109,9 +115,13 @@ def test_union_of_star_pairs_equals_geos(seed, scale, origin):
         assert geos[e].geom_type == "Polygon" and len(geos[e].interiors) == 0, e
         assert abs(part.area - geos[e].area) <= 1e-12 * geos[e].area, e
         assert shapely.symmetric_difference(part, geos[e]).area <= 1e-9 * geos[e].area, e
-    # Left to GEOS: unions with holes, disjoint pairs (two polygons) and one polygon inside the other.
+    # Flagged holed (several boundary rings): GEOS's union has a hole, and nothing was written.
+    assert holed.any() and not (holed & ok).any()
+    assert (shapely.get_num_interior_rings(geos[holed]) > 0).all()
+    # Left to GEOS: disjoint pairs (two polygons) and one polygon inside the other (and holes the
+    # tracer declined for another reason).
     a_area, b_area = shapely.area(_shapely_polygons(*flat(a))), shapely.area(_shapely_polygons(*flat(b)))
-    left = np.flatnonzero(~ok)
+    left = np.flatnonzero(~ok & ~holed)
     reason = ((shapely.get_type_id(geos[left]) != 3) | (shapely.get_num_interior_rings(geos[left]) > 0)
               | np.isclose(shapely.area(geos[left]), np.maximum(a_area[left], b_area[left]), rtol=1e-12))
     assert reason.all()
