@@ -20,7 +20,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .geometry import ring_moments
 
 # Relative tolerances (multiplied by the pair scale S).
 TOL_IN = 4e-15  # closed half-plane test slack; sliver (mean width) threshold
@@ -241,14 +240,40 @@ def clip(W, K, n, cx, cy, ck, m, dbuf, tol_in, tol_flag):
 def clipped_moments(x, y, n):
     """(area, area * cx, area * cy, L1 perimeter) of ring ``(x, y)[:n]``, in the frame of ``x, y``.
 
-    The L1 perimeter feeds the sliver test (mean width 2 area / perimeter)."""
-    area, sx, sy, _, _, ox, oy = ring_moments(x, y, 0, n)
+    The L1 perimeter feeds the sliver test (mean width 2 area / perimeter).
+    The moments are :func:`floesim.geometry.ring_moments`' (the same operations in
+    the same order, so the same numbers) in one pass with the perimeter and
+    without its per-vertex modulo (the clipping's hot path)."""
+    ox = x[0]
+    oy = y[0]
+    area = 0.0
+    sx = 0.0
+    sy = 0.0
     per = 0.0
+    xa = x[0]
+    ya = y[0]
+    x0 = xa - ox
+    y0 = ya - oy
     for k in range(n):
         k1 = k + 1
         if k1 == n:
             k1 = 0
-        per += abs(x[k1] - x[k]) + abs(y[k1] - y[k])
+        xb = x[k1]
+        yb = y[k1]
+        x1 = xb - ox
+        y1 = yb - oy
+        cross = x0 * y1 - x1 * y0
+        area += cross
+        sx += (x0 + x1) * cross
+        sy += (y0 + y1) * cross
+        per += abs(xb - xa) + abs(yb - ya)
+        xa = xb
+        ya = yb
+        x0 = x1
+        y0 = y1
+    area *= 0.5
+    sx /= 6.0
+    sy /= 6.0
     if area != 0.0:
         return area, area * ox + sx, area * oy + sy, per
     return area, 0.0, 0.0, per
