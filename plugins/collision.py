@@ -157,10 +157,14 @@ def _launch_pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_
 @numba.njit(cache=True, error_model="numpy")
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
-                   x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
+                   x, y, u, v, omega, h, root_area, inv_mass, inertia, obstacle_u, obstacle_v,
                    E, G, mu, dt, friction, tangential, safety, damping, bound_only,
                    region_f, region_n, region_dt, region_torque):
     """Contact force of every overlap region; writes only per-region arrays.
+
+    Per floe: ``root_area`` is ``sqrt(area)`` (the plate's ``r``) and ``inv_mass``
+    ``1 / mass``, computed once per call rather than per region (the same
+    correctly rounded numbers: the kernel is bound by its divisions and roots).
 
     ``damping``: the normal dashpot's fraction ζ of critical damping (0: elastic).
 
@@ -176,6 +180,7 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
     floes happen in :func:`_accumulate_forces`).
     """
     g_over_e = G / E
+    damp_dt = math.sqrt(1.0 + damping * damping) - damping
     for r in range(lo, hi):
         p = pair[r]
         i = pair_i[p]
@@ -197,7 +202,7 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                 nx, ny, norm = 1.0, 0.0, 1.0
         nx /= norm
         ny /= norm
-        ri = math.sqrt(floe_area[i])
+        ri = root_area[i]
         # Rigid-body velocities at the contact point R (region centroid).
         rix = cx[r] - x[i]
         riy = cy[r] - y[i]
@@ -208,10 +213,10 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
         # Inverse effective masses of the contact along n and along t, rotation included.
         arm_n = rix * ny - riy * nx
         arm_t = rix * ty - riy * tx
-        inv_mass = 1.0 / mass[i] + arm_n * arm_n / inertia[i]
-        inv_mass_t = 1.0 / mass[i] + arm_t * arm_t / inertia[i]
+        inv_m = inv_mass[i] + arm_n * arm_n / inertia[i]
+        inv_m_t = inv_mass[i] + arm_t * arm_t / inertia[i]
         if floe_j:
-            rj = math.sqrt(floe_area[j])
+            rj = root_area[j]
             K = E * h[i] * h[j] / (h[i] * rj + h[j] * ri)
             rjx = cx[r] - (x[j] + shift_x[p])
             rjy = cy[r] - (y[j] + shift_y[p])
@@ -219,8 +224,8 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
             vjy = v[j] + omega[j] * rjx
             arm_n = rjx * ny - rjy * nx
             arm_t = rjx * ty - rjy * tx
-            inv_mass += 1.0 / mass[j] + arm_n * arm_n / inertia[j]
-            inv_mass_t += 1.0 / mass[j] + arm_t * arm_t / inertia[j]
+            inv_m += inv_mass[j] + arm_n * arm_n / inertia[j]
+            inv_m_t += inv_mass[j] + arm_t * arm_t / inertia[j]
         else:
             K = E * h[i] / ri
             rjx = 0.0
@@ -230,18 +235,18 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
         fn = K * area[r]
         c = chord[r] if chord[r] > 0.0 else math.sqrt(area[r])
         kt = K * g_over_e * c
-        stiff = K * c * inv_mass
-        if friction == 1 and kt * inv_mass_t > stiff:
-            stiff = kt * inv_mass_t
+        stiff = K * c * inv_m
+        if friction == 1 and kt * inv_m_t > stiff:
+            stiff = kt * inv_m_t
         # A dashpot of damping ratio ζ shrinks the explicit stable ω dt by sqrt(1 + ζ²) - ζ.
-        region_dt[r] = safety * (math.sqrt(1.0 + damping * damping) - damping) / math.sqrt(stiff)
+        region_dt[r] = safety * damp_dt / math.sqrt(stiff)
         if bound_only:
             continue
         if damping > 0.0:
             # Closing speed at R times 2 ζ sqrt(k m_eff), k = K c the contact's stiffness; the
             # contact pushes, never pulls (floes separate when the total normal force reaches 0).
             closing = (vjx - vix) * nx + (vjy - viy) * ny
-            fn += 2.0 * damping * math.sqrt(K * c / inv_mass) * closing
+            fn += 2.0 * damping * math.sqrt(K * c / inv_m) * closing
             if fn < 0.0:
                 fn = 0.0
         vt = (vjx - vix) * tx + (vjy - viy) * ty
@@ -251,7 +256,7 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
             eta = c * G * dt * fn
             if friction == 3:
                 # Capped at the explicitly stable viscous coefficient C m_t / Δt.
-                cap = safety / (inv_mass_t * dt) if dt > 0.0 else 0.0
+                cap = safety / (inv_m_t * dt) if dt > 0.0 else 0.0
                 if eta > cap:
                     eta = cap
             ft = eta * abs(vt)
@@ -284,13 +289,13 @@ _REGION_PARALLEL_MIN = 1024  # regions below which they run serially
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                           pair_i, pair_j, shift_x, shift_y, n_floes,
-                          x, y, u, v, omega, h, floe_area, mass, inertia, obstacle_u, obstacle_v,
+                          x, y, u, v, omega, h, root_area, inv_mass, inertia, obstacle_u, obstacle_v,
                           E, G, mu, dt, friction, tangential, safety, damping, bound_only,
                           region_f, region_n, region_dt, region_torque):
     n = pair.shape[0]
     for c in numba.prange(n_chunks):
         _region_forces(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, n), pair, area, cx, cy, chord, pair_gx,
-                       pair_gy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, u, v, omega, h, floe_area, mass,
+                       pair_gy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, u, v, omega, h, root_area, inv_mass,
                        inertia, obstacle_u, obstacle_v, E, G, mu, dt, friction, tangential, safety, damping, bound_only,
                        region_f, region_n, region_dt, region_torque)
 
@@ -790,7 +795,7 @@ class Collision(Plugin):
         _launch_pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx,
                              regions.edge_jy, regions.area, pair_gx, pair_gy, pair_area)
         args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
-                state.x, state.y, state.u, state.v, state.omega, state.h, state.area, state.mass,
+                state.x, state.y, state.u, state.v, state.omega, state.h, np.sqrt(state.area), 1.0 / state.mass,
                 state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
                 self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
                 tangential, self.params.stable_dt_safety, self.params.damping, bound_only,
