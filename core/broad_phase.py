@@ -52,7 +52,6 @@ import math
 import numba
 import numpy as np
 
-from .geometry import wrap_index
 from .parallel import parallel_chunks
 
 __all__ = [
@@ -66,6 +65,17 @@ __all__ = [
 # canonical order follows, so results do not depend on it as long as it
 # exceeds the rounding error)
 _PRE = 1.0 + 1e-6
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _wrap(a, n):
+    """``(a mod n, floor(a / n))`` for ``n > 0``: a periodic cell index in ``[0, n)`` and its wrap count
+    (:func:`floesim.geometry.wrap_index` and the count from one floor division; none when ``0 <= a < n``,
+    the usual box inside the domain).  Integer division is the slowest step of the grid build."""
+    if a >= 0 and a < n:
+        return a, 0
+    w = a // n
+    return a - w * n, w
 
 
 # ---------------------------------------------------------------------------
@@ -112,9 +122,10 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     nb = 4 * ncx * ncy
     start = np.zeros(nb + 1, np.int64)
     for i in range(n):
-        cy = wrap_index(loy[i], ncy)
+        cy = _wrap(loy[i], ncy)[0]
+        cx0 = _wrap(lox[i], ncx)[0]
         for uy in range(loy[i], hiy[i] + 1):
-            cx = wrap_index(lox[i], ncx)
+            cx = cx0
             fy = 2 if uy == loy[i] else 0
             for ux in range(lox[i], hix[i] + 1):
                 f = fy + (1 if ux == lox[i] else 0)
@@ -136,14 +147,14 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     ewy = np.empty(total, np.int32)
     fill = start[:nb].copy()
     for i in range(n):
-        cy = wrap_index(loy[i], ncy)
-        wy = (loy[i] - cy) // ncy
+        cy, wy = _wrap(loy[i], ncy)
+        cx0, wx0 = _wrap(lox[i], ncx)
         xi = x[i]
         yi = y[i]
         ri = r[i]
         for uy in range(loy[i], hiy[i] + 1):
-            cx = wrap_index(lox[i], ncx)
-            wx = (lox[i] - cx) // ncx
+            cx = cx0
+            wx = wx0
             fy = 2 if uy == loy[i] else 0
             for ux in range(lox[i], hix[i] + 1):
                 f = fy + (1 if ux == lox[i] else 0)
@@ -186,9 +197,10 @@ def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     counts = np.zeros((n_chunks, nb), np.int64)
     for c in numba.prange(n_chunks):
         for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
-            cy = wrap_index(loy[i], ncy)
+            cy = _wrap(loy[i], ncy)[0]
+            cx0 = _wrap(lox[i], ncx)[0]
             for uy in range(loy[i], hiy[i] + 1):
-                cx = wrap_index(lox[i], ncx)
+                cx = cx0
                 fy = 2 if uy == loy[i] else 0
                 for ux in range(lox[i], hix[i] + 1):
                     f = fy + (1 if ux == lox[i] else 0)
@@ -216,14 +228,14 @@ def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     ewy = np.empty(k, np.int32)
     for c in numba.prange(n_chunks):
         for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
-            cy = wrap_index(loy[i], ncy)
-            wy = (loy[i] - cy) // ncy
+            cy, wy = _wrap(loy[i], ncy)
+            cx0, wx0 = _wrap(lox[i], ncx)
             xi = x[i]
             yi = y[i]
             ri = r[i]
             for uy in range(loy[i], hiy[i] + 1):
-                cx = wrap_index(lox[i], ncx)
-                wx = (lox[i] - cx) // ncx
+                cx = cx0
+                wx = wx0
                 fy = 2 if uy == loy[i] else 0
                 for ux in range(lox[i], hix[i] + 1):
                     f = fy + (1 if ux == lox[i] else 0)
@@ -345,12 +357,12 @@ def _cross_pairs(x, y, r, lox, hix, loy, hiy, ox, oy, start, ent, ex, ey, er,
     sy = np.empty(cap, np.float64)
     m = 0
     for i in range(n):
-        cy = wrap_index(loy[i], ncy)
-        wy = (loy[i] - cy) // ncy
+        cy, wy = _wrap(loy[i], ncy)
+        cx0, wx0 = _wrap(lox[i], ncx)
         for uy in range(loy[i], hiy[i] + 1):
             fy = 2 if uy == loy[i] else 0
-            cx = wrap_index(lox[i], ncx)
-            wx = (lox[i] - cx) // ncx
+            cx = cx0
+            wx = wx0
             for ux in range(lox[i], hix[i] + 1):
                 f = fy | (1 if ux == lox[i] else 0)
                 c = cy * ncx + cx

@@ -252,3 +252,14 @@ def test_kernels_are_cached():
     assert len(kernels) >= 4
     for k in kernels:
         assert k._cache.__class__.__name__ == "FunctionCache", k
+
+
+def test_wrap_is_wrap_index_and_floor_division():
+    """The grid build's one-division wrap gives the cell index and wrap count it replaced."""
+    from floesim.broad_phase import _wrap
+    from floesim.geometry import wrap_index
+
+    for n in (1, 2, 3, 7, 17, 1000):
+        for a in range(-3 * n - 2, 3 * n + 3):
+            c, w = _wrap(a, n)
+            assert (c, w) == (wrap_index(a, n), (a - wrap_index(a, n)) // n) == (a % n, a // n)
