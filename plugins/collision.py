@@ -408,9 +408,11 @@ def _contact_keys_kernel(lo, hi, pair, pair_i, pair_j, shift_x, shift_y, n_floes
         image_y = 0
         if j < n_floes:
             id_j = ids[j]
-            if periodic_x:
+            # No shift and centres within a quarter period: both quotients round to 0, exactly
+            # (the usual interior contact; the divisions are most of this kernel's time).
+            if periodic_x and not (shift_x[p] == 0.0 and abs(x[i] - x[j]) < 0.25 * width):
                 image_x = np.int64(np.rint(shift_x[p] / width) - np.rint((x[i] - x[j]) / width))
-            if periodic_y:
+            if periodic_y and not (shift_y[p] == 0.0 and abs(y[i] - y[j]) < 0.25 * height):
                 image_y = np.int64(np.rint(shift_y[p] / height) - np.rint((y[i] - y[j]) / height))
         else:
             id_j = -1 - (j - n_floes)
