@@ -585,6 +585,16 @@ def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, 
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _rim_travel(u, v, omega, rmax, dt):
+    """``(|U| + |omega| r_max) dt`` per floe, 0 where not finite (one pass: the NumPy expression's numbers)."""
+    out = np.empty(u.shape[0])
+    for k in range(u.shape[0]):
+        g = (math.hypot(u[k], v[k]) + abs(omega[k]) * rmax[k]) * dt
+        out[k] = g if math.isfinite(g) else 0.0
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _touching_pairs(pair, n_pairs):
     """Mask of the pairs that have at least one overlap region."""
     touching = np.zeros(n_pairs, dtype=np.bool_)
@@ -971,10 +981,8 @@ class Collision(Plugin):
 
     def _approach_growth(self, state):
         """Largest rim displacement ``(|U| + |ω| r_max) clock.dt`` of each floe within the next step (m)."""
-        grow = (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) * self.clock.dt
         # A non-finite velocity is the instability guard's to report, after this step.
-        grow[~np.isfinite(grow)] = 0.0
-        return grow
+        return _rim_travel(state.u, state.v, state.omega, state.rmax, float(self.clock.dt))
 
     def _approach_bound(self, state, regions, pairs, approaching, grow):
         """Bound for contacts that may form within the next step ``clock.dt``.

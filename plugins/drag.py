@@ -198,6 +198,34 @@ def _uniform_drag_chunks(n_chunks, qx, qy, qw, qoffsets, alpha, u, v, omega, oce
                       omega, ocean_u, ocean_v, coefficient, cos_turn, sin_turn, force_x, force_y, torque)
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _body_forces(area, mass, u, v, wind_x, wind_y, f, force_x, force_y):
+    """Uniform wind ``A (rho Cd |u_a| u_a)`` (``wind_x, wind_y``: the bracket, N/m²) and Coriolis
+    ``m f (v, -u)`` added to each floe, in one pass: per floe the same operations in the same
+    order as the NumPy expressions they replace (``f == 0``: no Coriolis term)."""
+    for k in range(area.shape[0]):
+        fx = force_x[k] + area[k] * wind_x
+        fy = force_y[k] + area[k] * wind_y
+        if f != 0.0:
+            fx = fx + mass[k] * f * v[k]
+            fy = fy - mass[k] * f * u[k]
+        force_x[k] = fx
+        force_y[k] = fy
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _max_decay_rate(u, v, omega, rmax, h, coef, ice_density):
+    """``max(coef (|U| + |omega| r_max) / (rho_ice h))`` over the floes (NaN if any is NaN, as ``ndarray.max``)."""
+    top = -np.inf
+    for k in range(u.shape[0]):
+        rate = coef * (math.hypot(u[k], v[k]) + abs(omega[k]) * rmax[k]) / (ice_density * h[k])
+        if rate != rate:
+            return rate
+        if rate > top:
+            top = rate
+    return top
+
+
 class DragPlugin(Plugin):
     """Quadratic ocean and wind drag with rigid-body ice velocity; Coriolis and tilt."""
 
@@ -313,15 +341,21 @@ class DragPlugin(Plugin):
             _surface_drag(qx, qy, qw, qoff, state.x, state.y, state.alpha, state.u, state.v, state.omega,
                           *o_args, o_coef, self.cos_turn, self.sin_turn, air_at_points, *a_args, air_coef,
                           state.force_x, state.force_y, state.torque)
-        if atmos is not None and atmos.uniform:
+        wind_x = wind_y = 0.0
+        uniform_wind = atmos is not None and atmos.uniform
+        if uniform_wind:
             ua, va = atmos.value(clock.time)
             speed = math.hypot(ua, va)
-            state.force_x += state.area * (air_coef * speed * ua)
-            state.force_y += state.area * (air_coef * speed * va)
+            wind_x, wind_y = air_coef * speed * ua, air_coef * speed * va
         f = p.coriolis_parameter
+        if uniform_wind or f != 0.0:
+            if uniform_wind:
+                _body_forces(state.area, state.mass, state.u, state.v, float(wind_x), float(wind_y), float(f),
+                             state.force_x, state.force_y)
+            else:  # Coriolis only (adding a zero wind would turn a -0.0 force into +0.0)
+                state.force_x += state.mass * f * state.v
+                state.force_y -= state.mass * f * state.u
         if f != 0.0:
-            state.force_x += state.mass * f * state.v
-            state.force_y -= state.mass * f * state.u
             if p.sea_surface_tilt:
                 if ocean.uniform:
                     uo, vo = ocean.value(clock.time)
@@ -338,7 +372,6 @@ class DragPlugin(Plugin):
         p = self.params
         if self.ocean is None or state.n == 0:
             return None
-        speed = np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax
-        rate = 2 * p.ocean_density * p.ocean_drag_coefficient * speed / (state.ice_density * state.h)
-        top = float(rate.max())
+        top = _max_decay_rate(state.u, state.v, state.omega, state.rmax, state.h,
+                              float(2 * p.ocean_density * p.ocean_drag_coefficient), float(state.ice_density))
         return 1.0 / top if top > 0 else None

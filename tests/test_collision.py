@@ -240,3 +240,19 @@ def test_symplectic_euler_keeps_contact_energy_where_ab2_gains():
     symplectic = wall_bounces("symplectic_euler", dt)
     assert abs(symplectic - 1) < 0.01  # bounded energy error
     assert ab2 > 1.2  # AB2 pumps energy into undamped contacts at this step
+
+
+def test_rim_travel_matches_numpy():
+    """The approach growth kernel gives the NumPy expression's bits, non-finite entries zeroed."""
+    from floesim.plugins.collision import _rim_travel
+
+    rng = np.random.default_rng(4)
+    n = 1000
+    u, v, omega = rng.normal(size=n) * 0.3, rng.normal(size=n) * 0.3, rng.normal(size=n) * 1e-4
+    rmax = rng.uniform(50, 5000, n)
+    u[:3] = [np.nan, np.inf, 1e308]
+    v[:3] = [0.0, 1.0, 1e308]
+    with np.errstate(over="ignore", invalid="ignore"):
+        ref = (np.hypot(u, v) + np.abs(omega) * rmax) * 2.5
+    ref[~np.isfinite(ref)] = 0.0
+    assert _rim_travel(u, v, omega, rmax, 2.5).tobytes() == ref.tobytes()

@@ -149,3 +149,32 @@ def test_no_forcing_costs_nothing():
     sim = single_floe_sim(["ocean=none", "atmos=none"], u=0.1)
     sim.run(10, progress=False)
     assert sim.state.u[0] == 0.1 and not hasattr(sim.plugins[0], "_q")
+
+
+def test_body_force_kernels_match_numpy():
+    """The fused wind + Coriolis pass and the drag decay-rate maximum give the NumPy expressions' bits."""
+    from floesim.plugins.drag import _body_forces, _max_decay_rate
+
+    rng = np.random.default_rng(3)
+    n = 500
+    area, mass = rng.uniform(1e5, 1e7, n), rng.uniform(1e8, 1e10, n)
+    u, v, omega = rng.normal(size=n) * 0.2, rng.normal(size=n) * 0.2, rng.normal(size=n) * 1e-4
+    rmax, h = rng.uniform(100, 3000, n), rng.uniform(0.3, 3, n)
+    fx0, fy0 = rng.normal(size=n) * 1e5, rng.normal(size=n) * 1e5
+    fx0[:3] = -0.0
+    for f in (0.0, 1.46e-4):
+        wx, wy = 1.2 * 1.2e-3 * 10.0 * 10.0, -0.0
+        fx, fy = fx0.copy(), fy0.copy()
+        _body_forces(area, mass, u, v, wx, wy, f, fx, fy)
+        rx, ry = fx0.copy(), fy0.copy()
+        rx += area * wx
+        ry += area * wy
+        if f != 0.0:
+            rx += mass * f * v
+            ry -= mass * f * u
+        assert fx.tobytes() == rx.tobytes() and fy.tobytes() == ry.tobytes()
+    coef, rho = 2 * 1027.0 * 5.5e-3, 920.0
+    ref = float((coef * (np.hypot(u, v) + np.abs(omega) * rmax) / (rho * h)).max())
+    assert _max_decay_rate(u, v, omega, rmax, h, coef, rho) == ref
+    u[7] = np.nan
+    assert np.isnan(_max_decay_rate(u, v, omega, rmax, h, coef, rho))
