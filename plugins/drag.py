@@ -341,20 +341,16 @@ class DragPlugin(Plugin):
             _surface_drag(qx, qy, qw, qoff, state.x, state.y, state.alpha, state.u, state.v, state.omega,
                           *o_args, o_coef, self.cos_turn, self.sin_turn, air_at_points, *a_args, air_coef,
                           state.force_x, state.force_y, state.torque)
-        wind_x = wind_y = 0.0
-        uniform_wind = atmos is not None and atmos.uniform
-        if uniform_wind:
+        f = p.coriolis_parameter
+        if atmos is not None and atmos.uniform:
             ua, va = atmos.value(clock.time)
             speed = math.hypot(ua, va)
-            wind_x, wind_y = air_coef * speed * ua, air_coef * speed * va
-        f = p.coriolis_parameter
-        if uniform_wind or f != 0.0:
-            if uniform_wind:
-                _body_forces(state.area, state.mass, state.u, state.v, float(wind_x), float(wind_y), float(f),
-                             state.force_x, state.force_y)
-            else:  # Coriolis only (adding a zero wind would turn a -0.0 force into +0.0)
-                state.force_x += state.mass * f * state.v
-                state.force_y -= state.mass * f * state.u
+            # wind force A (rho Cd |u_a| u_a) and Coriolis in one pass over the floes
+            _body_forces(state.area, state.mass, state.u, state.v, float(air_coef * speed * ua),
+                         float(air_coef * speed * va), float(f), state.force_x, state.force_y)
+        elif f != 0.0:
+            state.force_x += state.mass * f * state.v
+            state.force_y -= state.mass * f * state.u
         if f != 0.0:
             if p.sea_surface_tilt:
                 if ocean.uniform:
