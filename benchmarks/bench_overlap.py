@@ -226,7 +226,7 @@ def main(argv=None):
         overlap_regions_shapely,
         polygon_is_convex,
     )
-    from floesim.overlap import _poly_bboxes, _run_kernel, _shapely_polygons
+    from floesim.overlap import _polygon_boxes, _run_kernel, _shapely_polygons
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=20000)
@@ -263,8 +263,12 @@ def main(argv=None):
         assert np.array_equal(rp.pair[o2], r.pair[o1]) and np.allclose(rp.area[o2], r.area[o1], rtol=1e-9)
         # pairs that the boundary tracing hands to the piece path (degenerate)
         empty = (np.zeros(len(off), np.int64), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8))
-        _, _, _, pending = _run_kernel(px, py, off, pi, pj, np.zeros(n), np.zeros(n), conv, _poly_bboxes(px, py, off),
-                                       empty, 0.0, True, False)
+        runs = (np.zeros(len(off), np.int64), np.empty((0, 4)))  # (no run boxes: pairs are convex or traced
+        if not conv.all():                                       # through them, as in overlap_regions)
+            from floesim.boundary_trace import polygon_chunk_boxes
+            runs = polygon_chunk_boxes(px, py, off)
+        _, _, _, pending = _run_kernel(px, py, off, pi, pj, np.zeros(n), np.zeros(n), conv, _polygon_boxes(px, py, off),
+                                       empty, runs, 0.0, True, False)
         t_dec, _ = best_time(lambda: decompose_polygons(px, py, off, conv), args.repeat)
         t_build, _ = best_time(lambda: _shapely_polygons(px, py, off), max(2, args.repeat // 2))
         polys = _shapely_polygons(px, py, off)

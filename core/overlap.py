@@ -132,13 +132,46 @@ class OverlapRegions(NamedTuple):
         return int(self.pair.shape[0])
 
 
-def _poly_bboxes(px, py, offsets):
-    """Bounding boxes of whole polygons: each is its own single piece."""
-    vidx = np.arange(px.shape[0], dtype=np.int64)
-    n_chunks = parallel_chunks(offsets.shape[0] - 1, _CHUNK)
+def _polygon_boxes(px, py, offsets):
+    """``(boxes, maxv)``: the bounding box ``(x0, y0, x1, y1)`` of every polygon and the largest
+    vertex count (at least 3), in one pass over the vertices (parallel over polygons)."""
+    npoly = offsets.shape[0] - 1
+    bb = np.empty((npoly, 4))
+    n_chunks = parallel_chunks(npoly, _CHUNK)
     if n_chunks:
-        return _piece_bboxes_chunks(n_chunks, px, py, offsets, vidx)
-    return _piece_bboxes(px, py, offsets, vidx)
+        maxv = np.empty(n_chunks, dtype=np.int64)
+        _polygon_box_chunks(n_chunks, px, py, offsets, bb, maxv)
+        return bb, max(3, int(maxv.max()))
+    return bb, max(3, _polygon_box_rows(px, py, offsets, bb, 0, npoly))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _polygon_box_rows(px, py, offsets, bb, k0, k1):
+    """Boxes of polygons ``k0:k1`` into ``bb``; returns their largest vertex count."""
+    maxv = 0
+    for k in range(k0, k1):
+        maxv = max(maxv, offsets[k + 1] - offsets[k])
+        x0 = np.inf
+        y0 = np.inf
+        x1 = -np.inf
+        y1 = -np.inf
+        for v in range(offsets[k], offsets[k + 1]):
+            x0 = min(x0, px[v])
+            x1 = max(x1, px[v])
+            y0 = min(y0, py[v])
+            y1 = max(y1, py[v])
+        bb[k, 0] = x0
+        bb[k, 1] = y0
+        bb[k, 2] = x1
+        bb[k, 3] = y1
+    return maxv
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _polygon_box_chunks(n_chunks, px, py, offsets, bb, maxv):
+    npoly = offsets.shape[0] - 1
+    for c in numba.prange(n_chunks):
+        maxv[c] = _polygon_box_rows(px, py, offsets, bb, c * _CHUNK, min((c + 1) * _CHUNK, npoly))
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -164,17 +197,6 @@ def _write_box(bb, q, px, py, voff, vidx):
     bb[q, 1] = y0
     bb[q, 2] = x1
     bb[q, 3] = y1
-
-
-@numba.njit(cache=True, parallel=True, error_model="numpy")
-def _piece_bboxes_chunks(n_chunks, px, py, voff, vidx):
-    """:func:`_piece_bboxes` on chunks of ``_CHUNK`` pieces (each box depends on its piece only)."""
-    n = voff.shape[0] - 1
-    bb = np.empty((n, 4))
-    for c in numba.prange(n_chunks):
-        for q in range(c * _CHUNK, min((c + 1) * _CHUNK, n)):
-            _write_box(bb, q, px, py, voff, vidx)
-    return bb
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -412,11 +434,12 @@ def _serial_rows(args, start, stop, cap, use_trace, have_dec, pending):
         outf, outi = of, oi
 
 
-def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, runs, min_area, use_trace,
+def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, dec, runs, min_area, use_trace,
                 have_dec):
     """Parallel kernel launch over chunks of pairs; returns (outf, outi, n_rows, pending).
 
-    ``runs``: the polygons' edge-run boxes ``(coff, cbb)`` for the boundary tracer.
+    ``boxes``: :func:`_polygon_boxes`; ``runs``: the polygons' edge-run boxes ``(coff, cbb)`` for
+    the boundary tracer.
     Rows come out in pair order.  A chunk whose block of rows fills up (a pair
     with many regions) finishes serially with growing buffers.
     """
@@ -425,7 +448,7 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, de
     # Piece boxes are read only for pairs with a concave polygon.
     qbb = _piece_bboxes(px, py, dvoff, dvidx) if not conv.all() else np.empty((0, 4))
     pending = np.zeros(n_pairs, dtype=np.bool_)
-    maxv = max(3, int(np.diff(offsets).max())) if offsets.shape[0] > 1 else 3
+    pbb, maxv = boxes
     args = (px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, *runs,
             min_area, maxv)
     n_chunks = parallel_chunks(n_pairs, _CHUNK)
@@ -527,13 +550,13 @@ def overlap_regions(
         raise ValueError("decomposition does not match offsets")
     if dec[0].shape[0] < npoly + 1:
         dec = _extend_decomposition(dec, px, py, offsets, conv)
-    pbb = _poly_bboxes(px, py, offsets)
+    boxes = _polygon_boxes(px, py, offsets)
     # Edge-run boxes are read only by the tracer, for pairs with a concave polygon.
     runs = polygon_chunk_boxes(px, py, offsets) if use_trace and not conv.all() else \
         (np.zeros(npoly + 1, dtype=np.int64), np.empty((0, 4)))
     min_area = float(min_area)
     outf, outi, n, pending = _run_kernel(
-        px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dec, runs, min_area, use_trace, have_dec
+        px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, dec, runs, min_area, use_trace, have_dec
     )
     if pending.any():
         # degenerate pairs: convex pieces of just the polygons involved
@@ -543,7 +566,7 @@ def overlap_regions(
         need[pair_j[idx]] = True
         dec2 = decompose_kernel(px, py, offsets, conv, need)
         of2, oi2, n2, _ = _run_kernel(
-            px, py, offsets, pair_i[idx], pair_j[idx], shift_x[idx], shift_y[idx], conv, pbb, dec2, runs, min_area,
+            px, py, offsets, pair_i[idx], pair_j[idx], shift_x[idx], shift_y[idx], conv, boxes, dec2, runs, min_area,
             False, True,
         )
         oi2 = oi2[:n2].copy()
