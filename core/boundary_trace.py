@@ -9,10 +9,14 @@ simple polygons has no holes, so every traced ring is one region).  Both
 legs are the same walk (:func:`_walk_leg`) with the roles of the rings
 swapped.  Only edges reaching into the other ring's bounding box are
 tested against each other (the same crossings in the same order: results
-are unchanged), so a pair costs what the edges near the contact cost, not
-``ni x nj``.  The visited crossings are the region's crossing points; area,
-moments and normal sums are accumulated along the way.  No crossing: one
-ring inside the other (point-in-polygon) or disjoint.
+are unchanged), found through the boxes of runs of :data:`CHUNK_EDGES`
+consecutive edges (:func:`polygon_chunk_boxes`, once per call for all
+polygons), so a pair costs what the edges near the contact cost, not
+``ni x nj``.  Rings are read in place from the flat vertex arrays
+(:func:`ring`: start, count, shift and origin; no copy per pair).  The
+visited crossings are the region's crossing points; area, moments and
+normal sums are accumulated along the way.  No crossing: one ring inside
+the other (point-in-polygon, also culled by runs) or disjoint.
 
 The tracer gives up (returns -1, the caller then uses convex pieces) on
 anything degenerate: a crossing within 1e-9 (relative) of an edge end,
