@@ -201,7 +201,8 @@ COMPRESSION_SETTINGS = _settings([
 # floe set in every run, so the integration error is measurable (with fracture, which floes break changes
 # with dt and the reference does not converge: case (b)'s floor).
 INTACT_SETTINGS = [Setting(s.label.replace(" (fracture on instantaneous stress)", ""), s.knob,
-                           tuple(o for o in s.overrides if not o.startswith("fracture."))) for s in COMPRESSION_SETTINGS]
+                           tuple(o for o in s.overrides if not o.startswith("fracture.")))
+                   for s in COMPRESSION_SETTINGS]
 
 QUICK_KNOBS = ("baseline", "dt", "integrator", "combined")
 

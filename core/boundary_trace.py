@@ -36,6 +36,7 @@ from .region_assembly import write_region
 _GH_EPS_T = 1e-9  # boundary tracing: intersection this close to an edge end -> degenerate
 _GH_EPS_PAR = 1e-6  # boundary tracing: |sin| of edge angle below -> parallel, check separation
 _POLY_CHUNK = 64  # polygons per parallel chunk of the run-box build (see floesim.parallel)
+CHUNK_EDGES = 8  # edges per run box: the tracer culls whole runs of edges before single ones
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -59,9 +60,6 @@ def _acc_point(acc, x, y, kind):
         acc[7] -= dx
     acc[8] = x
     acc[9] = y
-
-
-CHUNK_EDGES = 8  # edges per chunk box: the tracer culls whole runs of edges before single ones
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -333,8 +331,10 @@ def find_crossings(ax, ay, acb, ra, bx, by, bcb, rb, tol_len, ebb, near_b, nbc, 
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def trace_regions(ax, ay, acb, ra, bx, by, bcb, rb, tol_len, ebb, near_b, nbc, nbb, lst, ix_f, ix_i, ordA, ordB, posA, posB, vis, rg, rc, cpx, cpy):
-    """Overlap regions of rings a (ni) and b (nj) by tracing their boundaries.
+def trace_regions(ax, ay, acb, ra, bx, by, bcb, rb, tol_len, ebb, near_b, nbc, nbb, lst, ix_f, ix_i, ordA, ordB,
+                  posA, posB, vis, rg, rc, cpx, cpy):
+    """Overlap regions of rings ``ra`` and ``rb`` (:func:`ring` tuples of ``ax, ay`` and ``bx, by``,
+    run boxes ``acb``, ``bcb``) by tracing their boundaries.
 
     For generic configurations only: returns -1 as soon as anything is
     degenerate (an intersection within _GH_EPS_T of an edge end, nearly
@@ -447,8 +447,9 @@ def _sort_along(order, ix_f, ring, k):
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _walk_leg(acc, cur, ring, rx, ry, r, order, pos, k, ix_f, ix_i, xr, yr):
     """One leg of a region ring: from crossing ``cur`` along ring ``ring`` (0: a, 1: b; ``r`` its
-    :func:`ring` tuple, of ``rx, ry``) to the next crossing in that ring's ``order``.  The leg's vertices go into
-    ``acc`` (relative to ``xr, yr``) as lying on that ring; returns the crossing reached."""
+    :func:`ring` tuple, of ``rx, ry``) to the next crossing in that ring's ``order``.  The leg's
+    vertices go into ``acc`` (relative to ``xr, yr``) as lying on that ring; returns the crossing
+    reached."""
     n = r[1]
     nxt = order[pos[cur] + 1 if pos[cur] + 1 < k else 0]
     e = ix_i[cur, ring]
