@@ -200,9 +200,10 @@ def _uniform_drag_chunks(n_chunks, qx, qy, qw, qoffsets, alpha, u, v, omega, oce
 
 @numba.njit(cache=True, error_model="numpy")
 def _body_forces(area, mass, u, v, wind_x, wind_y, f, force_x, force_y):
-    """Uniform wind ``A (rho Cd |u_a| u_a)`` (``wind_x, wind_y``: the bracket, N/m²) and Coriolis
-    ``m f (v, -u)`` added to each floe, in one pass: per floe the same operations in the same
-    order as the NumPy expressions they replace (``f == 0``: no Coriolis term)."""
+    """Uniform wind ``A (rho Cd |u_a| u_a)`` (``wind_x, wind_y``: the bracket, N/m²; 0 when there is
+    none, which adds exactly nothing) and Coriolis ``m f (v, -u)`` added to each floe, in one pass:
+    per floe the same operations in the same order as the NumPy expressions they replace
+    (``f == 0``: no Coriolis term)."""
     for k in range(area.shape[0]):
         fx = force_x[k] + area[k] * wind_x
         fy = force_y[k] + area[k] * wind_y
@@ -342,15 +343,16 @@ class DragPlugin(Plugin):
                           *o_args, o_coef, self.cos_turn, self.sin_turn, air_at_points, *a_args, air_coef,
                           state.force_x, state.force_y, state.torque)
         f = p.coriolis_parameter
-        if atmos is not None and atmos.uniform:
-            ua, va = atmos.value(clock.time)
-            speed = math.hypot(ua, va)
-            # wind force A (rho Cd |u_a| u_a) and Coriolis in one pass over the floes
-            _body_forces(state.area, state.mass, state.u, state.v, float(air_coef * speed * ua),
-                         float(air_coef * speed * va), float(f), state.force_x, state.force_y)
-        elif f != 0.0:
-            state.force_x += state.mass * f * state.v
-            state.force_y -= state.mass * f * state.u
+        uniform_wind = atmos is not None and atmos.uniform
+        if uniform_wind or f != 0.0:
+            # uniform wind force A (rho Cd |u_a| u_a) and Coriolis in one pass over the floes
+            wind_x = wind_y = 0.0  # (a gridded wind is in the surface integral above)
+            if uniform_wind:
+                ua, va = atmos.value(clock.time)
+                speed = math.hypot(ua, va)
+                wind_x, wind_y = float(air_coef * speed * ua), float(air_coef * speed * va)
+            _body_forces(state.area, state.mass, state.u, state.v, wind_x, wind_y, float(f), state.force_x,
+                         state.force_y)
         if f != 0.0:
             if p.sea_surface_tilt:
                 if ocean.uniform:
