@@ -56,7 +56,8 @@ import numpy as np
 
 from .errors import FloeError
 from .geometry import bounding_radius, polygon_properties, to_world
-from .ragged import offsets_from_counts, replace_slices
+from .ragged import gather_index, offsets_from_counts, replace_slices
+from .ring_check import DOUBTFUL, SIMPLE_CW, reverse_rings, ring_status
 
 KINEMATIC = ("x", "y", "alpha", "u", "v", "omega")
 ACCUMULATORS = ("force_x", "force_y", "torque")
@@ -514,6 +515,11 @@ def _as_rings(polygons, names=None):
     Returns the exterior rings, counter-clockwise and not closed, as flat
     ``(wx, wy, counts)``.  Errors name the offending polygon: ``floe <k>`` (its
     index in ``polygons``) or ``names[k]``.
+
+    Rings that :func:`floesim.ring_check.ring_status` proves simple are
+    accepted (and reversed if clockwise) without GEOS; the doubtful ones, and
+    shapely polygons with holes, get GEOS's ``is_valid`` and orientation (the
+    same vertices, in the same order, as GEOS gives every ring).
     """
     import shapely
 
@@ -521,31 +527,80 @@ def _as_rings(polygons, names=None):
     polygons = list(polygons)
     m = len(polygons)
     geoms = np.empty(m, dtype=object)
-    arrays, where = [], []
+    is_geom = np.zeros(m, dtype=bool)
+    arrays = []
     for k, poly in enumerate(polygons):
         if isinstance(poly, shapely.Polygon):
             geoms[k] = poly
+            is_geom[k] = True
             continue
         arr = np.asarray(poly, dtype=np.float64)
         if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3:
             raise FloeError(f"{name(k)}: a polygon needs an (n>=3, 2) vertex array, got shape {arr.shape}")
         arrays.append(arr)
-        where.append(k)
+    where_geom, where_array = np.flatnonzero(is_geom), np.flatnonzero(~is_geom)
+    counts = np.zeros(m, dtype=np.int64)
+    doubtful = np.zeros(m, dtype=bool)
     if arrays:
         coords = np.concatenate(arrays)
         if not np.all(np.isfinite(coords)):
-            bad = next(k for k, a in zip(where, arrays) if not np.all(np.isfinite(a)))
+            bad = next(k for k, a in zip(where_array, arrays) if not np.all(np.isfinite(a)))
             raise FloeError(f"{name(bad)}: polygon has non-finite vertices")
-        ring_of = np.repeat(np.arange(len(arrays)), [len(a) for a in arrays])
-        geoms[np.asarray(where)] = shapely.polygons(shapely.linearrings(coords, indices=ring_of))
+        counts[where_array] = [len(a) for a in arrays]
+    else:
+        coords = np.zeros((0, 2))
+    if where_geom.size:
+        given = geoms[where_geom]
+        # Empty polygons and polygons with holes: GEOS decides (and names the reason).
+        odd = shapely.is_empty(given) | (shapely.get_num_interior_rings(given) > 0)
+        doubtful[where_geom[odd]] = True
+        exterior = shapely.get_exterior_ring(given[~odd])
+        geom_xy = shapely.get_coordinates(exterior)
+        closed = shapely.get_num_coordinates(exterior)
+        keep = np.ones(geom_xy.shape[0], dtype=bool)
+        keep[np.cumsum(closed) - 1] = False  # each ring's repeated closing vertex
+        geom_xy = geom_xy[keep]
+        counts[where_geom[~odd]] = closed - 1
+    else:
+        geom_xy = np.zeros((0, 2))
+    offsets = offsets_from_counts(counts)
+    xy = np.empty((offsets[-1], 2))
+    for rows, block in ((where_array, coords), (where_geom[~doubtful[where_geom]], geom_xy)):
+        xy[gather_index(offsets[rows], counts[rows])] = block
+    wx, wy = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+    status = ring_status(wx, wy, offsets)
+    doubtful |= status == DOUBTFUL
+    reverse_rings(wx, wy, offsets, np.flatnonzero((status == SIMPLE_CW) & ~doubtful))
+    if not doubtful.any():
+        return wx, wy, counts
+    rows = np.flatnonzero(doubtful)
+    from_array = ~is_geom[rows]
+    geoms[rows[from_array]] = [_polygon_of(wx, wy, offsets, k) for k in rows[from_array]]
+    gx, gy, g_counts = _geos_rings(geoms[rows], [name(k) for k in rows])
+    index, offsets = replace_slices(offsets, rows, offsets_from_counts(g_counts))
+    counts[rows] = g_counts
+    return np.concatenate((wx, gx))[index], np.concatenate((wy, gy))[index], counts
+
+
+def _polygon_of(wx, wy, offsets, k):
+    import shapely
+
+    return shapely.Polygon(np.column_stack((wx[offsets[k]:offsets[k + 1]], wy[offsets[k]:offsets[k + 1]])))
+
+
+def _geos_rings(geoms, names):
+    """GEOS validity and orientation of shapely polygons: their exterior rings, CCW, not closed,
+    as flat ``(wx, wy, counts)``; an invalid one raises a FloeError with its name and reason."""
+    import shapely
+
     valid = shapely.is_valid(geoms) & ~shapely.is_empty(geoms) & (shapely.area(geoms) > 0)
     if not valid.all():
         k = int(np.flatnonzero(~valid)[0])
         reason = "empty" if geoms[k].is_empty else shapely.is_valid_reason(geoms[k])
-        raise FloeError(f"{name(k)}: invalid polygon ({reason})")
+        raise FloeError(f"{names[k]}: invalid polygon ({reason})")
     holes = shapely.get_num_interior_rings(geoms) > 0
     if holes.any():
-        raise FloeError(f"{name(int(np.flatnonzero(holes)[0]))}: polygons with holes are not supported")
+        raise FloeError(f"{names[int(np.flatnonzero(holes)[0])]}: polygons with holes are not supported")
     if hasattr(shapely, "orient_polygons"):  # shapely >= 2.1
         oriented = shapely.orient_polygons(geoms)
     else:
@@ -556,8 +611,7 @@ def _as_rings(polygons, names=None):
     xy = shapely.get_coordinates(exterior)
     closed = shapely.get_num_coordinates(exterior)
     # Drop each ring's repeated closing vertex.
-    last = np.cumsum(closed) - 1
     keep = np.ones(xy.shape[0], dtype=bool)
-    keep[last] = False
+    keep[np.cumsum(closed) - 1] = False
     xy = xy[keep]
     return np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), (closed - 1).astype(np.int64)
