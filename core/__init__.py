@@ -19,7 +19,7 @@ from .hookspecs import hookimpl  # noqa: E402
 from .output import ancestors, floe_polygons, floes_at, open_output  # noqa: E402
 from .plugin import Plugin, available_plugins  # noqa: E402
 from .simulation import Simulation  # noqa: E402
-from .state import FieldSpec, FloeState  # noqa: E402
+from .state import FieldSpec, FloeState, Rings  # noqa: E402
 from . import analysis  # noqa: E402
 
 
@@ -35,5 +35,5 @@ def __getattr__(name):
 __all__ = [
     "Clock", "IterationInterval", "TimeInterval", "schedule_from", "compose", "ConfigError", "FloeError",
     "FloesimError", "InstabilityError", "hookimpl", "open_output", "ancestors", "floes_at", "floe_polygons", "Plugin",
-    "available_plugins", "Simulation", "FieldSpec", "FloeState", "analysis", "FractureCriterion",
+    "available_plugins", "Simulation", "FieldSpec", "FloeState", "Rings", "analysis", "FractureCriterion",
 ]

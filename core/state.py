@@ -51,12 +51,13 @@ reshapes floes uses; the core knows no particular process):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from .errors import FloeError
 from .geometry import bounding_radius, polygon_properties, to_world
-from .ragged import gather_index, offsets_from_counts, replace_slices
+from .ragged import gather_index, offsets_from_counts, replace_slices, take_slices
 from .ring_check import DOUBTFUL, SIMPLE_CW, reverse_rings, ring_status
 
 KINEMATIC = ("x", "y", "alpha", "u", "v", "omega")
@@ -66,6 +67,25 @@ FLOAT_FIELDS = KINEMATIC + ("h", "area", "mass", "inertia", "rmax") + ACCUMULATO
 
 SPLIT_RULES = ("copy", "fill", "share")
 MERGE_RULES = ("mass_mean", "sum", "max", "min", "fill")
+
+
+class Rings(NamedTuple):
+    """World-frame polygons as flat arrays: polygon ``k`` is ``x, y[offsets[k]:offsets[k + 1]]``
+    (m, vertices not closed, either orientation).  :meth:`FloeState.add` and
+    :meth:`FloeState.reshape` take one in place of a list of polygons, which spares a process
+    that already holds flat rings (a boundary tracer's output) the round trip through shapely."""
+
+    x: np.ndarray
+    y: np.ndarray
+    offsets: np.ndarray
+
+    def __len__(self) -> int:  # (the number of polygons, as for a list of them)
+        return len(self.offsets) - 1
+
+    def take(self, index) -> "Rings":
+        """The polygons ``index`` (an index array, in its order)."""
+        flat, offsets = take_slices(self.offsets, index)
+        return Rings(self.x[flat], self.y[flat], offsets)
 
 
 @dataclass(frozen=True)
@@ -230,7 +250,7 @@ class FloeState:
         """Add floes from world-frame polygons; return their new ids.
 
         ``polygons`` is a sequence of ``(n_k, 2)`` vertex arrays (or shapely
-        polygons).  Rings are made counter-clockwise; invalid polygons,
+        polygons), or a :class:`Rings`.  Rings are made counter-clockwise; invalid polygons,
         non-positive thickness or non-finite values raise :class:`FloeError`
         naming the offending input index.
 
@@ -355,7 +375,7 @@ class FloeState:
         """Change the polygon and/or thickness of floes ``rows`` in place, in one batch.
 
         ``polygons``: one world-frame polygon per row (vertex array or
-        shapely), at the floe's current angle ``alpha`` (kept); ``None``
+        shapely, or all of them as a :class:`Rings`), at the floe's current angle ``alpha`` (kept); ``None``
         keeps the polygons.  ``h``: new thicknesses (m), ``None`` keeps them.
         Area, centroid, mass ``rho h A``, inertia, rmax are recomputed; a
         changed polygon gets a fresh ``shape_key``.  Plugin fields keep
@@ -524,6 +544,8 @@ def _as_rings(polygons, names=None):
     import shapely
 
     name = (lambda k: f"floe {k}") if names is None else (lambda k: names[k])
+    if isinstance(polygons, Rings):
+        return _flat_rings(polygons, name)
     polygons = list(polygons)
     m = len(polygons)
     geoms = np.empty(m, dtype=object)
@@ -568,24 +590,48 @@ def _as_rings(polygons, names=None):
     for rows, block in ((where_array, coords), (where_geom[~doubtful[where_geom]], geom_xy)):
         xy[gather_index(offsets[rows], counts[rows])] = block
     wx, wy = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+    return _oriented(wx, wy, offsets, geoms, doubtful, name)
+
+
+def _flat_rings(rings, name):
+    """:func:`_as_rings` of a :class:`Rings` (copied: the caller's arrays are not changed)."""
+    offsets = np.asarray(rings.offsets, dtype=np.int64)
+    wx = np.array(rings.x, dtype=np.float64)
+    wy = np.array(rings.y, dtype=np.float64)
+    if offsets.ndim != 1 or offsets.size == 0 or offsets[0] != 0 or wx.shape != (offsets[-1],) or wy.shape != wx.shape:
+        raise FloeError(f"Rings: offsets must run from 0 to the vertex count {wx.shape}, got {offsets.shape} offsets")
+    counts = np.diff(offsets)
+    if (counts < 3).any():
+        k = int(np.flatnonzero(counts < 3)[0])
+        raise FloeError(f"{name(k)}: a polygon needs n>=3 vertices, got {counts[k]}")
+    if not (np.all(np.isfinite(wx)) and np.all(np.isfinite(wy))):
+        k = int(np.searchsorted(offsets, np.flatnonzero(~np.isfinite(wx) | ~np.isfinite(wy))[0], side="right") - 1)
+        raise FloeError(f"{name(k)}: polygon has non-finite vertices")
+    m = counts.size
+    return _oriented(wx, wy, offsets, np.empty(m, dtype=object), np.zeros(m, dtype=bool), name)
+
+
+def _oriented(wx, wy, offsets, geoms, doubtful, name):
+    """Flat rings ``wx, wy, offsets`` made counter-clockwise in place where proven simple
+    (:func:`floesim.ring_check.ring_status`); the ``doubtful`` ones, and those it cannot prove,
+    by GEOS (``geoms[k]`` the given shapely polygon, ``None``: made from the ring).  Returns
+    ``(wx, wy, counts)``."""
+    import shapely
+
+    counts = np.diff(offsets)
     status = ring_status(wx, wy, offsets)
     doubtful |= status == DOUBTFUL
     reverse_rings(wx, wy, offsets, np.flatnonzero((status == SIMPLE_CW) & ~doubtful))
     if not doubtful.any():
         return wx, wy, counts
     rows = np.flatnonzero(doubtful)
-    from_array = ~is_geom[rows]
-    geoms[rows[from_array]] = [_polygon_of(wx, wy, offsets, k) for k in rows[from_array]]
+    for k in rows:
+        if geoms[k] is None:
+            geoms[k] = shapely.Polygon(np.column_stack((wx[offsets[k]:offsets[k + 1]], wy[offsets[k]:offsets[k + 1]])))
     gx, gy, g_counts = _geos_rings(geoms[rows], [name(k) for k in rows])
-    index, offsets = replace_slices(offsets, rows, offsets_from_counts(g_counts))
+    index, _ = replace_slices(offsets, rows, offsets_from_counts(g_counts))
     counts[rows] = g_counts
     return np.concatenate((wx, gx))[index], np.concatenate((wy, gy))[index], counts
-
-
-def _polygon_of(wx, wy, offsets, k):
-    import shapely
-
-    return shapely.Polygon(np.column_stack((wx[offsets[k]:offsets[k + 1]], wy[offsets[k]:offsets[k + 1]])))
 
 
 def _geos_rings(geoms, names):

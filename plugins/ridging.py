@@ -46,13 +46,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
 
 import floesim
 from floesim.errors import ConfigError
+from floesim.geometry import polygon_properties
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
-from .shapes import polygon_moments, traced_overlay
+from .shapes import traced_overlay
 from .welding import cross
 
 
@@ -122,7 +122,7 @@ class RidgingRafting(PairProcess):
         self.refused_holes += int((holed & (overlap > 0)).sum())
         # So are those whose difference removed nothing (round-off contacts), measured with the
         # moments kernel that the bookkeeping below (and the state) uses.
-        p_area, p_cx, p_cy, p_polar = polygon_moments(parts) if parts.size else (np.zeros(0),) * 4
+        p_area, p_cx, p_cy, p_polar = polygon_properties(*parts)
         removed_area = state.area[loser] - np.bincount(event, weights=p_area, minlength=loser.size)
         real = (removed_area > 0) & ~holed
         if not real.any():
@@ -130,7 +130,7 @@ class RidgingRafting(PairProcess):
         index = np.cumsum(real) - 1
         loser, winner, dx, dy, removed_area = loser[real], winner[real], dx[real], dy[real], removed_area[real]
         part_real = real[event]
-        parts, event = parts[part_real], index[event[part_real]]
+        parts, event = parts.take(np.flatnonzero(part_real)), index[event[part_real]]
         p_area, p_cx, p_cy, p_polar = p_area[part_real], p_cx[part_real], p_cy[part_real], p_polar[part_real]
         big = p_area >= self.params.min_area
         h_l = state.h[loser]
@@ -172,23 +172,25 @@ class RidgingRafting(PairProcess):
         state.inertia[w] = inertia_new
         self.moved_mass += float(m_r.sum())
         self.events += int(ok.sum())
-        self._reshape_losers(state, loser, parts[big], event[big], p_area[big], time)
+        big_rows = np.flatnonzero(big)
+        self._reshape_losers(state, loser, parts.take(big_rows), event[big], p_area[big], p_cx[big], p_cy[big], time)
 
-    def _reshape_losers(self, state, loser, parts, event, area, time):
-        """Loser keeps its largest part in place; further parts become new floes; no part: removed."""
+    def _reshape_losers(self, state, loser, parts, event, area, cx, cy, time):
+        """Loser keeps its largest part in place; further parts become new floes; no part: removed.
+        ``parts`` (a Rings) of events ``event``, with their areas (m²) and centroids (m)."""
         order = np.lexsort((-area, event))
-        parts, event = parts[order], event[order]
+        event, cx, cy = event[order], cx[order], cy[order]
         first = np.r_[True, event[1:] != event[:-1]] if event.size else np.zeros(0, dtype=bool)
         gone = np.setdiff1d(np.arange(loser.size), event)
         extra_rows = loser[event[~first]]
         if extra_rows.size:
-            cen = shapely.get_coordinates(shapely.centroid(parts[~first]))
-            u = state.u[extra_rows] - state.omega[extra_rows] * (cen[:, 1] - state.y[extra_rows])
-            v = state.v[extra_rows] + state.omega[extra_rows] * (cen[:, 0] - state.x[extra_rows])
-            ids = state.add(list(parts[~first]), state.h[extra_rows], u=u, v=v, omega=state.omega[extra_rows],
-                            time=time, parents=[[k] for k in state.id[extra_rows]], alpha=state.alpha[extra_rows],
-                            process=self.key)
-        state.reshape(loser[event[first]], list(parts[first]), motion="rigid")
+            # Each new part moves on rigidly with its loser (velocity at the part's centroid).
+            u = state.u[extra_rows] - state.omega[extra_rows] * (cy[~first] - state.y[extra_rows])
+            v = state.v[extra_rows] + state.omega[extra_rows] * (cx[~first] - state.x[extra_rows])
+            state.add(parts.take(order[~first]), state.h[extra_rows], u=u, v=v, omega=state.omega[extra_rows],
+                      time=time, parents=[[k] for k in state.id[extra_rows]], alpha=state.alpha[extra_rows],
+                      process=self.key)
+        state.reshape(loser[event[first]], parts.take(order[first]), motion="rigid")
         if gone.size:
             state.remove(loser[gone])
 

@@ -15,6 +15,8 @@ import shapely
 from floesim.geometry import polygon_properties, to_world
 from floesim.overlap import _shapely_polygons
 from floesim.overlay_trace import overlay_rings
+from floesim.ragged import offsets_from_counts
+from floesim.state import Rings
 
 # Overlay precision (m) of the fallback.  GEOS 3.14.1's floating overlay returns grossly
 # wrong results for some adjacent polygons with nearly coincident vertices
@@ -70,14 +72,6 @@ def rings_of(polygons):
     return np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), offsets
 
 
-def polygon_moments(polygons):
-    """Area (m²), centroid (m) and polar moment about the centroid (m⁴) of single polygons."""
-    if len(polygons) == 0:
-        return np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)
-    x, y, off = rings_of(polygons)
-    return polygon_properties(x, y, off)
-
-
 def checked_overlay(operation, a, b, expected_area, rel_tol=1e-6):
     """``operation(a, b)`` (a vectorized shapely set operation), with every result whose
     area misses ``expected_area`` (m², known independently, e.g. from the overlap kernel)
@@ -96,9 +90,10 @@ def checked_overlay(operation, a, b, expected_area, rel_tol=1e-6):
 
 def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, rel_tol=1e-6):
     """Polygon parts of ``a − b`` (``union``: ``a ∪ b``) for floes ``a = rows_a[e]`` and
-    ``b = rows_b[e]`` translated by ``dx[e], dy[e]`` (m), as ``(parts, event, holed)``: parts
-    sorted by event, and per event whether the result has a hole (then it has no parts here
-    when the tracer found the hole; GEOS's holed polygon when GEOS did).
+    ``b = rows_b[e]`` translated by ``dx[e], dy[e]`` (m), as ``(parts, event, holed)``: parts a
+    :class:`floesim.Rings` (counter-clockwise) sorted by event, and per event whether the result
+    has a hole (then it has no parts here when the tracer found the hole; the exterior of GEOS's
+    holed polygon when GEOS did).
 
     The boundary tracer (:func:`floesim.overlay_trace.overlay_rings`) where it applies and its
     parts' area matches ``expected_area`` (m², known independently: the overlap kernel's) to
@@ -121,11 +116,10 @@ def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, re
     traced_area = np.bincount(ring_event, weights=ring_area, minlength=m)
     ok &= np.abs(traced_area - expected_area) <= rel_tol * (state.area[rows_a] + state.area[rows_b])
     keep = ok[ring_event]
-    parts, events = [np.zeros(0, dtype=object)], [ring_event[keep]]
-    if keep.any():
-        vertex = np.repeat(keep, np.diff(ring_off))
-        kept_off = np.concatenate(([0], np.cumsum(np.diff(ring_off)[keep]))).astype(np.int64)
-        parts.append(_shapely_polygons(out_x[:ring_off[-1]][vertex], out_y[:ring_off[-1]][vertex], kept_off))
+    counts = np.diff(ring_off)
+    vertex = np.repeat(keep, counts)
+    xs, ys = [out_x[:ring_off[-1]][vertex]], [out_y[:ring_off[-1]][vertex]]
+    part_counts, events = [counts[keep]], [ring_event[keep]]
     rest = np.flatnonzero(~ok & ~holed)
     if rest.size:
         a = floe_polygons(state, rows_a[rest])
@@ -133,9 +127,15 @@ def traced_overlay(state, rows_a, rows_b, dx, dy, expected_area, union=False, re
         geos = checked_overlay(shapely.union if union else shapely.difference, a, b, expected_area[rest])
         g_parts, g_event = shapely.get_parts(geos, return_index=True)
         polygon = (shapely.get_type_id(g_parts) == 3) & (shapely.area(g_parts) > 0)
-        parts.append(g_parts[polygon])
-        events.append(rest[g_event[polygon]])
-        holed[rest[g_event[polygon][shapely.get_num_interior_rings(g_parts[polygon]) > 0]]] = True
-    parts, event = np.concatenate(parts), np.concatenate(events)
+        g_parts, g_event = g_parts[polygon], rest[g_event[polygon]]
+        holed[g_event[shapely.get_num_interior_rings(g_parts) > 0]] = True
+        if g_parts.size:
+            gx, gy, g_off = rings_of(g_parts)
+            xs.append(gx)
+            ys.append(gy)
+            part_counts.append(np.diff(g_off))
+            events.append(g_event)
+    event = np.concatenate(events)
+    parts = Rings(np.concatenate(xs), np.concatenate(ys), offsets_from_counts(np.concatenate(part_counts)))
     order = np.argsort(event, kind="stable")
-    return parts[order], event[order], holed
+    return parts.take(order), event[order], holed

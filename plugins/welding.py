@@ -42,9 +42,10 @@ import numpy as np
 
 import floesim
 from floesim.errors import ConfigError
+from floesim.geometry import polygon_properties
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
-from .shapes import polygon_moments, traced_overlay
+from .shapes import traced_overlay
 
 WHEN = ("freezing", "always")
 
@@ -120,16 +121,16 @@ class Welding(PairProcess):
         # A union of overlapping floes is one polygon; with a hole it is refused.
         self.refused_holes += int(holed.sum())
         single = (np.bincount(pair, minlength=i.size) == 1) & ~holed
-        union = np.empty(i.size, dtype=object)
-        first = np.r_[True, pair[1:] != pair[:-1]] if pair.size else np.zeros(0, dtype=bool)
-        union[pair[first]] = parts[first]
-        i, j, union = i[single], j[single], union[single]
+        part_of = np.zeros(i.size, dtype=np.int64)
+        part_of[pair] = np.arange(pair.size)  # (the part of each single-part event)
+        union = parts.take(part_of[single])
+        i, j = i[single], j[single]
         shift_x, shift_y = shift_x[single], shift_y[single]
         if i.size == 0:
             return
         m_i, m_j = state.mass[i], state.mass[j]
         mass = m_i + m_j
-        area, cx, cy, polar = polygon_moments(union)
+        area, cx, cy, polar = polygon_properties(*union)
         h = mass / (state.ice_density * area)
         inertia = state.ice_density * h * polar
         u = (m_i * state.u[i] + m_j * state.u[j]) / mass
@@ -141,7 +142,7 @@ class Welding(PairProcess):
         omega = spin / inertia
         energy_before = 0.5 * np.sum(m_i * (state.u[i] ** 2 + state.v[i] ** 2) + state.inertia[i] * state.omega[i] ** 2
                                      + m_j * (state.u[j] ** 2 + state.v[j] ** 2) + state.inertia[j] * state.omega[j] ** 2)
-        ids = state.add(list(union), h, u=u, v=v, omega=omega, time=time,
+        ids = state.add(union, h, u=u, v=v, omega=omega, time=time,
                         parents=[[a, b] for a, b in zip(state.id[i], state.id[j])], process=self.key)
         new_rows = np.arange(state.n - ids.size, state.n)
         # The polygon's own moments (state.add) and ours agree; keep the inertia used for omega.

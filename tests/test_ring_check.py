@@ -117,3 +117,45 @@ def test_doubtful_rings_get_geos_verdict_and_the_floes_name():
         _as_rings([shapely.Polygon(square, holes=[[(4, 4), (6, 4), (6, 6)]])])
     with pytest.raises(FloeError, match=r"floe 0: invalid polygon \(empty\)"):
         _as_rings([shapely.Polygon()])
+
+
+def test_floes_from_rings_equal_floes_from_vertex_lists():
+    import floesim
+
+    rng = np.random.default_rng(6)
+    outlines = [floe_outline(rng, n, x, 0.0, 800.0) for n, x in ((5, 0.0), (40, 3e3), (9, 6e3))]
+    outlines[1] = outlines[1][::-1]  # clockwise: made counter-clockwise either way
+    rings = floesim.Rings(np.concatenate([o[:, 0] for o in outlines]), np.concatenate([o[:, 1] for o in outlines]),
+                          offsets_from_counts([len(o) for o in outlines]))
+    x_before = rings.x.copy()
+    a, b = floesim.FloeState(917.0), floesim.FloeState(917.0)
+    a.add(outlines, 1.0, u=0.1)
+    b.add(rings, 1.0, u=0.1)
+    assert np.array_equal(rings.x, x_before)  # the caller's arrays are not changed
+    for name in ("vx", "vy", "offsets", "x", "y", "area", "mass", "inertia", "rmax", "u"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    smaller = [0.5 * (o - o.mean(axis=0)) + o.mean(axis=0) for o in outlines[:2]]
+    a.reshape([0, 1], smaller, motion="rigid")
+    b.reshape([0, 1], floesim.Rings(*(np.concatenate([o[:, k] for o in smaller]) for k in (0, 1)),
+                                    offsets_from_counts([len(o) for o in smaller])), motion="rigid")
+    for name in ("vx", "vy", "offsets", "x", "y", "area", "inertia"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_bad_rings_are_named():
+    import floesim
+
+    state = floesim.FloeState(917.0)
+    x = np.array([0.0, 1, 1, 0, 0, 1])
+    y = np.array([0.0, 0, 1, 1, 0, 0])
+    with pytest.raises(FloeError, match="floe 1: a polygon needs n>=3 vertices, got 2"):
+        state.add(floesim.Rings(x, y, np.array([0, 4, 6])), 1.0)
+    y[5] = np.nan
+    with pytest.raises(FloeError, match="floe 1: polygon has non-finite vertices"):
+        state.add(floesim.Rings(x, y, np.array([0, 3, 6])), 1.0)
+    with pytest.raises(FloeError, match="Rings: offsets"):
+        state.add(floesim.Rings(x, y, np.array([0, 3, 7])), 1.0)
+    bow_tie = floesim.Rings(np.array([0.0, 2, 0, 2]), np.array([0.0, 0, 2, 2]), np.array([0, 4]))
+    with pytest.raises(FloeError, match=r"floe 0: invalid polygon \(Self-intersection"):
+        state.add(bow_tie, 1.0)
+    assert state.n == 0
