@@ -12,7 +12,10 @@ backward); b's boundary is one closed curve that crosses a's, so the parts
 have no holes.  No crossing: a inside b gives no part (all of a is removed).
 Union: from an entry of a into b, follow b forward (outside a) to the next
 crossing, an exit, then a forward (outside b) to the next entry, ...; one
-ring that visits every crossing is the union, any further ring a hole.
+ring that visits every crossing is the union, any further ring a hole (and so
+is a ring that comes out clockwise: the union lies to the left of every
+boundary ring traced this way, so the outer one is counter-clockwise and the
+holes clockwise).
 
 A result with a hole — a difference with b inside a, a union of several
 rings — is flagged (``holed[e]``) and not written: floes carry no holes, so
@@ -159,7 +162,10 @@ def _trace_one(ax, ay, ni, bx, by, nj, tol, cba, cbb, escr, scr, ox, oy, out_x, 
             steps += 1
             if vis[cur] or steps > k:
                 return 0, 0, 0
-        if not _ring_area2(out_x[ring_start:v], out_y[ring_start:v], v - ring_start) > 0.0:
+        area2 = _ring_area2(out_x[ring_start:v], out_y[ring_start:v], v - ring_start)
+        if union and area2 < 0.0:
+            return 2, 0, 0  # a union's boundary ring traced clockwise is a hole (the union lies to its left)
+        if not area2 > 0.0:
             return 0, 0, 0
         ring_off[r + 1] = v
         ring_event[r] = event

@@ -118,10 +118,11 @@ def test_union_of_star_pairs_equals_geos(seed, scale, origin):
     # Flagged holed (several boundary rings): GEOS's union has a hole, and nothing was written.
     assert holed.any() and not (holed & ok).any()
     assert (shapely.get_num_interior_rings(geos[holed]) > 0).all()
-    # Left to GEOS: disjoint pairs (two polygons) and one polygon inside the other (and holes the
-    # tracer declined for another reason).
+    # Left to GEOS: disjoint pairs (two polygons) and one polygon inside the other; every union with
+    # a hole is flagged (whichever ring the tracer met first: the outer one or a hole).
     a_area, b_area = shapely.area(_shapely_polygons(*flat(a))), shapely.area(_shapely_polygons(*flat(b)))
     left = np.flatnonzero(~ok & ~holed)
-    reason = ((shapely.get_type_id(geos[left]) != 3) | (shapely.get_num_interior_rings(geos[left]) > 0)
+    reason = ((shapely.get_type_id(geos[left]) != 3)
               | np.isclose(shapely.area(geos[left]), np.maximum(a_area[left], b_area[left]), rtol=1e-12))
     assert reason.all()
+    assert not (shapely.get_num_interior_rings(geos[left]) > 0).any()
