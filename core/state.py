@@ -141,12 +141,16 @@ class Lineage:
     process: list[str] = field(default_factory=list)
 
     def record(self, child_ids, parent_ids, time, process=""):
-        for c in child_ids:
-            for p in parent_ids:
-                self.child.append(int(c))
-                self.parent.append(int(p))
-                self.time.append(float(time))
-                self.process.append(str(process))
+        """Links ``child_ids[k] <- parent_ids[k]`` (equal-length id arrays), all at ``time`` (s)
+        by ``process``."""
+        child_ids = np.asarray(child_ids, dtype=np.int64)
+        parent_ids = np.asarray(parent_ids, dtype=np.int64)
+        if child_ids.shape != parent_ids.shape:
+            raise FloeError(f"lineage: {child_ids.size} children for {parent_ids.size} parents")
+        self.child.extend(child_ids.tolist())
+        self.parent.extend(parent_ids.tolist())
+        self.time.extend([float(time)] * child_ids.size)
+        self.process.extend([str(process)] * child_ids.size)
 
     def __len__(self) -> int:
         return len(self.child)
@@ -297,8 +301,7 @@ class FloeState:
                                                                             dtype=spec.dtype)
             self.fields[name] = np.concatenate((self.fields[name], values))
         if parents is not None:
-            for cid, par in zip(ids, parents):
-                self.lineage.record([cid], par, time, process)
+            self.lineage.record(np.repeat(ids, [len(p) for p in parents]), _flat_ids(parents), time, process)
         self.topology_version += 1
         return ids
 
@@ -307,8 +310,7 @@ class FloeState:
         if len(parents) != m:
             raise FloeError(f"parents: expected one list of parent ids per new floe ({m}), got {len(parents)}")
         n_par = np.array([len(p) for p in parents], dtype=np.int64)
-        flat = np.concatenate([np.asarray(p, dtype=np.int64).ravel() for p in parents]) if n_par.sum() else \
-            np.zeros(0, dtype=np.int64)
+        flat = _flat_ids(parents)
         prow = self.row_of(flat) if flat.size else flat
         child = np.repeat(np.arange(m), n_par)
         weight = self.mass[prow]
@@ -485,6 +487,13 @@ class FloeState:
 
     def kinetic_energy(self) -> float:
         return float(0.5 * np.sum(self.mass * (self.u**2 + self.v**2) + self.inertia * self.omega**2))
+
+
+def _flat_ids(parents):
+    """The parent ids of all new floes (lists of ids, one per floe), in order, as one int64 array."""
+    if not any(len(p) for p in parents):
+        return np.zeros(0, dtype=np.int64)
+    return np.concatenate([np.asarray(p, dtype=np.int64).ravel() for p in parents])
 
 
 def _broadcast(value, m, name):
