@@ -89,9 +89,9 @@ WINTER = ["thermo=semtner", "thermo.every=1", "welding=default", "welding.every=
 # and fractures every 75 and grinds corners every 10 with a 2 km² minimum floe area.
 VARIANTS = {
     "growth": WINTER,
-    # (growth + simplification alone goes unstable near step 200-300 at dt 1 s and 2 s, with or without
-    # the contact reuse: a floe runs away at 10 m/s; it runs with simplification.max_hausdorff=20, so
-    # uncapped simplification of large welded floes likely pushes boundaries into neighbours.)
+    # (growth + simplification every 20 went unstable near step 200-300 at dt 1 s in session 5, a floe
+    # running away at 10 m/s; on 21 Dec 2026 it ran 600 steps at dt 1 s with speeds falling from the
+    # packed start's 1.2 m/s to 0.43 m/s, as contacts alone do.)
     "table3": [*WINTER, "simplification=default", "simplification.every=20", "fracture=default", "fracture.every=75",
                "corner_grinding=default", "corner_grinding.every=10", "small_floes=default",
                "small_floes.advect=none"],
