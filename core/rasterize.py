@@ -27,11 +27,12 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+import shapely
 
 from .geometry import ring_moments, wrap_index
 from .parallel import parallel_chunks
 
-__all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area"]
+__all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area", "cell_boxes", "union_coverage"]
 
 
 # ---------------------------------------------------------------------------
@@ -436,3 +437,69 @@ def cell_sums(floe_index, cell_index, area, values=None, n_cells=None):
                                     np.ascontiguousarray(values[:, j]), int(n_cells))
                          for j in range(values.shape[1])], axis=1)
     raise ValueError("values must be 1-D or 2-D")
+
+
+# ---------------------------------------------------------------------------
+# covered area (union of the polygons, overlaps counted once)
+# ---------------------------------------------------------------------------
+
+
+def cell_boxes(grid) -> np.ndarray:
+    """The cells of ``grid = (x0, x1, y0, y1, nx, ny)`` as shapely boxes, flat row-major ``(ny, nx)``."""
+    x0, x1, y0, y1, nx, ny = _parse_grid(grid)
+    ex = np.linspace(x0, x1, nx + 1)
+    ey = np.linspace(y0, y1, ny + 1)
+    return shapely.box(*np.meshgrid(ex[:-1], ey[:-1]), *np.meshgrid(ex[1:], ey[1:])).ravel()
+
+
+def union_coverage(px, py, offsets, regions, extent, periodic_x=False, periodic_y=False,
+                   grid_size=None) -> np.ndarray:
+    """Area (m²) of each of ``regions`` covered by the union of the polygons.
+
+    ``px, py, offsets``: the polygons as in :func:`polygon_cell_overlaps`
+    (world frame, m).  ``regions``: shapely polygons (grid cells from
+    :func:`cell_boxes`, or any part of them, e.g. a cell minus land).
+    ``extent = (x0, x1, y0, y1)`` (m) is the periodic box: in a periodic
+    direction, ghost copies of the polygons reaching across a side are moved
+    back in by one period, so ice beyond a side covers the cells at the other.
+    Overlapping polygons count once.  The polygons are clipped to the regions
+    they meet and the pieces of each region merged: one small union per region
+    is about twice as fast as one union of the whole field (a loop over the
+    regions that hold ice; ~1 ms per region of a few floes).  ``grid_size`` is
+    GEOS's snap grid (None: floating overlay).  Regions without ice give 0.
+    """
+    x0, x1, y0, y1 = (float(v) for v in extent)
+    regions = np.asarray(regions, dtype=object)
+    out = np.zeros(regions.size)
+    offsets = np.asarray(offsets, dtype=np.int64)
+    n = offsets.size - 1
+    if n == 0 or regions.size == 0:
+        return out
+    counts = np.diff(offsets)
+    closed = np.insert(np.arange(px.size), offsets[1:], offsets[:-1])
+    ring_offsets = np.concatenate(([0], np.cumsum(counts + 1)))
+    coords = np.column_stack((px[closed], py[closed]))
+    polys = shapely.from_ragged_array(shapely.GeometryType.POLYGON, coords, (ring_offsets, np.arange(n + 1)))
+    pieces = [polys]
+    bounds = shapely.bounds(polys)
+    width, height = x1 - x0, y1 - y0
+    sx = (-width, 0.0, width) if periodic_x else (0.0,)
+    sy = (-height, 0.0, height) if periodic_y else (0.0,)
+    for dx in sx:
+        for dy in sy:
+            if dx == 0.0 and dy == 0.0:
+                continue
+            # Ghost copies of polygons reaching across a periodic side, moved back into the box.
+            hit = ((bounds[:, 2] + dx > x0) & (bounds[:, 0] + dx < x1)
+                   & (bounds[:, 3] + dy > y0) & (bounds[:, 1] + dy < y1))
+            if hit.any():
+                pieces.append(shapely.transform(polys[hit], lambda c, dx=dx, dy=dy: c + (dx, dy)))
+    pieces = np.concatenate(pieces)
+    region, piece = shapely.STRtree(pieces).query(regions, predicate="intersects")
+    order = np.argsort(region, kind="stable")
+    region, clipped = region[order], shapely.intersection(pieces[piece[order]], regions[region[order]],
+                                                          grid_size=grid_size)
+    starts = np.searchsorted(region, np.arange(regions.size + 1))
+    for k in np.flatnonzero(np.diff(starts)):  # a loop over regions, not floes
+        out[k] = shapely.area(shapely.union_all(clipped[starts[k]:starts[k + 1]], grid_size=grid_size))
+    return out

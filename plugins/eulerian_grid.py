@@ -37,7 +37,7 @@ import shapely
 import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
-from floesim.rasterize import cell_sums, polygon_cell_overlaps
+from floesim.rasterize import cell_boxes, cell_sums, polygon_cell_overlaps, union_coverage
 
 
 # Snap grid of the overlay: None is GEOS's floating overlay (it falls back to snapping
@@ -113,46 +113,13 @@ class EulerianGrid(Plugin):
         """Fraction of each cell (flat, row-major ``(ny, nx)``) covered by the union of the floes.
 
         Floes (and ghost copies of those reaching across periodic sides) are clipped to
-        the cells they meet, and the pieces of each cell are merged: one small union per
-        cell is about twice as fast as one union of the whole field.
+        the cells they meet, and the pieces of each cell are merged
+        (:func:`floesim.rasterize.union_coverage`).
         """
-        x0, x1, y0, y1, nx, ny = self.grid
-        n = offsets.size - 1
-        out = np.zeros(nx * ny)
-        if n == 0:
-            return out
-        counts = np.diff(offsets)
-        closed = np.insert(np.arange(px.size), offsets[1:], offsets[:-1])
-        ring_offsets = np.concatenate(([0], np.cumsum(counts + 1)))
-        coords = np.column_stack((px[closed], py[closed]))
-        polys = shapely.from_ragged_array(shapely.GeometryType.POLYGON, coords, (ring_offsets, np.arange(n + 1)))
-        pieces = [polys]
-        bounds = shapely.bounds(polys)
-        width, height = x1 - x0, y1 - y0
-        sx = (-width, 0.0, width) if self.periodic[0] else (0.0,)
-        sy = (-height, 0.0, height) if self.periodic[1] else (0.0,)
-        for dx in sx:
-            for dy in sy:
-                if dx == 0.0 and dy == 0.0:
-                    continue
-                # Ghost copies of floes reaching across a periodic side, moved back into the domain.
-                hit = ((bounds[:, 2] + dx > x0) & (bounds[:, 0] + dx < x1)
-                       & (bounds[:, 3] + dy > y0) & (bounds[:, 1] + dy < y1))
-                if hit.any():
-                    pieces.append(shapely.transform(polys[hit], lambda c, dx=dx, dy=dy: c + (dx, dy)))
-        pieces = np.concatenate(pieces)
-        ex = np.linspace(x0, x1, nx + 1)
-        ey = np.linspace(y0, y1, ny + 1)
-        cells = shapely.box(*np.meshgrid(ex[:-1], ey[:-1]), *np.meshgrid(ex[1:], ey[1:])).ravel()
-        cell, piece = shapely.STRtree(pieces).query(cells, predicate="intersects")
-        order = np.argsort(cell, kind="stable")
-        cell, clipped = cell[order], shapely.intersection(pieces[piece[order]], cells[cell[order]],
-                                                          grid_size=COVERAGE_PRECISION)
-        starts = np.searchsorted(cell, np.arange(cells.size + 1))
-        for k in np.flatnonzero(np.diff(starts)):  # a loop over cells, at output steps only
-            out[k] = shapely.area(shapely.union_all(clipped[starts[k]:starts[k + 1]], grid_size=COVERAGE_PRECISION))
+        cells = cell_boxes(self.grid)
+        covered = union_coverage(px, py, offsets, cells, self.grid[:4], *self.periodic, grid_size=COVERAGE_PRECISION)
         # Divided by each box's own (shapely) area, so a fully covered cell gives exactly 1.
-        return out / shapely.area(cells)
+        return covered / shapely.area(cells)
 
     @floesim.hookimpl
     def floesim_diagnostics(self, state, clock):
