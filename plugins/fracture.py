@@ -88,7 +88,7 @@ def build_criterion(spec, params, key="fracture") -> FractureCriterion:
             raise ConfigError(f"{key}.criterion: unknown criterion {spec!r} (built in: {', '.join(CRITERIA)}; "
                               f"or {{_target_: module.Class, ...}})")
         if spec == "hibler":
-            return Hibler(params.P_star, params.C, params.e, params.concentration)
+            return Hibler(params.P_star, params.C, params.e, params.concentration, params.concentration_cell)
         return MohrCoulomb(params.q, params.sigma_c, params.cap_pressure)
     if isinstance(spec, dict) and "_target_" in spec:
         kwargs = {k: v for k, v in spec.items() if k != "_target_"}
@@ -121,7 +121,8 @@ class Fracture(Plugin):
         P_star: float = 1e5  # Pa per m of thickness
         C: float = 20.0
         e: float = 2.0
-        concentration: Optional[float] = None  # None: ice area / ocean area at each call; 1: P = P* h
+        concentration: Any = None  # None: ice area / ocean area at each call; 1: P = P* h; local: per grid cell
+        concentration_cell: Optional[float] = None  # m, cells of concentration=local; None: the grid plugin's, else 10 km
         # Mohr-Coulomb
         q: float = 5.2
         sigma_c: float = 2.5e5  # Pa

@@ -13,6 +13,7 @@ import shapely
 
 from floesim.errors import ConfigError
 from floesim.fracture_criterion import FractureCriterion
+from floesim.rasterize import cell_boxes, union_coverage
 
 
 def ocean_area(domain, coast) -> float:
@@ -23,6 +24,10 @@ def ocean_area(domain, coast) -> float:
     land = shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
                               for a, b in zip(offsets[:-1], offsets[1:])])
     return domain.area - shapely.intersection(land, shapely.box(domain.x0, domain.y0, domain.x1, domain.y1)).area
+
+
+DEFAULT_CONCENTRATION_CELL = 10000.0
+"""m: side of the concentration cells of ``concentration: local`` without the grid plugin."""
 
 
 class Hibler(FractureCriterion):
@@ -39,43 +44,175 @@ class Hibler(FractureCriterion):
 
     centred on isotropic compression ``-P/2``, through the origin (no
     tensile strength) and through ``-P``; a floe fails strictly outside it.
-    ``concentration``: a fixed value (1: ``P = P* h``, the paper's strength
-    "for fully ice-covered regions"; MATLAB SubZero's main loop passes
-    ``compactness = 1``), or ``None`` (the default) for the ice concentration
-    of the domain at each call: total floe area over the ocean area (the
-    domain minus the land of ``coast.source`` inside it).  With ``C = 20`` a
-    concentration of 0.8 weakens the ice 50-fold, 0.2 (the Nares strait box)
-    10⁷-fold (README, "Where it disagrees").
+
+    ``concentration``:
+
+    * a number in (0, 1]: fixed (1: ``P = P* h``, the paper's strength "for
+      fully ice-covered regions"; MATLAB SubZero's main loop passes
+      ``compactness = 1``);
+    * ``None`` (the default): the ice concentration of the domain at each
+      call, total floe area over the ocean area (the domain minus the land of
+      ``coast.source`` inside it).  With ``C = 20`` a concentration of 0.8
+      weakens the ice 50-fold, 0.2 (the Nares strait box) 10⁷-fold (README,
+      "Where it disagrees");
+    * ``"local"``: each floe's own ``c``, the compactness ``A`` of Hibler
+      (1979) and of continuum models: the fraction of the *ocean* area of the
+      Eulerian cell holding the floe's centroid that ice covers, at each call.
+      The cells are the grid plugin's (``grid.nx × grid.ny`` over the initial
+      domain) when it runs, else squares of side ``concentration_cell`` (m;
+      default :data:`DEFAULT_CONCENTRATION_CELL` = 10 km), ``round(width /
+      concentration_cell)`` by ``round(height / concentration_cell)`` of them
+      (at least 1) tiling the initial domain; ``concentration_cell`` set
+      overrides the grid plugin's cells.  A cell's ocean is the cell inside
+      the current domain (moving walls) minus the land of ``coast.source``;
+      the covered area is the union of the floes within that ocean
+      (:func:`floesim.rasterize.union_coverage`: overlaps count once, ice
+      lying on land is not counted, periodic ghosts are), and ``c = covered /
+      ocean`` clipped to [0, 1].  A centroid beyond a periodic side belongs to
+      the wrapped cell; beyond a non-periodic side (open side, a floe pushed
+      past a wall) to the nearest edge cell.  A cell with no ocean (all land,
+      or ocean under 1e-9 of the cell) gives ``c = 1``: a floe whose centroid
+      lies on land is confined by it as by ice.
+
+      Only floes whose stress could go either way are looked up: the ellipse
+      of strength ``P`` is ``P`` times that of strength 1, a convex set
+      through the origin, so it grows with ``P`` and a floe failing at
+      ``c = 1`` (``P* h``) fails at any ``c``, one holding at ``c = 0``
+      (``P* h e^{-C}``) holds at any ``c``; the coverage is computed for the
+      cells of the others only.
     """
 
-    def __init__(self, P_star=1e5, C=20.0, e=2.0, concentration=None):
+    def __init__(self, P_star=1e5, C=20.0, e=2.0, concentration=None, concentration_cell=None):
         if not P_star > 0:
             raise ConfigError(f"P_star: must be positive (Pa per m of thickness), got {P_star}")
         if not e > 0:
             raise ConfigError(f"e: ellipse axis ratio must be positive, got {e}")
         if C < 0:
             raise ConfigError(f"C: must be >= 0, got {C}")
-        if concentration is not None and not 0 < concentration <= 1:
-            raise ConfigError(f"concentration: must be in (0, 1] or null, got {concentration}")
+        if isinstance(concentration, str):
+            if concentration != "local":
+                raise ConfigError(f"concentration: must be in (0, 1], null (domain) or 'local', got {concentration!r}")
+        elif concentration is not None:
+            if isinstance(concentration, bool) or not isinstance(concentration, (int, float)) \
+                    or not 0 < concentration <= 1:
+                raise ConfigError(f"concentration: must be in (0, 1], null (domain) or 'local', got {concentration!r}")
+            concentration = float(concentration)
+        if concentration_cell is not None and not (isinstance(concentration_cell, (int, float))
+                                                   and not isinstance(concentration_cell, bool)
+                                                   and math.isfinite(concentration_cell) and concentration_cell > 0):
+            raise ConfigError(f"concentration_cell: must be a positive length (m) or null, got {concentration_cell!r}")
         self.P_star, self.C, self.e = float(P_star), float(C), float(e)
         self.concentration = concentration
+        self.concentration_cell = None if concentration_cell is None else float(concentration_cell)
         self._ocean_area = None
+        self._grid = None
 
     def setup(self, simulation):
         self._ocean_area = ocean_area(simulation.domain, simulation.coast)
+        if self.concentration == "local":
+            d = simulation.domain
+            if self.concentration_cell is None:
+                from .eulerian_grid import EulerianGrid
+
+                grids = [p for p in simulation.plugins if isinstance(p, EulerianGrid)]
+                cells = (grids[0].params.nx, grids[0].params.ny) if grids else None
+            else:
+                cells = None
+            if cells is None:
+                side = self.concentration_cell or DEFAULT_CONCENTRATION_CELL
+                cells = (max(1, round(d.width / side)), max(1, round(d.height / side)))
+            self.set_grid((d.x0, d.x1, d.y0, d.y1, *cells), simulation.domain, simulation.coast)
+
+    def set_grid(self, grid, domain, coast=None):
+        """Use the cells of ``grid = (x0, x1, y0, y1, nx, ny)`` (m) for ``concentration: local``.
+
+        ``domain``: the :class:`~floesim.domain.Domain` (its sides say which
+        directions are periodic; its current box bounds the cells' ocean);
+        ``coast``: land polygons ``(x, y, offsets)`` or None.
+        """
+        self._grid = tuple(grid)
+        self._domain = domain
+        self._periodic = (domain.periodic_x, domain.periodic_y)
+        self._cells = cell_boxes(self._grid)
+        self._land = None
+        if coast is not None and len(coast[2]) >= 2:
+            x, y, offsets = coast
+            self._land = shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
+                                            for a, b in zip(offsets[:-1], offsets[1:])])
+        self._box = None
+        self._ocean_regions()
+
+    def _ocean_regions(self):
+        """Ocean part of every cell (cell ∩ current domain − land) and its area (m²), kept while the box stays."""
+        d = self._domain
+        box = (d.x0, d.y0, d.x1, d.y1)
+        if box != self._box:
+            regions = shapely.intersection(self._cells, shapely.box(*box))
+            if self._land is not None:
+                regions = shapely.difference(regions, self._land)
+            self._regions, self._region_area, self._box = regions, shapely.area(regions), box
+        return self._regions, self._region_area
+
+    def cell_of(self, x, y) -> np.ndarray:
+        """Flat cell index (row-major ``(ny, nx)``) of the points ``x, y`` (m): wrapped across
+        periodic sides, clamped to the edge cells across the others."""
+        x0, x1, y0, y1, nx, ny = self._grid
+        ix = np.floor((np.asarray(x) - x0) / ((x1 - x0) / nx)).astype(np.int64)
+        iy = np.floor((np.asarray(y) - y0) / ((y1 - y0) / ny)).astype(np.int64)
+        ix = np.mod(ix, nx) if self._periodic[0] else np.clip(ix, 0, nx - 1)
+        iy = np.mod(iy, ny) if self._periodic[1] else np.clip(iy, 0, ny - 1)
+        return iy * nx + ix
+
+    def local_concentration(self, state, rows=None) -> np.ndarray:
+        """Ice concentration (1) of the ocean of the cell holding each floe's centroid (floes ``rows``; all by default)."""
+        if self._grid is None:
+            raise RuntimeError("Hibler(concentration='local'): call setup(simulation) or set_grid(...) first")
+        rows = np.arange(state.n) if rows is None else np.asarray(rows)
+        cell = self.cell_of(state.x[rows], state.y[rows])
+        need, where = np.unique(cell, return_inverse=True)
+        regions, ocean = self._ocean_regions()
+        px, py = state.world_vertices()
+        covered = union_coverage(px, py, state.offsets, regions[need], self._grid[:4], *self._periodic)
+        cell_area = self._cells_area()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = np.where(ocean[need] > 1e-9 * cell_area, np.clip(covered / ocean[need], 0.0, 1.0), 1.0)
+        return c[where]
+
+    def _cells_area(self) -> float:
+        x0, x1, y0, y1, nx, ny = self._grid
+        return (x1 - x0) / nx * ((y1 - y0) / ny)
+
+    def _concentration(self, state, rows=None):
+        c = self.concentration
+        if c == "local":
+            return self.local_concentration(state, rows)
+        if c is None:
+            c = float(state.area.sum()) / self._ocean_area if self._ocean_area else 1.0
+        return c
 
     def strength(self, state) -> np.ndarray:
         """``P`` (Pa) per floe."""
-        c = self.concentration
-        if c is None:
-            c = float(state.area.sum()) / self._ocean_area if self._ocean_area else 1.0
+        c = self._concentration(state)
+        if isinstance(c, np.ndarray):
+            return self.P_star * state.h * np.exp(-self.C * (1.0 - c))
         return self.P_star * state.h * math.exp(-self.C * (1.0 - c))
 
-    def failed(self, state, sigma1, sigma2):
-        half = 0.5 * self.strength(state)
+    def _outside(self, P, sigma1, sigma2):
+        half = 0.5 * P
         mean = 0.5 * (sigma1 + sigma2)
         shear = 0.5 * (sigma1 - sigma2)
         return ((mean + half) / half) ** 2 + (shear * self.e / half) ** 2 > 1.0
+
+    def failed(self, state, sigma1, sigma2):
+        if self.concentration != "local":
+            return self._outside(self.strength(state), sigma1, sigma2)
+        full = self.P_star * state.h
+        out = self._outside(full, sigma1, sigma2)  # fails at any c
+        rows = np.flatnonzero(~out & self._outside(full * math.exp(-self.C), sigma1, sigma2))
+        if rows.size:
+            P = full[rows] * np.exp(-self.C * (1.0 - self.local_concentration(state, rows)))
+            out[rows] = self._outside(P, sigma1[rows], sigma2[rows])
+        return out
 
 
 class MohrCoulomb(FractureCriterion):

@@ -12,7 +12,9 @@ child_wait: 1         # calls a fracture child is not examined (see the plugin d
 P_star: 1.0e5
 C: 20.0
 e: 2.0
-concentration: null   # null: ice area / ocean area (domain minus land) at each call; 1.0: P = P* h (MATLAB SubZero passes compactness = 1)
+concentration: null   # null: ice area / ocean area (domain minus land) at each call; 1.0: P = P* h (MATLAB SubZero passes compactness = 1);
+                      # local: ice-covered fraction of the ocean of the grid cell holding each floe's centroid
+concentration_cell: null  # m, cell side of concentration=local; null: the grid plugin's cells (grid.nx x grid.ny), 10 km without it
 # Mohr-Coulomb: fails where q sigma1 - sigma2 > sigma_c (tension positive), or beyond the cap
 # sigma1 + sigma2 < -2 cap_pressure that closes the cone as in MATLAB SubZero and Subzero.jl
 q: 5.2
