@@ -120,3 +120,11 @@ def test_failed_equals_the_envelope_of_the_local_strength():
 def test_bad_values_name_the_key(key, value):
     with pytest.raises(ConfigError, match=rf"fracture\.{key}"):
         criterion_for([], [f"fracture.{key}={value}"])
+
+
+def test_moving_wall_shrinks_the_ocean():
+    """A wall moved in to x = -5 km halves the lower-left cell's ocean: c = 9e6 / 5e7 = 0.18 (0.09 before)."""
+    crit, state = criterion_for([square(-2500, -5000, 3000)])
+    assert crit.local_concentration(state)[0] == pytest.approx(0.09, rel=1e-12)
+    crit._domain.x0 = -5000.0
+    assert crit.local_concentration(state)[0] == pytest.approx(0.18, rel=1e-12)
