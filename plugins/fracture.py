@@ -122,7 +122,7 @@ class Fracture(Plugin):
         C: float = 20.0
         e: float = 2.0
         concentration: Any = None  # None: ice area / ocean area at each call; 1: P = P* h; local: per grid cell
-        concentration_cell: Optional[float] = None  # m, cells of concentration=local; None: the grid plugin's, else 10 km
+        concentration_cell: Optional[float] = None  # m, cells of concentration=local; None: grid plugin's, or 10 km
         # Mohr-Coulomb
         q: float = 5.2
         sigma_c: float = 2.5e5  # Pa

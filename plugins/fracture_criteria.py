@@ -164,7 +164,10 @@ class Hibler(FractureCriterion):
         return iy * nx + ix
 
     def local_concentration(self, state, rows=None) -> np.ndarray:
-        """Ice concentration (1) of the ocean of the cell holding each floe's centroid (floes ``rows``; all by default)."""
+        """Ice concentration (1) of the ocean of the cell holding each floe's centroid.
+
+        ``rows``: the floes asked about (default: all); the coverage is computed for their cells only.
+        """
         if self._grid is None:
             raise RuntimeError("Hibler(concentration='local'): call setup(simulation) or set_grid(...) first")
         rows = np.arange(state.n) if rows is None else np.asarray(rows)
