@@ -16,13 +16,20 @@ from floesim.fracture_criterion import FractureCriterion
 from floesim.rasterize import cell_boxes, union_coverage
 
 
+def land_union(coast):
+    """The union of the land polygons ``coast = (x, y, offsets)`` (m), or None without land."""
+    if coast is None or len(coast[2]) < 2:
+        return None
+    x, y, offsets = coast
+    return shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
+                              for a, b in zip(offsets[:-1], offsets[1:])])
+
+
 def ocean_area(domain, coast) -> float:
     """Area (m²) of the domain box not covered by the land polygons ``coast = (x, y, offsets)``."""
-    x, y, offsets = coast
-    if len(offsets) < 2:
+    land = land_union(coast)
+    if land is None:
         return domain.area
-    land = shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
-                              for a, b in zip(offsets[:-1], offsets[1:])])
     return domain.area - shapely.intersection(land, shapely.box(domain.x0, domain.y0, domain.x1, domain.y1)).area
 
 
@@ -134,11 +141,7 @@ class Hibler(FractureCriterion):
         self._domain = domain
         self._periodic = (domain.periodic_x, domain.periodic_y)
         self._cells = cell_boxes(self._grid)
-        self._land = None
-        if coast is not None and len(coast[2]) >= 2:
-            x, y, offsets = coast
-            self._land = shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
-                                            for a, b in zip(offsets[:-1], offsets[1:])])
+        self._land = land_union(coast)
         self._box = None
         self._ocean_regions()
 
