@@ -159,7 +159,7 @@ def test_hibler_concentration_is_ice_over_ocean_area(tmp_path):
     """``concentration: null``: the ice concentration at each call is the floes' area over the
     ocean (domain minus land): a 20 × 20 km box with a 4 × 30 km island reaching out of it
     (4.8e7 m² of it inside) and one 1 km² floe: c = 1e6 / (4e8 - 4.8e7), P = P* h e^{-C (1 - c)}.
-    The default (1) is the paper's P = P* h."""
+    ``concentration: 1`` is the paper's P = P* h."""
     from floesim.floe_field import write_geojson
 
     island = shapely.Polygon([(2000, -2000), (6000, -2000), (6000, 28000), (2000, 28000)])
