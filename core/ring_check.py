@@ -4,13 +4,14 @@
 closed) as *proven simple* — no two non-adjacent edges meet, no edge has zero
 length, non-zero area — or *doubtful*.  (A zero-length edge, or two
 consecutive edges folding back onto each other, need no test of their own:
-the edges on either side then meet, or the ring has no area.)  The test is conservative: an edge pair counts as disjoint only
-when one segment lies strictly on one side of the other's line by more than a
-floating-point error bound (``TOLERANCE`` times the product of the lengths
-involved, far above the round-off of a determinant of exact inputs), so near-touching vertices, collinear overlaps and real
-self-intersections are all doubtful and go to GEOS, whose verdict (and error
-message) stands.  A ring proven simple is one GEOS accepts as a polygon
-shell.
+the edges on either side then meet, or the ring has no area.)  The test is
+conservative: an edge pair counts as disjoint only when one segment lies
+strictly on one side of the other's line by more than a floating-point error
+bound (``TOLERANCE`` times the product of the lengths involved, far above the
+round-off of a determinant of exact inputs), so near-touching vertices,
+collinear overlaps and real self-intersections are all doubtful and go to
+GEOS, whose verdict (and error message) stands.  A ring proven simple is one
+GEOS accepts as a polygon shell.
 
 Edges are grouped in runs of ``RUN`` consecutive edges; the runs' boxes are
 swept in order of their smallest x, and edges are compared only within pairs

@@ -585,18 +585,19 @@ def _as_rings(polygons, names=None):
         # Empty polygons and polygons with holes: GEOS decides (and names the reason).
         odd = shapely.is_empty(given) | (shapely.get_num_interior_rings(given) > 0)
         doubtful[where_geom[odd]] = True
+        plain = where_geom[~odd]
         exterior = shapely.get_exterior_ring(given[~odd])
         geom_xy = shapely.get_coordinates(exterior)
         closed = shapely.get_num_coordinates(exterior)
         keep = np.ones(geom_xy.shape[0], dtype=bool)
         keep[np.cumsum(closed) - 1] = False  # each ring's repeated closing vertex
         geom_xy = geom_xy[keep]
-        counts[where_geom[~odd]] = closed - 1
+        counts[plain] = closed - 1
     else:
-        geom_xy = np.zeros((0, 2))
+        plain, geom_xy = where_geom, np.zeros((0, 2))
     offsets = offsets_from_counts(counts)
     xy = np.empty((offsets[-1], 2))
-    for rows, block in ((where_array, coords), (where_geom[~doubtful[where_geom]], geom_xy)):
+    for rows, block in ((where_array, coords), (plain, geom_xy)):
         xy[gather_index(offsets[rows], counts[rows])] = block
     wx, wy = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
     return _oriented(wx, wy, offsets, geoms, doubtful, name)
