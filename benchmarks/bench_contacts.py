@@ -23,7 +23,14 @@ throughput of the contact pipeline is compared with the raw overlap
 Each thread count in ``--threads`` is measured ``--repeats`` times,
 interleaved (1, 2, 1, 2, ...) so that a change of machine load hits all of
 them alike; every figure is the median over repeats of the median over
-``--steps`` calls.  The load average (``uptime``) before and after is in the
+``--steps`` calls.  The speed-up target is read from the *paired* speed-up
+(per round, the first thread count's step time over this one's; the median
+over rounds), which a drift of the machine's speed between rounds does not
+bias.  After every round a perfectly parallel compute loop (the *ideal
+kernel*) is timed at the same thread count: its speed-up is what this
+machine gives two threads at that moment (on the 2-vCPU KVM of this project
+it ranged 1.3-2.0 within minutes), and ``efficiency`` is the step's paired
+speed-up over it.  The load average (``uptime``) before and after is in the
 output: on a shared machine treat the figures as upper bounds and compare
 per-kernel times rather than whole steps.
 
@@ -78,6 +85,7 @@ if _option(sys.argv, "--omp-wait", "default") != "default":
     os.environ["OMP_WAIT_POLICY"] = _option(sys.argv, "--omp-wait")
 
 import argparse  # noqa: E402
+import math  # noqa: E402
 import time  # noqa: E402
 
 import numba  # noqa: E402
@@ -229,14 +237,44 @@ CPU_COLS = ["step_cpu_ms", "substep_cpu_ms", "broad_cpu_ms", "narrow_cpu_ms", "c
             "integrate_cpu_ms", "stable_dt_extra_cpu_ms", "other_cpu_ms"]
 
 
+@numba.njit(parallel=True, cache=True)
+def _ideal_kernel(seeds, reps):
+    """A perfectly parallel, compute-bound loop (no shared data, equal work per item)."""
+    out = np.empty(seeds.shape[0])
+    for k in numba.prange(seeds.shape[0]):
+        s = 0.0
+        for r in range(reps):
+            s += math.sin(seeds[k] + 1e-3 * r)
+        out[k] = s
+    return out
+
+
+_IDEAL_SEEDS = np.linspace(0.0, 1.0, 256)
+
+
+def ideal_ms():
+    """Median wall ms of three calls of :func:`_ideal_kernel` (~5 ms on one thread): the machine's own
+    two-thread ceiling, measured beside the step so that both see the same load."""
+    _ideal_kernel(_IDEAL_SEEDS, 10)
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        _ideal_kernel(_IDEAL_SEEDS, 2000)
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
 def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
-    """Median over ``repeats`` interleaved rounds of :func:`measure` at each thread count."""
+    """Median over ``repeats`` interleaved rounds of :func:`measure` at each thread count, each round
+    followed by :func:`ideal_ms` at the same thread count."""
     sim = packed_simulation(n, ocean=ocean, extra=(f"run.substeps={substeps}",), dt=dt)
     runs = {t: [] for t in threads}
+    ideal = {t: [] for t in threads}
     for _ in range(repeats):
         for t in threads:
             numba.set_num_threads(t)
             runs[t].append(measure(sim, steps, ocean))
+            ideal[t].append(ideal_ms())
     rows = []
     for t in threads:
         row = dict(runs[t][-1])
@@ -245,10 +283,18 @@ def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
         row["step_ms_min"] = float(min(r["step_ms"] for r in runs[t]))
         row["threads"] = t
         row["repeats"] = repeats
+        row["ideal_ms"] = float(np.median(ideal[t]))
+        # per round: the baseline's time of the same round over this one's (a drift of the machine's
+        # speed between rounds cancels), then the median over rounds
+        row["speedup_step_paired"] = float(np.median([a["step_ms"] / b["step_ms"]
+                                                      for a, b in zip(runs[threads[0]], runs[t])]))
+        row["speedup_ideal_paired"] = float(np.median(np.array(ideal[threads[0]]) / np.array(ideal[t])))
         rows.append(row)
     base = rows[0]
     for row in rows:
         row["speedup_step"] = base["step_ms"] / row["step_ms"]
+        row["speedup_ideal"] = base["ideal_ms"] / row["ideal_ms"]
+        row["efficiency"] = row["speedup_step_paired"] / row["speedup_ideal_paired"]
         row["speedup_min_step"] = base["step_ms_min"] / row["step_ms_min"]
         # one-thread process CPU over this run's main-thread CPU (see step_main_thread_cpu_ms)
         row["speedup_main_thread_estimate"] = base["step_cpu_ms"] / row["step_main_thread_cpu_ms"]
@@ -307,14 +353,19 @@ def main():
     print("|" + "---|" * (len(CPU_COLS) + 2))
     for r in rows:
         print(f"| {r['floes']} | {r['threads']} | " + " | ".join(_cell(r[c]) for c in CPU_COLS) + " |")
-    print("\nthread scaling (step time, median and best of the repeats):")
-    print("| floes | threads | step ms | speed-up | best step ms | best speed-up | main-thread CPU ms | estimate |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\nthread scaling (step time, median and best of the repeats; the ideal kernel beside it):")
+    print("| floes | threads | step ms | speed-up | paired speed-up | best step ms | best speed-up | "
+          "ideal kernel ms | ideal speed-up (paired) | efficiency | main-thread CPU ms | estimate |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['floes']} | {r['threads']} | {r['step_ms']:.3g} | {r['speedup_step']:.2f} | "
-              f"{r['step_ms_min']:.3g} | {r['speedup_min_step']:.2f} | {r['step_main_thread_cpu_ms']:.3g} | "
-              f"{r['speedup_main_thread_estimate']:.2f} |")
-    print("(estimate: one-thread process CPU / main-thread CPU of the run; meaningful with --omp-wait passive)")
+              f"{r['speedup_step_paired']:.2f} | {r['step_ms_min']:.3g} | {r['speedup_min_step']:.2f} | "
+              f"{r['ideal_ms']:.3g} | {r['speedup_ideal_paired']:.2f} | {r['efficiency']:.2f} | "
+              f"{r['step_main_thread_cpu_ms']:.3g} | {r['speedup_main_thread_estimate']:.2f} |")
+    print("(paired: median over rounds of the baseline's round time over this one's; ideal kernel: a perfectly\n"
+          " parallel compute loop timed after each round, the machine's own ceiling under the same load;\n"
+          " efficiency: paired step speed-up / paired ideal speed-up; estimate: one-thread process CPU /\n"
+          " main-thread CPU of the run, meaningful with --omp-wait passive)")
     print(f"\nscaling exponent of the step time ({args.threads[0]} thread(s)): {exponent:.2f}")
 
     def pick(n, t):
@@ -329,7 +380,7 @@ def main():
                 r["substep_cpu_ms"] <= limit)
         r = pick(n, 2)
         if r is not None:
-            targets[f"{n} floes, 2 threads >= 1.6x"] = bool(r["speedup_step"] >= 1.6)
+            targets[f"{n} floes, 2 threads >= 1.6x"] = bool(r["speedup_step_paired"] >= 1.6)
     targets["exponent <= 1.1"] = bool(exponent <= 1.1)
     print("targets:", targets)
     path = args.output or os.path.join(RESULTS, f"contacts_{args.ocean}.json")

@@ -267,8 +267,8 @@ def main(argv=None):
         if not conv.all():                                       # through them, as in overlap_regions)
             from floesim.boundary_trace import polygon_chunk_boxes
             runs = polygon_chunk_boxes(px, py, off)
-        _, _, _, pending = _run_kernel(px, py, off, pi, pj, np.zeros(n), np.zeros(n), conv, _polygon_boxes(px, py, off),
-                                       empty, runs, 0.0, True, False)
+        pending = _run_kernel(px, py, off, pi, pj, np.zeros(n), np.zeros(n), conv, _polygon_boxes(px, py, off),
+                              empty, runs, 0.0, True, False)[4]
         t_dec, _ = best_time(lambda: decompose_polygons(px, py, off, conv), args.repeat)
         t_build, _ = best_time(lambda: _shapely_polygons(px, py, off), max(2, args.repeat // 2))
         polys = _shapely_polygons(px, py, off)

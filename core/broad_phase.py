@@ -52,7 +52,7 @@ import math
 import numba
 import numpy as np
 
-from .parallel import parallel_chunks
+from .parallel import parallel_chunks, parallel_pays
 
 __all__ = [
     "candidate_pairs",
@@ -178,25 +178,31 @@ def _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     return start, ent, ex, ey, er, ewx, ewy
 
 
-_GRID_CHUNK = 256  # floes per parallel chunk of the grid build (see floesim.parallel)
+_GRID_RANGES = 4  # floe ranges of the parallel grid build (see _build_grid_chunks)
 _GRID_PARALLEL_MIN = 1024  # floes below which the grid is built serially
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
-    """:func:`_build_grid` with the counting and filling passes on chunks of floes.
+def _build_grid_chunks(n_ranges, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
+    """:func:`_build_grid` with the counting and filling passes on ``n_ranges`` equal ranges of floes.
 
-    Chunk c counts its entries per bucket in its own row of ``counts``; the
-    prefix sum over buckets, and within a bucket over chunks in chunk order,
-    gives every chunk its own write cursor per bucket, so each bucket holds
-    chunk 0's floes, then chunk 1's ...: ascending floe index, exactly the
-    sequential build's arrays whatever the thread count.
+    Range c counts its entries per bucket in its own row of ``counts`` (zeroed
+    by the thread that fills it); the prefix sum over buckets, and within a
+    bucket over ranges in range order, gives every range its own write cursor
+    per bucket, so each bucket holds range 0's floes, then range 1's ...:
+    ascending floe index, exactly the sequential build's arrays whatever the
+    number of ranges or threads.  The ranges are few (``counts`` has a row of
+    ``4 ncx ncy`` buckets each: with one row per 256 floes it took 10 MB at
+    16 000 floes and the build ran 4x slower than the sequential one).
     """
     n = lox.shape[0]
     nb = 4 * ncx * ncy
-    counts = np.zeros((n_chunks, nb), np.int64)
-    for c in numba.prange(n_chunks):
-        for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
+    size = (n + n_ranges - 1) // n_ranges
+    counts = np.empty((n_ranges, nb), np.int64)
+    for c in numba.prange(n_ranges):
+        row = counts[c]
+        row[:] = 0
+        for i in range(c * size, min((c + 1) * size, n)):
             cy = _wrap(loy[i], ncy)[0]
             cx0 = _wrap(lox[i], ncx)[0]
             for uy in range(loy[i], hiy[i] + 1):
@@ -204,20 +210,20 @@ def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
                 fy = 2 if uy == loy[i] else 0
                 for ux in range(lox[i], hix[i] + 1):
                     f = fy + (1 if ux == lox[i] else 0)
-                    counts[c, 4 * (cy * ncx + cx) + f] += 1
+                    row[4 * (cy * ncx + cx) + f] += 1
                     cx += 1
                     if cx == ncx:
                         cx = 0
                 cy += 1
                 if cy == ncy:
                     cy = 0
-    start = np.zeros(nb + 1, np.int64)
+    start = np.empty(nb + 1, np.int64)
     k = 0
     for b in range(nb):
         start[b] = k
-        for c in range(n_chunks):
+        for c in range(n_ranges):
             m = counts[c, b]
-            counts[c, b] = k  # becomes chunk c's write cursor in bucket b
+            counts[c, b] = k  # becomes range c's write cursor in bucket b
             k += m
     start[nb] = k
     ent = np.empty(k, np.int32)
@@ -226,8 +232,9 @@ def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     er = np.empty(k, np.float64)
     ewx = np.empty(k, np.int32)
     ewy = np.empty(k, np.int32)
-    for c in numba.prange(n_chunks):
-        for i in range(c * _GRID_CHUNK, min((c + 1) * _GRID_CHUNK, n)):
+    for c in numba.prange(n_ranges):
+        row = counts[c]
+        for i in range(c * size, min((c + 1) * size, n)):
             cy, wy = _wrap(loy[i], ncy)
             cx0, wx0 = _wrap(lox[i], ncx)
             xi = x[i]
@@ -240,14 +247,14 @@ def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
                 for ux in range(lox[i], hix[i] + 1):
                     f = fy + (1 if ux == lox[i] else 0)
                     bk = 4 * (cy * ncx + cx) + f
-                    e = counts[c, bk]
+                    e = row[bk]
                     ent[e] = i
                     ex[e] = xi - wx * lx
                     ey[e] = yi - wy * ly
                     er[e] = ri
                     ewx[e] = wx
                     ewy[e] = wy
-                    counts[c, bk] = e + 1
+                    row[bk] = e + 1
                     cx += 1
                     if cx == ncx:
                         cx = 0
@@ -261,9 +268,8 @@ def _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
 
 def _floe_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     """The floes' grid (:func:`_build_grid`), in parallel chunks when that pays."""
-    n_chunks = parallel_chunks(x.shape[0], _GRID_CHUNK, _GRID_PARALLEL_MIN)
-    if n_chunks:
-        return _build_grid_chunks(n_chunks, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
+    if parallel_pays(x.shape[0], _GRID_PARALLEL_MIN):
+        return _build_grid_chunks(_GRID_RANGES, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
     return _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
 
 
@@ -595,18 +601,20 @@ def _chunk_rows(start, n_chunks):
     return row0
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _compact_pairs(pi, pj, sx, sy, row0, count):
-    """The chunks' blocks of pairs concatenated in chunk order (every block fitted)."""
-    m = 0
-    for c in range(count.shape[0]):
-        m += count[c]
+    """The chunks' blocks of pairs concatenated in chunk order (every block fitted; chunks copy in parallel)."""
+    n_chunks = count.shape[0]
+    dest = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        dest[c + 1] = dest[c] + count[c]
+    m = dest[n_chunks]
     oi = np.empty(m, np.int64)
     oj = np.empty(m, np.int64)
     ox = np.empty(m, np.float64)
     oy = np.empty(m, np.float64)
-    k = 0
-    for c in range(count.shape[0]):
+    for c in numba.prange(n_chunks):
+        k = dest[c]
         for t in range(row0[c], row0[c] + count[c]):
             oi[k] = pi[t]
             oj[k] = pj[t]

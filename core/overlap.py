@@ -351,49 +351,69 @@ def _per_pair(a, n_pairs):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _columns_rows(lo, hi, outf, cols):
-    for r in range(lo, hi):
-        for f in range(outf.shape[1]):
-            cols[f, r] = outf[r, f]
+def _block_plan(row0, rows, piece):
+    """The blocks of rows (block c: ``rows[c]`` rows from ``row0[c]``) cut into pieces of at most
+    ``piece`` rows: per piece its first source row, first destination row (blocks packed in order)
+    and row count."""
+    n_pieces = 0
+    for c in range(rows.shape[0]):
+        n_pieces += (rows[c] + piece - 1) // piece
+    src = np.empty(n_pieces, np.int64)
+    dst = np.empty(n_pieces, np.int64)
+    cnt = np.empty(n_pieces, np.int64)
+    k = 0
+    d = 0
+    for c in range(rows.shape[0]):
+        for t in range(0, rows[c], piece):
+            src[k] = row0[c] + t
+            dst[k] = d
+            cnt[k] = min(piece, rows[c] - t)
+            d += cnt[k]
+            k += 1
+    return src, dst, cnt
 
 
-@numba.njit(cache=True, parallel=True, error_model="numpy")
-def _columns_chunks(n_chunks, outf, cols):
-    n = cols.shape[1]
-    for c in numba.prange(n_chunks):
-        _columns_rows(c * _ROW_CHUNK, min((c + 1) * _ROW_CHUNK, n), outf, cols)
-
-
-def _columns(outf, n):
-    """Rows ``:n`` of the output block as one contiguous array per field (``cols[f]``)."""
-    cols = np.empty((outf.shape[1], n))
-    n_chunks = parallel_chunks(n, _ROW_CHUNK)
-    if n_chunks:
-        _columns_chunks(n_chunks, outf, cols)
-    else:
-        _columns_rows(0, n, outf, cols)
-    return cols
-
-
-_ROW_CHUNK = 4096  # output rows per parallel chunk of the copies out of the kernel's blocks
-
-
-@numba.njit(cache=True, parallel=True, error_model="numpy")
-def _gather_blocks(outf, outi, row0, rows):
-    """The chunks' blocks of rows (chunk c: ``rows[c]`` rows from ``row0[c]``) packed in chunk order."""
-    n_chunks = rows.shape[0]
-    dest = np.zeros(n_chunks + 1, np.int64)
-    for c in range(n_chunks):
-        dest[c + 1] = dest[c] + rows[c]
-    of = np.empty((dest[n_chunks], outf.shape[1]))
-    oi = np.empty((dest[n_chunks], outi.shape[1]), np.int64)
-    for c in numba.prange(n_chunks):
-        for t in range(rows[c]):
+@numba.njit(cache=True, error_model="numpy")
+def _columns_range(lo, hi, src, dst, cnt, outf, outi, cols, pair, n_points):
+    """Pieces ``lo:hi`` of the plan copied out of the kernel's row blocks into one array per field."""
+    for b in range(lo, hi):
+        for t in range(cnt[b]):
+            s = src[b] + t
+            d = dst[b] + t
             for f in range(outf.shape[1]):
-                of[dest[c] + t, f] = outf[row0[c] + t, f]
-            for f in range(outi.shape[1]):
-                oi[dest[c] + t, f] = outi[row0[c] + t, f]
-    return of, oi
+                cols[f, d] = outf[s, f]
+            pair[d] = outi[s, 0]
+            n_points[d] = outi[s, 1]
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _columns_chunks(src, dst, cnt, outf, outi, cols, pair, n_points):
+    for b in numba.prange(src.shape[0]):
+        _columns_range(b, b + 1, src, dst, cnt, outf, outi, cols, pair, n_points)
+
+
+_ROW_CHUNK = 1024  # rows per piece (and parallel chunk) of the copy out of the kernel's blocks
+
+
+def _columns(outf, outi, row0, rows):
+    """The rows of the blocks (block c: ``rows[c]`` rows from ``row0[c]``), packed in block order, as one
+    contiguous array per field (``cols[f]``) plus the pair and point-count columns."""
+    src, dst, cnt = _block_plan(row0, rows, _ROW_CHUNK)
+    n = int(rows.sum())
+    cols = np.empty((outf.shape[1], n))
+    pair = np.empty(n, np.int64)
+    n_points = np.empty(n, np.int64)
+    if parallel_chunks(n, _ROW_CHUNK):
+        _columns_chunks(src, dst, cnt, outf, outi, cols, pair, n_points)
+    else:
+        _columns_range(0, src.shape[0], src, dst, cnt, outf, outi, cols, pair, n_points)
+    return cols, pair, n_points
+
+
+def _packed(outf, outi, row0, rows):
+    """The blocks' rows packed in block order (row form, for the degenerate-pair merge)."""
+    keep = np.concatenate([np.arange(r0, r0 + r) for r0, r in zip(row0.tolist(), rows.tolist())])
+    return outf[keep], outi[keep]
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -436,12 +456,13 @@ def _serial_rows(args, start, stop, cap, use_trace, have_dec, pending):
 
 def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, dec, runs, min_area, use_trace,
                 have_dec):
-    """Parallel kernel launch over chunks of pairs; returns (outf, outi, n_rows, pending).
+    """Parallel kernel launch over chunks of pairs; returns ``(outf, outi, row0, rows, pending)``: the
+    output rows are blocks, block c ``rows[c]`` rows from row ``row0[c]``, in pair order.
 
     ``boxes``: :func:`_polygon_boxes`; ``runs``: the polygons' edge-run boxes ``(coff, cbb)`` for
     the boundary tracer.
-    Rows come out in pair order.  A chunk whose block of rows fills up (a pair
-    with many regions) finishes serially with growing buffers.
+    A chunk whose block of rows fills up (a pair with many regions) finishes
+    serially with growing buffers.
     """
     n_pairs = pair_i.shape[0]
     dpoff, dvoff, dvidx, dvbnd = dec
@@ -454,7 +475,7 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, 
     n_chunks = parallel_chunks(n_pairs, _CHUNK)
     if n_chunks == 0:
         outf, outi, n = _serial_rows(args, 0, n_pairs, max(16, n_pairs + n_pairs // 8), use_trace, have_dec, pending)
-        return outf, outi, n, pending
+        return outf, outi, np.zeros(1, np.int64), np.array([n], np.int64), pending
     sizes = np.minimum(_CHUNK, n_pairs - _CHUNK * np.arange(n_chunks))
     row0 = np.zeros(n_chunks + 1, dtype=np.int64)
     np.cumsum(sizes + sizes // 8 + 8, out=row0[1:])
@@ -465,8 +486,7 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, 
     _overlap_chunks(*args, row0, outf, outi, next_pair, rows, use_trace, have_dec, pending)
     stops = np.minimum(_CHUNK * (np.arange(n_chunks) + 1), n_pairs)
     if (next_pair >= stops).all():  # the usual case: every chunk's rows fitted its block
-        outf, outi = _gather_blocks(outf, outi, row0, rows)
-        return outf, outi, outf.shape[0], pending
+        return outf, outi, row0, rows, pending
     parts_f, parts_i = [], []
     for c in range(n_chunks):
         parts_f.append(outf[row0[c]:row0[c] + rows[c]])
@@ -478,7 +498,7 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, 
             parts_i.append(oi[:n])
     outf = np.concatenate(parts_f)
     outi = np.concatenate(parts_i)
-    return outf, outi, outf.shape[0], pending
+    return outf, outi, np.zeros(1, np.int64), np.array([outf.shape[0]], np.int64), pending
 
 
 def _extend_decomposition(dec, px, py, offsets, conv):
@@ -555,35 +575,36 @@ def overlap_regions(
     runs = polygon_chunk_boxes(px, py, offsets) if use_trace and not conv.all() else \
         (np.zeros(npoly + 1, dtype=np.int64), np.empty((0, 4)))
     min_area = float(min_area)
-    outf, outi, n, pending = _run_kernel(
+    outf, outi, row0, rows, pending = _run_kernel(
         px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, dec, runs, min_area, use_trace, have_dec
     )
     if pending.any():
+        outf, outi = _packed(outf, outi, row0, rows)
+        n = outf.shape[0]
         # degenerate pairs: convex pieces of just the polygons involved
         idx = np.nonzero(pending)[0]
         need = np.zeros(npoly, dtype=np.bool_)
         need[pair_i[idx]] = True
         need[pair_j[idx]] = True
         dec2 = decompose_kernel(px, py, offsets, conv, need)
-        of2, oi2, n2, _ = _run_kernel(
+        of2, oi2 = _packed(*_run_kernel(
             px, py, offsets, pair_i[idx], pair_j[idx], shift_x[idx], shift_y[idx], conv, boxes, dec2, runs, min_area,
             False, True,
-        )
-        oi2 = oi2[:n2].copy()
+        )[:4])
         oi2[:, 0] = idx[oi2[:, 0]]
-        outf = np.concatenate([outf[:n], of2[:n2]])
-        outi = np.concatenate([outi[:n], oi2])
+        outf = np.concatenate([outf, of2])
+        outi = np.concatenate([outi, oi2])
         order = np.argsort(outi[:, 0], kind="stable")
         outf = outf[order]
         outi = outi[order]
-        n = n + n2
-    cols = _columns(outf, n)
+        row0, rows = np.zeros(1, np.int64), np.array([outf.shape[0]], np.int64)
+    cols, pair, n_points = _columns(outf, outi, row0, rows)
     return OverlapRegions(
-        pair=outi[:n, 0].copy(),
+        pair=pair,
         area=cols[0],
         cx=cols[1],
         cy=cols[2],
-        n_points=outi[:n, 1].copy(),
+        n_points=n_points,
         chord_x0=cols[3],
         chord_y0=cols[4],
         chord_x1=cols[5],

@@ -30,3 +30,9 @@ def parallel_chunks(n_items: int, chunk: int, min_items: int = 0) -> int:
     if n_items < 2 * chunk or n_items < min_items or numba.get_num_threads() < 2:
         return 0
     return (n_items + chunk - 1) // chunk
+
+
+def parallel_pays(n_items: int, min_items: int) -> bool:
+    """Whether a kernel that splits its items into a fixed number of ranges (whose result does not
+    depend on that number) should run its parallel driver: two threads or more, ``min_items`` items."""
+    return n_items >= min_items and numba.get_num_threads() >= 2

@@ -348,29 +348,50 @@ def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, 
                         region_f, region_torque, force_x, force_y, torque, stress)
 
 
-@numba.njit(cache=True, error_model="numpy")
+_REGION_RANGES = 4  # region ranges of the parallel build of the regions-by-floe lists
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _regions_by_floe(pair, pair_i, pair_j, n_floes):
     """The regions acting on each floe, in region order: entries ``start[f]:start[f + 1]``
-    of ``entry`` (``2 r + side``, side 0 for floe i of the region's pair, 1 for floe j)."""
-    start = np.zeros(n_floes + 1, np.int64)
-    for r in range(pair.shape[0]):
-        p = pair[r]
-        start[pair_i[p] + 1] += 1
-        if pair_j[p] < n_floes:
-            start[pair_j[p] + 1] += 1
+    of ``entry`` (``2 r + side``, side 0 for floe i of the region's pair, 1 for floe j).
+
+    A counting sort on ``_REGION_RANGES`` equal ranges of regions in parallel: range c counts its
+    entries per floe in its own row of ``counts``, the prefix sum over floes and, within a floe,
+    over ranges in range order gives each range its write cursor, so every floe lists its
+    regions in ascending order whatever the thread count."""
+    n_reg = pair.shape[0]
+    size = (n_reg + _REGION_RANGES - 1) // _REGION_RANGES
+    counts = np.empty((_REGION_RANGES, n_floes), np.int64)
+    for c in numba.prange(_REGION_RANGES):
+        row = counts[c]
+        row[:] = 0
+        for r in range(c * size, min((c + 1) * size, n_reg)):
+            p = pair[r]
+            row[pair_i[p]] += 1
+            if pair_j[p] < n_floes:
+                row[pair_j[p]] += 1
+    start = np.empty(n_floes + 1, np.int64)
+    k = 0
     for f in range(n_floes):
-        start[f + 1] += start[f]
-    entry = np.empty(start[n_floes], np.int64)
-    fill = start[:n_floes].copy()
-    for r in range(pair.shape[0]):
-        p = pair[r]
-        i = pair_i[p]
-        entry[fill[i]] = 2 * r
-        fill[i] += 1
-        j = pair_j[p]
-        if j < n_floes:
-            entry[fill[j]] = 2 * r + 1
-            fill[j] += 1
+        start[f] = k
+        for c in range(_REGION_RANGES):
+            m = counts[c, f]
+            counts[c, f] = k
+            k += m
+    start[n_floes] = k
+    entry = np.empty(k, np.int64)
+    for c in numba.prange(_REGION_RANGES):
+        row = counts[c]
+        for r in range(c * size, min((c + 1) * size, n_reg)):
+            p = pair[r]
+            i = pair_i[p]
+            entry[row[i]] = 2 * r
+            row[i] += 1
+            j = pair_j[p]
+            if j < n_floes:
+                entry[row[j]] = 2 * r + 1
+                row[j] += 1
     return start, entry
 
 

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numba
 
 import floesim
+from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
 from floesim.state import FieldSpec
 
@@ -150,10 +151,10 @@ VERLET_HAS_HISTORY = "verlet_has_history"
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _verlet_step(dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia,
-                 half, predicted, has_history):
-    """One velocity-Verlet step with a predicted velocity (see the module docstring)."""
-    for i in range(x.shape[0]):
+def _verlet_range(lo, hi, dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia,
+                  half, predicted, has_history):
+    """One velocity-Verlet step with a predicted velocity (see the module docstring) of floes ``lo:hi``."""
+    for i in range(lo, hi):
         a0 = force_x[i] / mass[i]
         a1 = force_y[i] / mass[i]
         a2 = torque[i] / inertia[i]
@@ -182,6 +183,30 @@ def _verlet_step(dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, to
         predicted[i, 0] = u[i]
         predicted[i, 1] = v[i]
         predicted[i, 2] = omega[i]
+
+
+_FLOE_CHUNK = 64  # floes per parallel chunk: drag's, so a thread updates the floes whose drag it computed
+_FLOE_PARALLEL_MIN = 512  # floes below which the step runs serially
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _verlet_chunks(n_chunks, dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia,
+                   half, predicted, has_history):
+    n = x.shape[0]
+    for c in numba.prange(n_chunks):
+        _verlet_range(c * _FLOE_CHUNK, min((c + 1) * _FLOE_CHUNK, n), dt, previous_dt, x, y, alpha, u, v, omega,
+                      force_x, force_y, torque, mass, inertia, half, predicted, has_history)
+
+
+def _verlet_step(*args):
+    """:func:`_verlet_range` over all floes (``args``: its arguments after ``lo, hi``), in parallel chunks
+    when that pays (the floes are independent: the result does not depend on the thread count)."""
+    n = args[2].shape[0]
+    n_chunks = parallel_chunks(n, _FLOE_CHUNK, _FLOE_PARALLEL_MIN)
+    if n_chunks:
+        _verlet_chunks(n_chunks, *args)
+    else:
+        _verlet_range(0, n, *args)
 
 
 class VelocityVerlet(_MultistepIntegrator):

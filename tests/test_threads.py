@@ -11,7 +11,7 @@ from floesim.broad_phase import _grid_geometry
 from floesim.domain import Domain
 from floesim.parallel import parallel_chunks
 from floesim.plugins import collision as collision_plugin
-from floesim.plugins import drag
+from floesim.plugins import drag, integrators
 from floesim.floe_field import voronoi_floes
 
 
@@ -78,6 +78,7 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         assert parallel_chunks(ncx * ncy, broad_phase._CELL_CHUNK, broad_phase._CELL_PARALLEL_MIN) > 0
         assert parallel_chunks(collision.contacts["pair_i"].size, overlap._CHUNK) > 0
         assert parallel_chunks(state.n, drag._CHUNK) > 0
+        assert parallel_chunks(state.n, integrators._FLOE_CHUNK, integrators._FLOE_PARALLEL_MIN) > 0
         assert parallel_chunks(state.n, rasterize._CHUNK) > 0
         assert parallel_chunks(state.n, geometry._WORLD_CHUNK, geometry._WORLD_PARALLEL_MIN) > 0
         assert parallel_chunks(collision.contacts["regions"].n_regions, collision_plugin._REGION_CHUNK,
@@ -179,7 +180,7 @@ def test_chunked_grid_build_equals_sequential():
     """The broad-phase grid built by chunks of floes is the sequential one, array for array
     (each bucket in ascending floe order), and the candidate pairs come out the same."""
     rng = np.random.default_rng(11)
-    n = 12 * broad_phase._GRID_CHUNK + 17
+    n = 3000 + 17
     side = 1e5
     x, y = rng.uniform(0, side, n), rng.uniform(0, side, n)
     r = rng.uniform(200, 1500, n)
@@ -193,10 +194,10 @@ def test_chunked_grid_build_equals_sequential():
         pairs = []
         for threads in (1, 2):
             numba.set_num_threads(threads)
-            chunked = broad_phase._build_grid_chunks(-(-n // broad_phase._GRID_CHUNK), x, y, r, *spans, ncx, ncy, lx,
-                                                     ly)
-            for a, b in zip(serial, chunked):
-                assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+            for ranges in (broad_phase._GRID_RANGES, 7):
+                chunked = broad_phase._build_grid_chunks(ranges, x, y, r, *spans, ncx, ncy, lx, ly)
+                for a, b in zip(serial, chunked):
+                    assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
             pairs.append(broad_phase.candidate_pairs(x, y, r, domain=(0, side, 0, side), periodic_x=True,
                                                      periodic_y=True))
     finally:
@@ -256,9 +257,14 @@ def test_per_pair_contact_kernels_thread_independent():
             row0 = np.array([0, 4, 8, 14, 20], np.int64)
             outf = rng.normal(size=(20, 12))
             outi = rng.integers(0, 99, (20, 2)).astype(np.int64)
-            of, oi = overlap._gather_blocks(outf, outi, row0, rows)
             keep = np.concatenate([np.arange(row0[c], row0[c] + rows[c]) for c in range(4)])
-            assert of.tobytes() == outf[keep].tobytes() and oi.tobytes() == outi[keep].tobytes()
+            for piece in (2, overlap._ROW_CHUNK):  # blocks cut into pieces, or whole
+                src, dst, cnt = overlap._block_plan(row0, rows, piece)
+                cols, pair2, npts = np.empty((12, keep.size)), np.empty(keep.size, np.int64), np.empty(keep.size,
+                                                                                                     np.int64)
+                overlap._columns_chunks(src, dst, cnt, outf, outi, cols, pair2, npts)
+                assert cols.tobytes() == np.ascontiguousarray(outf[keep].T).tobytes()
+                assert pair2.tobytes() == outi[keep, 0].tobytes() and npts.tobytes() == outi[keep, 1].tobytes()
     finally:
         numba.set_num_threads(default)
     assert found and bad.any() and 0 < bound < np.inf
