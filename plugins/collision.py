@@ -70,10 +70,11 @@ only per-region arrays), ``_accumulate_forces`` (onto floes in region order),
 ``_contact_keys_kernel`` (spring-history keys, matched to the previous step's
 by the exact hash join :func:`floesim.row_match.carry_values`).  With two or
 more threads and enough regions the per-region kernels run in fixed-size
-chunks (``_REGION_CHUNK``) and the accumulation per floe
-(``_accumulate_forces_chunks``: each floe adds its regions in region order,
-listed by ``_regions_by_floe``), so every sum has the sequential loop's
-order and the results are bit-identical whatever the thread count.
+chunks (``_REGION_CHUNK``).  From ``_SUM_MIN_REGIONS`` regions (and
+``_SUM_MIN_FLOES`` floes) on, whatever the thread count, the accumulation is
+``_accumulate_ranges``: two halves of the regions summed apart in region
+order, then added onto the floes half by half, so the results are
+bit-identical whatever the thread count.
 """
 
 from __future__ import annotations
@@ -348,68 +349,48 @@ def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, 
                         region_f, region_torque, force_x, force_y, torque, stress)
 
 
-_REGION_RANGES = 4  # region ranges of the parallel build of the regions-by-floe lists
+_SUM_RANGES = 2  # region ranges summed apart onto the floes (see _accumulate_ranges)
+_SUM_MIN_REGIONS = 1024  # regions below which the accumulation is the sequential loop
+_SUM_MIN_FLOES = 512  # floes below which likewise
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _regions_by_floe(pair, pair_i, pair_j, n_floes):
-    """The regions acting on each floe, in region order: entries ``start[f]:start[f + 1]``
-    of ``entry`` (``2 r + side``, side 0 for floe i of the region's pair, 1 for floe j).
+def _accumulate_ranges(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
+                       region_f, region_torque, force_x, force_y, torque, stress):
+    """:func:`_accumulate_forces` on ``_SUM_RANGES`` equal ranges of regions, each summed in region
+    order into its own per-floe buffers (in parallel), then added onto the floes range by range.
 
-    A counting sort on ``_REGION_RANGES`` equal ranges of regions in parallel: range c counts its
-    entries per floe in its own row of ``counts``, the prefix sum over floes and, within a floe,
-    over ranges in range order gives each range its write cursor, so every floe lists its
-    regions in ascending order whatever the thread count."""
+    The sums' association depends only on the number of regions, never on the thread count: one
+    thread runs the same ranges in turn, so the bits are the same for any ``run.threads``.  (A
+    per-floe list of regions would keep the sequential loop's bits too, but building it and
+    gathering through it cost more than the sequential loop.)"""
     n_reg = pair.shape[0]
-    size = (n_reg + _REGION_RANGES - 1) // _REGION_RANGES
-    counts = np.empty((_REGION_RANGES, n_floes), np.int64)
-    for c in numba.prange(_REGION_RANGES):
-        row = counts[c]
-        row[:] = 0
+    size = (n_reg + _SUM_RANGES - 1) // _SUM_RANGES
+    part_x = np.empty((_SUM_RANGES, n_floes))
+    part_y = np.empty((_SUM_RANGES, n_floes))
+    part_t = np.empty((_SUM_RANGES, n_floes))
+    part_s = np.empty((_SUM_RANGES, n_floes, 2, 2))
+    for c in numba.prange(_SUM_RANGES):
+        px_, py_, pt_, ps_ = part_x[c], part_y[c], part_t[c], part_s[c]
+        px_[:] = 0.0
+        py_[:] = 0.0
+        pt_[:] = 0.0
+        ps_[:] = 0.0
         for r in range(c * size, min((c + 1) * size, n_reg)):
             p = pair[r]
-            row[pair_i[p]] += 1
+            _add_region(pair_i[p], r, 0, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                        region_f, region_torque, px_, py_, pt_, ps_)
             if pair_j[p] < n_floes:
-                row[pair_j[p]] += 1
-    start = np.empty(n_floes + 1, np.int64)
-    k = 0
-    for f in range(n_floes):
-        start[f] = k
-        for c in range(_REGION_RANGES):
-            m = counts[c, f]
-            counts[c, f] = k
-            k += m
-    start[n_floes] = k
-    entry = np.empty(k, np.int64)
-    for c in numba.prange(_REGION_RANGES):
-        row = counts[c]
-        for r in range(c * size, min((c + 1) * size, n_reg)):
-            p = pair[r]
-            i = pair_i[p]
-            entry[row[i]] = 2 * r
-            row[i] += 1
-            j = pair_j[p]
-            if j < n_floes:
-                entry[row[j]] = 2 * r + 1
-                row[j] += 1
-    return start, entry
-
-
-_FLOE_CHUNK = 64  # floes per parallel chunk of the force accumulation
-_FLOE_PARALLEL_MIN = 512  # floes below which it runs serially
-
-
-@numba.njit(cache=True, parallel=True, error_model="numpy")
-def _accumulate_forces_chunks(n_chunks, start, entry, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
-                              region_f, region_torque, force_x, force_y, torque, stress):
-    """:func:`_accumulate_forces` per floe: each floe adds its regions in region order, so the
-    sums are bit-identical to the sequential loop whatever the thread count."""
-    n_floes = start.shape[0] - 1
-    for c in numba.prange(n_chunks):
-        for f in range(c * _FLOE_CHUNK, min((c + 1) * _FLOE_CHUNK, n_floes)):
-            for k in range(start[f], start[f + 1]):
-                _add_region(f, entry[k] >> 1, entry[k] & 1, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
-                            region_f, region_torque, force_x, force_y, torque, stress)
+                _add_region(pair_j[p], r, 1, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
+                            region_f, region_torque, px_, py_, pt_, ps_)
+    for f in numba.prange(n_floes):
+        for c in range(_SUM_RANGES):
+            force_x[f] += part_x[c, f]
+            force_y[f] += part_y[c, f]
+            torque[f] += part_t[c, f]
+            for a in range(2):
+                for b in range(2):
+                    stress[f, a, b] += part_s[c, f, a, b]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -457,39 +438,25 @@ def _contact_keys_chunks(n_chunks, pair, pair_i, pair_j, shift_x, shift_y, n_flo
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y):
-    """Per pair: do the circles ``r`` of i and of j's image overlap (the broad phase's exact test)."""
-    out = np.empty(pair_i.shape[0], dtype=np.bool_)
-    for k in range(pair_i.shape[0]):
+def _circles_overlap(lo, hi, x, y, r, pair_i, pair_j, shift_x, shift_y, within):
+    """``within[k]`` for pairs ``lo:hi``: do the circles ``r`` of i and of j's image overlap (the broad
+    phase's exact test); returns how many do."""
+    m = 0
+    for k in range(lo, hi):
         a = pair_i[k]
         b = pair_j[k]
         dx = x[b] + shift_x[k] - x[a]
         dy = y[b] + shift_y[k] - y[a]
         rr = r[a] + r[b]
-        out[k] = dx * dx + dy * dy < rr * rr
-    return out
+        within[k] = dx * dx + dy * dy < rr * rr
+        m += within[k]
+    return m
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _split_by_circles(x, y, r, pair_i, pair_j, shift_x, shift_y):
-    """The pairs whose circles ``r`` overlap and the others, each in input order:
-    ``(i, j, shift_x, shift_y)`` twice (one pass instead of eight NumPy selections)."""
-    within = _circles_overlap(x, y, r, pair_i, pair_j, shift_x, shift_y)
-    m = 0
-    for k in range(within.shape[0]):
-        m += within[k]
-    rest = within.shape[0] - m
-    wi = np.empty(m, np.int64)
-    wj = np.empty(m, np.int64)
-    wx = np.empty(m)
-    wy = np.empty(m)
-    bi = np.empty(rest, np.int64)
-    bj = np.empty(rest, np.int64)
-    bx = np.empty(rest)
-    by = np.empty(rest)
-    a = 0
-    b = 0
-    for k in range(within.shape[0]):
+def _split_rows(lo, hi, within, a, b, pair_i, pair_j, shift_x, shift_y, wi, wj, wx, wy, bi, bj, bx, by):
+    """Pairs ``lo:hi`` copied, in order, to the overlapping rows from ``a`` and the others from ``b``."""
+    for k in range(lo, hi):
         if within[k]:
             wi[a] = pair_i[k]
             wj[a] = pair_j[k]
@@ -502,7 +469,52 @@ def _split_by_circles(x, y, r, pair_i, pair_j, shift_x, shift_y):
             bx[b] = shift_x[k]
             by[b] = shift_y[k]
             b += 1
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _split_by_circles_chunks(n_chunks, x, y, r, pair_i, pair_j, shift_x, shift_y):
+    """:func:`_split_by_circles` on chunks of ``_PAIR_CHUNK`` pairs: each chunk counts, then copies to
+    its offsets (the prefix of the counts in chunk order): the serial split's arrays."""
+    n = pair_i.shape[0]
+    within = np.empty(n, dtype=np.bool_)
+    count = np.empty(n_chunks, np.int64)
+    for c in numba.prange(n_chunks):
+        count[c] = _circles_overlap(c * _PAIR_CHUNK, min((c + 1) * _PAIR_CHUNK, n), x, y, r, pair_i, pair_j,
+                                    shift_x, shift_y, within)
+    first = np.empty(n_chunks + 1, np.int64)
+    first[0] = 0
+    for c in range(n_chunks):
+        first[c + 1] = first[c] + count[c]
+    m = first[n_chunks]
+    wi, wj, wx, wy = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), np.empty(m)
+    bi, bj, bx, by = np.empty(n - m, np.int64), np.empty(n - m, np.int64), np.empty(n - m), np.empty(n - m)
+    for c in numba.prange(n_chunks):
+        lo = c * _PAIR_CHUNK
+        _split_rows(lo, min(lo + _PAIR_CHUNK, n), within, first[c], lo - first[c], pair_i, pair_j, shift_x, shift_y,
+                    wi, wj, wx, wy, bi, bj, bx, by)
     return (wi, wj, wx, wy), (bi, bj, bx, by)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _split_serial(x, y, r, pair_i, pair_j, shift_x, shift_y):
+    n = pair_i.shape[0]
+    within = np.empty(n, dtype=np.bool_)
+    m = _circles_overlap(0, n, x, y, r, pair_i, pair_j, shift_x, shift_y, within)
+    wi, wj, wx, wy = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), np.empty(m)
+    bi, bj, bx, by = np.empty(n - m, np.int64), np.empty(n - m, np.int64), np.empty(n - m), np.empty(n - m)
+    _split_rows(0, n, within, 0, 0, pair_i, pair_j, shift_x, shift_y, wi, wj, wx, wy, bi, bj, bx, by)
+    return (wi, wj, wx, wy), (bi, bj, bx, by)
+
+
+def _split_by_circles(x, y, r, pair_i, pair_j, shift_x, shift_y):
+    """The pairs whose circles ``r`` overlap and the others, each in input order:
+    ``(i, j, shift_x, shift_y)`` twice (one pass instead of eight NumPy selections; chunks in
+    parallel when that pays)."""
+    n_chunks = parallel_chunks(pair_i.shape[0], _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
+    if n_chunks:
+        return _split_by_circles_chunks(n_chunks, x, y, r, pair_i, pair_j, shift_x, shift_y)
+    return _split_serial(x, y, r, pair_i, pair_j, shift_x, shift_y)
+
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -606,12 +618,31 @@ def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, 
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _rim_travel_range(lo, hi, u, v, omega, rmax, dt, out):
+    for k in range(lo, hi):
+        g = (math.hypot(u[k], v[k]) + abs(omega[k]) * rmax[k]) * dt
+        out[k] = g if math.isfinite(g) else 0.0
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _rim_travel_chunks(n_chunks, u, v, omega, rmax, dt, out):
+    n = u.shape[0]
+    for c in numba.prange(n_chunks):
+        _rim_travel_range(c * _FLOE_CHUNK, min((c + 1) * _FLOE_CHUNK, n), u, v, omega, rmax, dt, out)
+
+
+_FLOE_CHUNK = 256  # floes per parallel chunk of the per-floe passes
+_FLOE_PARALLEL_MIN = 2048  # floes below which they run serially
+
+
 def _rim_travel(u, v, omega, rmax, dt):
     """``(|U| + |omega| r_max) dt`` per floe, 0 where not finite (one pass: the NumPy expression's numbers)."""
     out = np.empty(u.shape[0])
-    for k in range(u.shape[0]):
-        g = (math.hypot(u[k], v[k]) + abs(omega[k]) * rmax[k]) * dt
-        out[k] = g if math.isfinite(g) else 0.0
+    n_chunks = parallel_chunks(u.shape[0], _FLOE_CHUNK, _FLOE_PARALLEL_MIN)
+    if n_chunks:
+        _rim_travel_chunks(n_chunks, u, v, omega, rmax, dt, out)
+    else:
+        _rim_travel_range(0, u.shape[0], u, v, omega, rmax, dt, out)
     return out
 
 
@@ -839,15 +870,11 @@ class Collision(Plugin):
         else:
             _region_forces(0, nreg, *args)
         if not bound_only:
-            n_chunks = parallel_chunks(state.n, _FLOE_CHUNK, _FLOE_PARALLEL_MIN) if nreg >= _REGION_PARALLEL_MIN else 0
-            if n_chunks:
-                start, entry = _regions_by_floe(regions.pair, pairs[0], pairs[1], state.n)
-                _accumulate_forces_chunks(n_chunks, start, entry, regions.pair, regions.cx, regions.cy, pairs[2],
-                                          pairs[3], state.x, state.y, state.h, state.area, region_f, region_torque,
-                                          force_x, force_y, torque, stress)
-            else:
-                _accumulate_forces(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y,
-                                   state.h, state.area, region_f, region_torque, force_x, force_y, torque, stress)
+            # By size alone, never by thread count: the two sum in different orders.
+            accumulate = _accumulate_ranges if nreg >= _SUM_MIN_REGIONS and state.n >= _SUM_MIN_FLOES \
+                else _accumulate_forces
+            accumulate(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h, state.area,
+                       region_f, region_torque, force_x, force_y, torque, stress)
         return region_f, region_n, region_dt, (pair_gx, pair_gy, pair_area)
 
     @floesim.hookimpl

@@ -215,16 +215,44 @@ def _body_forces(area, mass, u, v, wind_x, wind_y, f, force_x, force_y):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _max_decay_rate(u, v, omega, rmax, h, coef, ice_density):
-    """``max(coef (|U| + |omega| r_max) / (rho_ice h))`` over the floes (NaN if any is NaN, as ``ndarray.max``)."""
+def _decay_rate_range(lo, hi, u, v, omega, rmax, h, coef, ice_density):
+    """``max(coef (|U| + |omega| r_max) / (rho_ice h))`` over floes ``lo:hi`` (NaN if any is NaN)."""
     top = -np.inf
-    for k in range(u.shape[0]):
+    for k in range(lo, hi):
         rate = coef * (math.hypot(u[k], v[k]) + abs(omega[k]) * rmax[k]) / (ice_density * h[k])
         if rate != rate:
             return rate
         if rate > top:
             top = rate
     return top
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _decay_rate_chunks(n_chunks, u, v, omega, rmax, h, coef, ice_density):
+    n = u.shape[0]
+    tops = np.empty(n_chunks)
+    for c in numba.prange(n_chunks):
+        tops[c] = _decay_rate_range(c * _BOUND_CHUNK, min((c + 1) * _BOUND_CHUNK, n), u, v, omega, rmax, h, coef,
+                                    ice_density)
+    top = -np.inf
+    for c in range(n_chunks):
+        if tops[c] != tops[c]:
+            return tops[c]
+        top = max(top, tops[c])
+    return top
+
+
+_BOUND_CHUNK = 256  # floes per parallel chunk of the decay-rate bound
+_BOUND_PARALLEL_MIN = 2048  # floes below which it runs serially
+
+
+def _max_decay_rate(u, v, omega, rmax, h, coef, ice_density):
+    """``max(coef (|U| + |omega| r_max) / (rho_ice h))`` over the floes (NaN if any is NaN, as ``ndarray.max``;
+    a maximum: the same number for any chunking)."""
+    n_chunks = parallel_chunks(u.shape[0], _BOUND_CHUNK, _BOUND_PARALLEL_MIN)
+    if n_chunks:
+        return _decay_rate_chunks(n_chunks, u, v, omega, rmax, h, coef, ice_density)
+    return _decay_rate_range(0, u.shape[0], u, v, omega, rmax, h, coef, ice_density)
 
 
 class DragPlugin(Plugin):

@@ -83,7 +83,7 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         assert parallel_chunks(state.n, geometry._WORLD_CHUNK, geometry._WORLD_PARALLEL_MIN) > 0
         assert parallel_chunks(collision.contacts["regions"].n_regions, collision_plugin._REGION_CHUNK,
                                collision_plugin._REGION_PARALLEL_MIN) > 0
-        assert parallel_chunks(state.n, collision_plugin._FLOE_CHUNK, collision_plugin._FLOE_PARALLEL_MIN) > 0
+        assert state.n >= collision_plugin._SUM_MIN_FLOES
     finally:
         numba.set_num_threads(default)
     assert collision.contacts["regions"].n_regions > 1000
@@ -128,8 +128,9 @@ def test_uniform_drag_kernel_thread_independent():
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
 def test_contact_force_kernels_thread_independent():
-    """Region forces in parallel chunks and the per-floe accumulation give the bits of the
-    sequential loops (each floe adds its regions in region order), at 1 and 2 threads."""
+    """Region forces in parallel chunks give the bits of the sequential loop, and the accumulation
+    on two ranges of regions the same bits at 1 and 2 threads, equal to the sequential accumulation
+    to round-off (a different association of the same sums)."""
     C = collision_plugin
     rng = np.random.default_rng(5)
     n, n_pairs = 3000, 9000
@@ -161,9 +162,8 @@ def test_contact_force_kernels_thread_independent():
             floe = [np.ones(n), np.ones(n), np.ones(n), np.ones((n, 2, 2))]
             if parallel:
                 C._region_forces_chunks(-(-nreg // C._REGION_CHUNK), *args)
-                start, entry = C._regions_by_floe(pair, pair_i, pair_j, n)
-                C._accumulate_forces_chunks(-(-n // C._FLOE_CHUNK), start, entry, pair, cx, cy, shift_x, shift_y,
-                                            x, y, h, floe_area, region[0], region[3], *floe)
+                C._accumulate_ranges(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n, x, y, h, floe_area,
+                                     region[0], region[3], *floe)
             else:
                 C._region_forces(0, nreg, *args)
                 C._accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n, x, y, h, floe_area,
@@ -172,7 +172,12 @@ def test_contact_force_kernels_thread_independent():
     finally:
         numba.set_num_threads(default)
     assert np.isfinite(results[0]).all() and np.abs(results[0][-n:]).max() > 0
-    assert results[0].tobytes() == results[1].tobytes() == results[2].tobytes()
+    assert results[1].tobytes() == results[2].tobytes()
+    per_region = 4 * nreg + 2 * nreg + nreg + 2 * nreg
+    assert results[0][:per_region].tobytes() == results[1][:per_region].tobytes()
+    floe_sums = slice(per_region, per_region + 7 * n)
+    np.testing.assert_allclose(results[1][floe_sums], results[0][floe_sums], rtol=1e-12,
+                               atol=1e-12 * np.abs(results[0][floe_sums]).max())
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
@@ -285,3 +290,42 @@ def test_carry_values_is_the_exact_join():
     assert a.size == 1500 and out.tobytes() == expect.tobytes()
     assert carry_values(new[:0], old, values).size == 0
     assert (carry_values(new, old[:0], values[:0]) == 0).all()
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_stable_step_passes_thread_independent():
+    """The approach growth, the drag decay-rate maximum and the split of grown pairs by their
+    actual circles give the serial kernels' bits in parallel chunks, at 1 and 2 threads."""
+    C = collision_plugin
+    rng = np.random.default_rng(8)
+    n, n_pairs = 5000, 20000
+    u, v, omega = rng.normal(size=n) * 0.3, rng.normal(size=n) * 0.3, rng.normal(size=n) * 1e-4
+    rmax, h = rng.uniform(50, 5000, n), rng.uniform(0.3, 3, n)
+    x, y = rng.uniform(0, 1e5, n), rng.uniform(0, 1e5, n)
+    pair_i = rng.integers(0, n, n_pairs).astype(np.int64)
+    pair_j = rng.integers(0, n, n_pairs).astype(np.int64)
+    shift_x = rng.choice([0.0, 1e5, -1e5], n_pairs)
+    shift_y = np.zeros(n_pairs)
+    grown = rmax * 20  # about half the random pairs overlap
+    travel = np.empty(n)
+    C._rim_travel_range(0, n, u, v, omega, rmax, 2.5, travel)
+    rate = drag._decay_rate_range(0, n, u, v, omega, rmax, h, 11.3, 920.0)
+    split = C._split_serial(x, y, grown, pair_i, pair_j, shift_x, shift_y)
+    assert 0.2 < split[0][0].size / n_pairs < 0.8
+    default = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            out = np.full(n, np.nan)
+            C._rim_travel_chunks(-(-n // C._FLOE_CHUNK), u, v, omega, rmax, 2.5, out)
+            assert out.tobytes() == travel.tobytes()
+            assert drag._decay_rate_chunks(-(-n // drag._BOUND_CHUNK), u, v, omega, rmax, h, 11.3, 920.0) == rate
+            chunked = C._split_by_circles_chunks(-(-n_pairs // C._PAIR_CHUNK), x, y, grown, pair_i, pair_j, shift_x,
+                                                 shift_y)
+            for part, ref in zip(chunked, split):
+                for a, b in zip(part, ref):
+                    assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+        u[4321] = np.nan
+        assert np.isnan(drag._decay_rate_chunks(-(-n // drag._BOUND_CHUNK), u, v, omega, rmax, h, 11.3, 920.0))
+    finally:
+        numba.set_num_threads(default)
