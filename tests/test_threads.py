@@ -276,20 +276,30 @@ def test_per_pair_contact_kernels_thread_independent():
 
 
 def test_carry_values_is_the_exact_join():
-    """Spring history carried by key: each new row gets the value of the equal old row, else 0."""
+    """Spring history carried by key: each new row gets the value of the equal old row, else 0 —
+    against a dictionary of the rows, for tables built serially and in parallel, at 1 and 2 threads."""
     from floesim.row_match import carry_values, match_rows
 
     rng = np.random.default_rng(2)
-    old = np.unique(rng.integers(-5, 40, (3000, 3)), axis=0).astype(np.int64)
-    values = rng.normal(size=old.shape[0])
-    new = np.concatenate((old[rng.permutation(old.shape[0])[:1500]], rng.integers(41, 60, (700, 3))))
-    out = carry_values(new, old, values)
-    a, b = match_rows(new, old)
-    expect = np.zeros(new.shape[0])
-    expect[a] = values[b]
-    assert a.size == 1500 and out.tobytes() == expect.tobytes()
-    assert carry_values(new[:0], old, values).size == 0
-    assert (carry_values(new, old[:0], values[:0]) == 0).all()
+    default = numba.get_num_threads()
+    try:
+        for n_old, threads in ((3000, 1), (3000, 2), (200, 2)):
+            numba.set_num_threads(threads)
+            old = np.unique(rng.integers(-5, 40, (n_old, 3)), axis=0).astype(np.int64)
+            values = rng.normal(size=old.shape[0])
+            m = old.shape[0] // 2
+            new = np.concatenate((old[rng.permutation(old.shape[0])[:m]], rng.integers(41, 60, (700, 3))))
+            new = new[rng.permutation(new.shape[0])]
+            where = {tuple(row): k for k, row in enumerate(old.tolist())}
+            expect = np.array([values[where[t]] if t in where else 0.0 for t in map(tuple, new.tolist())])
+            out = carry_values(new, old, values)
+            a, b = match_rows(new, old)
+            assert a.size == m and out.tobytes() == expect.tobytes()
+            assert (old[b] == new[a]).all() and (np.diff(a) > 0).all()
+            assert carry_values(new[:0], old, values).size == 0
+            assert (carry_values(new, old[:0], values[:0]) == 0).all()
+    finally:
+        numba.set_num_threads(default)
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
