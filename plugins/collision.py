@@ -337,10 +337,10 @@ def _add_region(f, r, side, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
+def _accumulate_forces(lo, hi, pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, h, floe_area,
                        region_f, region_torque, force_x, force_y, torque, stress):
-    """Add the region forces onto both floes, sequentially in region order."""
-    for r in range(pair.shape[0]):
+    """Add the forces of regions ``lo:hi`` onto both floes, sequentially in region order."""
+    for r in range(lo, hi):
         p = pair[r]
         _add_region(pair_i[p], r, 0, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
                     region_f, region_torque, force_x, force_y, torque, stress)
@@ -376,13 +376,8 @@ def _accumulate_ranges(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n_floes, 
         py_[:] = 0.0
         pt_[:] = 0.0
         ps_[:] = 0.0
-        for r in range(c * size, min((c + 1) * size, n_reg)):
-            p = pair[r]
-            _add_region(pair_i[p], r, 0, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
-                        region_f, region_torque, px_, py_, pt_, ps_)
-            if pair_j[p] < n_floes:
-                _add_region(pair_j[p], r, 1, pair, cx, cy, shift_x, shift_y, x, y, h, floe_area,
-                            region_f, region_torque, px_, py_, pt_, ps_)
+        _accumulate_forces(c * size, min((c + 1) * size, n_reg), pair, cx, cy, pair_i, pair_j, shift_x, shift_y,
+                           n_floes, x, y, h, floe_area, region_f, region_torque, px_, py_, pt_, ps_)
     for f in numba.prange(n_floes):
         for c in range(_SUM_RANGES):
             force_x[f] += part_x[c, f]
@@ -870,11 +865,13 @@ class Collision(Plugin):
         else:
             _region_forces(0, nreg, *args)
         if not bound_only:
+            args = (regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h, state.area,
+                    region_f, region_torque, force_x, force_y, torque, stress)
             # By size alone, never by thread count: the two sum in different orders.
-            accumulate = _accumulate_ranges if nreg >= _SUM_MIN_REGIONS and state.n >= _SUM_MIN_FLOES \
-                else _accumulate_forces
-            accumulate(regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h, state.area,
-                       region_f, region_torque, force_x, force_y, torque, stress)
+            if nreg >= _SUM_MIN_REGIONS and state.n >= _SUM_MIN_FLOES:
+                _accumulate_ranges(*args)
+            else:
+                _accumulate_forces(0, nreg, *args)
         return region_f, region_n, region_dt, (pair_gx, pair_gy, pair_area)
 
     @floesim.hookimpl

@@ -166,7 +166,7 @@ def test_contact_force_kernels_thread_independent():
                                      region[0], region[3], *floe)
             else:
                 C._region_forces(0, nreg, *args)
-                C._accumulate_forces(pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n, x, y, h, floe_area,
+                C._accumulate_forces(0, nreg, pair, cx, cy, pair_i, pair_j, shift_x, shift_y, n, x, y, h, floe_area,
                                      region[0], region[3], *floe)
             results.append(np.concatenate([a.ravel() for a in region + floe + [tangential]]))
     finally:
