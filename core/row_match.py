@@ -131,13 +131,13 @@ def carry_values(new, old, values):
     The same join as :func:`match_rows` with the gather done in the kernel
     (the spring history of contacts: one value per row of ``old``).
     """
-    out = np.zeros(new.shape[0])
     if new.shape[0] == 0 or old.shape[0] == 0:
-        return out
+        return np.zeros(new.shape[0])
     if new.shape[1] != old.shape[1] or new.dtype != np.int64 or old.dtype != np.int64:
         raise ValueError(f"carry_values: tables of shape {new.shape} and {old.shape} do not have the same columns")
     new = np.ascontiguousarray(new)
     old = np.ascontiguousarray(old)
     hit = _hits(new, old)
+    out = np.empty(new.shape[0])  # every row written
     _gather_hits(hit, np.ascontiguousarray(values, dtype=np.float64), out)
     return out

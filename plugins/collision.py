@@ -841,16 +841,20 @@ class Collision(Plugin):
         (area gradient x, y; total area).
 
         ``bound_only``: only the stable step of each region (``tangential`` and the
-        accumulators are not used; forces and normals are left zero)."""
+        accumulators are not used; the force, normal and torque arrays are empty).
+
+        The kernel writes every row of its outputs, so they are not zeroed first (at 16 000
+        floes zeroing them was 1.8 ms per step, serial)."""
         nreg = regions.n_regions
         n_pairs = pairs[0].shape[0]
         pair_gx, pair_gy, pair_area = np.empty(n_pairs), np.empty(n_pairs), np.empty(n_pairs)
-        region_f = np.zeros((nreg, 4))
-        region_n = np.zeros((nreg, 2))
-        region_dt = np.full(nreg, np.inf)
-        region_torque = np.zeros((nreg, 2))
+        rows = 0 if bound_only else nreg
+        region_f = np.empty((rows, 4))
+        region_n = np.empty((rows, 2))
+        region_dt = np.empty(nreg)
+        region_torque = np.empty((rows, 2))
         if tangential is None:
-            tangential = np.zeros(nreg)
+            tangential = np.empty(rows)
         _launch_pair_normals(regions.pair, n_pairs, regions.edge_nx, regions.edge_ny, regions.edge_jx,
                              regions.edge_jy, regions.area, pair_gx, pair_gy, pair_area)
         args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
