@@ -492,6 +492,7 @@ def _split_by_circles_chunks(n_chunks, x, y, r, pair_i, pair_j, shift_x, shift_y
 
 @numba.njit(cache=True, error_model="numpy")
 def _split_serial(x, y, r, pair_i, pair_j, shift_x, shift_y):
+    """:func:`_split_by_circles` in one pass over the pairs."""
     n = pair_i.shape[0]
     within = np.empty(n, dtype=np.bool_)
     m = _circles_overlap(0, n, x, y, r, pair_i, pair_j, shift_x, shift_y, within)
@@ -509,7 +510,6 @@ def _split_by_circles(x, y, r, pair_i, pair_j, shift_x, shift_y):
     if n_chunks:
         return _split_by_circles_chunks(n_chunks, x, y, r, pair_i, pair_j, shift_x, shift_y)
     return _split_serial(x, y, r, pair_i, pair_j, shift_x, shift_y)
-
 
 
 @numba.njit(cache=True, error_model="numpy")
