@@ -612,6 +612,10 @@ def _suspect_contacts(pair, area, pair_i, pair_j, n_floes, floe_area, fraction, 
     return found
 
 
+_FLOE_CHUNK = 256  # floes per parallel chunk of the per-floe passes
+_FLOE_PARALLEL_MIN = 2048  # floes below which they run serially
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _rim_travel_range(lo, hi, u, v, omega, rmax, dt, out):
     for k in range(lo, hi):
@@ -624,10 +628,6 @@ def _rim_travel_chunks(n_chunks, u, v, omega, rmax, dt, out):
     n = u.shape[0]
     for c in numba.prange(n_chunks):
         _rim_travel_range(c * _FLOE_CHUNK, min((c + 1) * _FLOE_CHUNK, n), u, v, omega, rmax, dt, out)
-
-
-_FLOE_CHUNK = 256  # floes per parallel chunk of the per-floe passes
-_FLOE_PARALLEL_MIN = 2048  # floes below which they run serially
 
 
 def _rim_travel(u, v, omega, rmax, dt):

@@ -214,6 +214,10 @@ def _body_forces(area, mass, u, v, wind_x, wind_y, f, force_x, force_y):
         force_y[k] = fy
 
 
+_BOUND_CHUNK = 256  # floes per parallel chunk of the decay-rate bound
+_BOUND_PARALLEL_MIN = 2048  # floes below which it runs serially
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _decay_rate_range(lo, hi, u, v, omega, rmax, h, coef, ice_density):
     """``max(coef (|U| + |omega| r_max) / (rho_ice h))`` over floes ``lo:hi`` (NaN if any is NaN)."""
@@ -240,10 +244,6 @@ def _decay_rate_chunks(n_chunks, u, v, omega, rmax, h, coef, ice_density):
             return tops[c]
         top = max(top, tops[c])
     return top
-
-
-_BOUND_CHUNK = 256  # floes per parallel chunk of the decay-rate bound
-_BOUND_PARALLEL_MIN = 2048  # floes below which it runs serially
 
 
 def _max_decay_rate(u, v, omega, rmax, h, coef, ice_density):

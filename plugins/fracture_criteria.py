@@ -96,13 +96,10 @@ class Hibler(FractureCriterion):
             raise ConfigError(f"e: ellipse axis ratio must be positive, got {e}")
         if C < 0:
             raise ConfigError(f"C: must be >= 0, got {C}")
-        if isinstance(concentration, str):
-            if concentration != "local":
-                raise ConfigError(f"concentration: must be in (0, 1], null (domain) or 'local', got {concentration!r}")
-        elif concentration is not None:
-            if isinstance(concentration, bool) or not isinstance(concentration, (int, float)) \
-                    or not 0 < concentration <= 1:
-                raise ConfigError(f"concentration: must be in (0, 1], null (domain) or 'local', got {concentration!r}")
+        number = isinstance(concentration, (int, float)) and not isinstance(concentration, bool)
+        if not (concentration is None or concentration == "local" or (number and 0 < concentration <= 1)):
+            raise ConfigError(f"concentration: must be in (0, 1], null (domain) or 'local', got {concentration!r}")
+        if number:
             concentration = float(concentration)
         if concentration_cell is not None and not (isinstance(concentration_cell, (int, float))
                                                    and not isinstance(concentration_cell, bool)

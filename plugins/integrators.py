@@ -198,15 +198,15 @@ def _verlet_chunks(n_chunks, dt, previous_dt, x, y, alpha, u, v, omega, force_x,
                       force_x, force_y, torque, mass, inertia, half, predicted, has_history)
 
 
-def _verlet_step(*args):
-    """:func:`_verlet_range` over all floes (``args``: its arguments after ``lo, hi``), in parallel chunks
+def _verlet_step(dt, previous_dt, x, *rest):
+    """:func:`_verlet_range` over all floes (its arguments after ``lo, hi``), in parallel chunks
     when that pays (the floes are independent: the result does not depend on the thread count)."""
-    n = args[2].shape[0]
+    n = x.shape[0]
     n_chunks = parallel_chunks(n, _FLOE_CHUNK, _FLOE_PARALLEL_MIN)
     if n_chunks:
-        _verlet_chunks(n_chunks, *args)
+        _verlet_chunks(n_chunks, dt, previous_dt, x, *rest)
     else:
-        _verlet_range(0, n, *args)
+        _verlet_range(0, n, dt, previous_dt, x, *rest)
 
 
 class VelocityVerlet(_MultistepIntegrator):
