@@ -9,7 +9,10 @@ wind; 100 Gauss points per floe), collision on (the default spring
 friction), the default scene's velocity Verlet and ``run.substeps=auto``
 with ``run.dt = 2 s`` (contacts bound the step near 1 s, so a step takes
 two force evaluations; ``--substeps 1`` with ``--dt 1`` measures one force
-evaluation per step), periodic boundaries; no output.
+evaluation per step), periodic boundaries; no output.  The floes are
+created in random row order; the run sorts them in Z-order on its first step
+when the scene has ``run.sort_min_floes`` floes or more (2 000, so the
+16 000-floe scene; ``--sort-every 0`` measures the unsorted rows).
 
 Per-step time is split into broad phase, narrow phase (overlap regions),
 contact forces (the force kernel and its bookkeeping), drag, integration and
@@ -36,6 +39,7 @@ per-kernel times rather than whole steps.
 
     python benchmarks/bench_contacts.py [--sizes 1000 4000 16000] [--steps 20] [--threads 1 2] [--repeats 3]
                                         [--substeps auto] [--dt 2] [--omp-wait default|passive]
+                                        [--sort-every 100]
 
 The quiet-machine measurement of the issue-7 targets (one-thread per force
 evaluation, two-thread speed-up of the step):
@@ -264,10 +268,11 @@ def ideal_ms():
     return 1e3 * float(np.median(times))
 
 
-def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0):
+def measure_threads(n, steps, ocean, threads, repeats, substeps="auto", dt=2.0, sort_every=None):
     """Median over ``repeats`` interleaved rounds of :func:`measure` at each thread count, each round
     followed by :func:`ideal_ms` at the same thread count."""
-    sim = packed_simulation(n, ocean=ocean, extra=(f"run.substeps={substeps}",), dt=dt)
+    extra = (f"run.substeps={substeps}",) + (() if sort_every is None else (f"run.sort_every={sort_every}",))
+    sim = packed_simulation(n, ocean=ocean, extra=extra, dt=dt)
     runs = {t: [] for t in threads}
     ideal = {t: [] for t in threads}
     for _ in range(repeats):
@@ -329,6 +334,8 @@ def main():
     ap.add_argument("--omp-wait", choices=["default", "passive", "active"], default="default",
                     help="OMP_WAIT_POLICY of numba's OpenMP workers: default (libgomp spins a while between "
                          "parallel regions), passive (sleep at once: for a shared, loaded machine)")
+    ap.add_argument("--sort-every", type=int, default=None,
+                    help="run.sort_every (default: the config's, 100; 0: keep the random row order)")
     ap.add_argument("--output", default=None, help="results file (default benchmarks/results/contacts_<ocean>.json)")
     args = ap.parse_args()
     machine = machine_description()
@@ -338,7 +345,8 @@ def main():
     print(machine_line(machine), flush=True)
     rows = []
     for n in args.sizes:
-        rows.extend(measure_threads(n, args.steps, args.ocean, args.threads, args.repeats, args.substeps, args.dt))
+        rows.extend(measure_threads(n, args.steps, args.ocean, args.threads, args.repeats, args.substeps, args.dt,
+                                    args.sort_every))
     single = [r for r in rows if r["threads"] == args.threads[0]]
     logn = np.log([r["floes"] for r in single])
     exponent = (float(np.polyfit(logn, np.log([r["step_ms"] for r in single]), 1)[0]) if len(single) > 1
@@ -385,7 +393,7 @@ def main():
     print("targets:", targets)
     path = args.output or os.path.join(RESULTS, f"contacts_{args.ocean}.json")
     write_json(path, {"benchmark": "contacts", "ocean": args.ocean, "steps": args.steps, "threads": args.threads,
-                      "repeats": args.repeats, "rows": rows, "exponent": exponent, "targets": targets}, machine)
+                      "repeats": args.repeats, "sort_every": args.sort_every, "rows": rows, "exponent": exponent, "targets": targets}, machine)
 
 
 if __name__ == "__main__":

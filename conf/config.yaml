@@ -40,6 +40,8 @@ run:
   checkpoint_every: 0    # steps between checkpoints (0: none)
   checkpoint_path: null  # null: beside the store (<store stem>.ckpt)
   threads: null     # numba threads for the parallel kernels; null: numba's default (all cores)
+  sort_every: 100   # steps between Z-order sorts of the floe rows (faster contacts on large scenes); 0: never
+  sort_min_floes: 2000  # scenes with fewer floes keep their row order (their data fits the cache anyway)
 
 output:
   path: null        # null: <hydra run dir>/floesim.zarr

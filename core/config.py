@@ -45,6 +45,8 @@ class RunConfig:
     checkpoint_every: int = 0  # steps between checkpoints (0: none)
     checkpoint_path: Optional[str] = None  # None: beside the store, <store stem>.ckpt
     threads: Optional[int] = None  # numba threads of the parallel kernels; None: numba's default (all cores)
+    sort_every: int = 100  # steps between Z-order sorts of the floe rows (cache locality); 0: never
+    sort_min_floes: int = 2000  # fewer floes than this are left in their order (their data fits the cache)
 
 
 @dataclass
@@ -280,6 +282,8 @@ def check_core(cfg: DictConfig) -> CoreConfig:
     _require(0 < run.substeps_headroom <= 1, "run.substeps_headroom", f"must be in (0, 1], got {run.substeps_headroom}")
     _require(run.max_speed > 0, "run.max_speed", f"must be positive, got {run.max_speed}")
     _require(run.threads is None or run.threads >= 1, "run.threads", f"must be >= 1 or null, got {run.threads}")
+    _require(run.sort_every >= 0, "run.sort_every", f"must be >= 0 (0: never), got {run.sort_every}")
+    _require(run.sort_min_floes >= 0, "run.sort_min_floes", f"must be >= 0, got {run.sort_min_floes}")
     _require(core.output.every >= 1, "output.every", f"must be >= 1, got {core.output.every}")
     _require(core.output.buffer >= 1, "output.buffer", f"must be >= 1, got {core.output.buffer}")
     _require(dom.x1 > dom.x0, "domain.x1", f"must exceed domain.x0 ({dom.x1} <= {dom.x0})")

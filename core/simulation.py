@@ -31,6 +31,7 @@ from .errors import ConfigError, FloesimError, InstabilityError
 from .floe_field import initial_floes, load_coast
 from .output import OutputWriter
 from .plugin import build_plugin
+from .spatial_order import morton_order
 from .state import FloeState
 
 log = logging.getLogger("floesim")
@@ -176,6 +177,9 @@ class Simulation:
     def step(self) -> None:
         """Advance the simulation by one time step ``clock.dt``."""
         state, clock = self.state, self.clock
+        run = self.core.run
+        if run.sort_every and clock.iteration % run.sort_every == 0 and state.n >= max(run.sort_min_floes, 2):
+            self._sort_rows()
         # Schedules see the step being taken: "every: 3" runs on steps 3, 6, 9 ...
         ending = Clock(time=clock.time + clock.dt, iteration=clock.iteration + 1, dt=clock.dt)
         due = frozenset(p.key for p in self.plugins if self.schedules[p.key](ending))
@@ -195,6 +199,12 @@ class Simulation:
         callers["floesim_process"](state=state, clock=clock)
         if self.writer is not None and clock.iteration % self.core.output.every == 0:
             self.write_output()
+
+    def _sort_rows(self) -> None:
+        """Floe rows in Z-order of the centroids (``run.sort_every``, see :mod:`floesim.spatial_order`)."""
+        order = morton_order(self.state.x, self.state.y)
+        if not np.array_equal(order, np.arange(order.shape[0])):
+            self.state.reorder(order)
 
     def _due_callers(self, due: frozenset) -> dict:
         callers = self._callers.get(due)

@@ -46,6 +46,8 @@ reshapes floes uses; the core knows no particular process):
 * :meth:`FloeState.reshape` changes the polygon and/or thickness of a batch
   of floes in place, recomputing area, centroid, mass, inertia and rmax, with
   a stated rule for velocity and spin (``motion=``).
+* :meth:`FloeState.reorder` permutes the rows (the stepper's Z-order sort,
+  ``run.sort_every``): rows are not stable across steps, ids are.
 """
 
 from __future__ import annotations
@@ -359,17 +361,28 @@ class FloeState:
         keep[rows] = False
         if keep.all():
             return
-        counts = np.diff(self.offsets)
-        vkeep = np.repeat(keep, counts)
-        self.vx = self.vx[vkeep]
-        self.vy = self.vy[vkeep]
-        self.offsets = np.concatenate(([0], np.cumsum(counts[keep]))).astype(np.int64)
-        self.id = self.id[keep]
-        self.shape_key = self.shape_key[keep]
+        self._take_rows(np.flatnonzero(keep))
+
+    def reorder(self, order) -> None:
+        """Put the floes in the row order ``order`` (a permutation of ``0 .. n - 1``): floe ``order[k]``
+        becomes row ``k``.  Ids, shape keys and every field move with their floe; nothing else changes,
+        but caches keyed on rows must rebuild (``topology_version`` is bumped)."""
+        order = np.asarray(order, dtype=np.int64)
+        if order.shape != (self.n,) or not np.array_equal(np.sort(order), np.arange(self.n)):
+            raise FloeError(f"reorder: {order.size} indices are not a permutation of the {self.n} rows")
+        self._take_rows(order)
+
+    def _take_rows(self, rows) -> None:
+        """Keep rows ``rows`` (int64 indices, no repeats) in that order."""
+        index, self.offsets = take_slices(self.offsets, rows)
+        self.vx = self.vx[index]
+        self.vy = self.vy[index]
+        self.id = self.id[rows]
+        self.shape_key = self.shape_key[rows]
         for name in FLOAT_FIELDS:
-            setattr(self, name, getattr(self, name)[keep])
+            setattr(self, name, getattr(self, name)[rows])
         for name in self.fields:
-            self.fields[name] = self.fields[name][keep]
+            self.fields[name] = self.fields[name][rows]
         self.topology_version += 1
 
     # ------------------------------------------------- in-place changes

@@ -200,8 +200,9 @@ def test_resolved_config_and_version_in_store(tmp_path):
     assert stored.run.steps == 3 and tree.attrs["floesim_version"] == floesim.__version__
 
 
-def test_checkpoint_restart_is_bit_for_bit(tmp_path):
-    over = ["floes.count=40", "floes.concentration=1.0", "floes.relax=2", "drag.quadrature=monte_carlo", "collision.friction=spring",
+@pytest.mark.parametrize("sort", [[], ["run.sort_every=4", "run.sort_min_floes=0"]], ids=["rows_kept", "rows_sorted"])
+def test_checkpoint_restart_is_bit_for_bit(tmp_path, sort):
+    over = [*sort, "floes.count=40", "floes.concentration=1.0", "floes.relax=2", "drag.quadrature=monte_carlo", "collision.friction=spring",
             "stress_history=moving_average", "stress_history.window=4", "run.dt=2", "domain.north.type=moving",
             "domain.south.type=moving", "domain.north.velocity=0.2", "domain.south.velocity=0.2",
             "domain.east.type=wall", "domain.west.type=wall", "+probe={_target_: recorder_mod.Recorder, every: 3}",
@@ -223,7 +224,7 @@ def test_checkpoint_restart_is_bit_for_bit(tmp_path):
     first.checkpoint(tmp_path / "ckpt.pkl")
     resumed = floesim.Simulation.restore(tmp_path / "ckpt.pkl", output=False)
     resumed.run(13, progress=False)
-    for name in ("x", "y", "alpha", "u", "v", "omega"):
+    for name in ("id", "x", "y", "alpha", "u", "v", "omega"):
         assert np.array_equal(straight.state[name], resumed.state[name]), name
     assert np.array_equal(straight.state.fields["stress_accumulated"], resumed.state.fields["stress_accumulated"])
     assert straight.domain.y1 == resumed.domain.y1

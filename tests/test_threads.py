@@ -23,7 +23,7 @@ def packed_run(threads, path, n=700, steps=12):
         "floes.count=0", "domain.x0=0", f"domain.x1={side}", "domain.y0=0", f"domain.y1={side}",
         "domain.north.type=periodic", "domain.south.type=periodic", "domain.east.type=periodic",
         "domain.west.type=periodic", "ocean=gyres", "atmos=westerly", "run.dt=2", f"run.threads={threads}",
-        "output.every=3", f"output.path={path}", "grid.nx=40", "grid.ny=40",
+        "output.every=3", f"output.path={path}", "grid.nx=40", "grid.ny=40", "run.sort_every=5", "run.sort_min_floes=0",
     ])
     domain = Domain.from_config(floesim.config.check_core(cfg).domain)
     rng = np.random.default_rng(3)
