@@ -393,7 +393,8 @@ def main():
     print("targets:", targets)
     path = args.output or os.path.join(RESULTS, f"contacts_{args.ocean}.json")
     write_json(path, {"benchmark": "contacts", "ocean": args.ocean, "steps": args.steps, "threads": args.threads,
-                      "repeats": args.repeats, "sort_every": args.sort_every, "rows": rows, "exponent": exponent, "targets": targets}, machine)
+                      "repeats": args.repeats, "sort_every": args.sort_every, "rows": rows, "exponent": exponent,
+                      "targets": targets}, machine)
 
 
 if __name__ == "__main__":
