@@ -14,7 +14,9 @@ One step, in order::
     floesim_integrate           the integrator advances x, y, alpha, u, v, omega
     floesim_constrain           boundaries: periodic wrap, open-side removal
     (instability guard)
+    floesim_before_processes    on steps where a process is due: the integrator settles velocities
     floesim_process             interval processes that change floes, in pipeline order
+    floesim_after_processes     the integrator restores its velocity prediction
     floesim_diagnostics         plugin output fields, at output steps only
     floesim_summary             plugin scalars for /summary, at output steps only
     floesim_report              end-of-run summary lines (once per run)
@@ -93,12 +95,34 @@ def floesim_constrain(state, clock):
 
 # ---------------------------------------------------------------- process
 @hookspec
+def floesim_before_processes(state, clock):
+    """Called once before the process phase, on steps where at least one
+    ``floesim_process`` is due (not otherwise).
+
+    A multistep integrator makes ``state.u``, ``state.v`` and ``state.omega``
+    its *settled* velocities here (m/s, rad/s): the velocities the next step
+    builds on, whose momentum ``Σ m U`` and angular momentum
+    ``Σ (X × m U + I ω)`` the processes must conserve, so that a change of
+    mass, inertia or existence between steps leaves the integrator's
+    momentum exact.  See :mod:`floesim.plugins.integrators`.
+    """
+
+
+@hookspec
+def floesim_after_processes(state, clock):
+    """Called once after the process phase, whenever
+    :func:`floesim_before_processes` was: the integrator puts its velocity
+    prediction back onto the (possibly changed) floes."""
+
+
+@hookspec
 def floesim_process(state, clock):
     """Run an interval process that changes floes (fracture, welding,
     ridging, thermodynamics, packing, simplification ...).
 
     Must conserve mass and linear momentum, and angular momentum where the
-    physics says so; add and remove floes in batches with
+    physics says so, of the velocities it is handed (the integrator's settled
+    velocities, see :func:`floesim_before_processes`); add and remove floes in batches with
     ``state.add(..., parents=[[ids]], process=self.key)`` (children first,
     then ``state.remove(rows)`` of the parents) and change shapes or
     thicknesses in place with ``state.reshape(rows, polygons, h=...,

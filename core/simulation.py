@@ -196,7 +196,10 @@ class Simulation:
         clock.tick()
         callers["floesim_constrain"](state=state, clock=clock)
         self.check_stability()
-        callers["floesim_process"](state=state, clock=clock)
+        if callers["floesim_process"].get_hookimpls():
+            callers["floesim_before_processes"](state=state, clock=clock)
+            callers["floesim_process"](state=state, clock=clock)
+            callers["floesim_after_processes"](state=state, clock=clock)
         if self.writer is not None and clock.iteration % self.core.output.every == 0:
             self.write_output()
 
@@ -212,7 +215,7 @@ class Simulation:
             not_due = [p for p in self.plugins if p.key not in due]
             callers = {name: self.pm.subset_hook_caller(name, remove_plugins=not_due)
                        for name in ("floesim_add_forces", "floesim_integrate", "floesim_constrain",
-                                    "floesim_process")}
+                                    "floesim_before_processes", "floesim_process", "floesim_after_processes")}
             self._callers[due] = callers
         return callers
 

@@ -52,6 +52,7 @@ reshapes floes uses; the core knows no particular process):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -197,7 +198,7 @@ class FloeState:
     def declare(self, spec: FieldSpec) -> None:
         """Allocate a plugin field (idempotent for an identical spec)."""
         if spec.name in self.specs:
-            if self.specs[spec.name] != spec:
+            if not _same_spec(self.specs[spec.name], spec):
                 raise FloeError(f"state field {spec.name!r} declared twice with different specs")
             return
         if hasattr(self, spec.name):
@@ -500,6 +501,14 @@ class FloeState:
 
     def kinetic_energy(self) -> float:
         return float(0.5 * np.sum(self.mass * (self.u**2 + self.v**2) + self.inertia * self.omega**2))
+
+
+def _same_spec(a: FieldSpec, b: FieldSpec) -> bool:
+    """Equal specs, a NaN ``fill`` equal to a NaN ``fill`` (a field whose NaN means 'none yet')."""
+    if a == b:
+        return True
+    both_nan = isinstance(a.fill, float) and isinstance(b.fill, float) and np.isnan(a.fill) and np.isnan(b.fill)
+    return both_nan and a == dataclasses.replace(b, fill=a.fill)
 
 
 def _flat_ids(parents):

@@ -74,13 +74,16 @@ def _free_flight(extra=(), integrator="ab2"):
     return floesim.Simulation(cfg, state=state, output=False)
 
 
-def test_fracture_pieces_restart_velocity_verlet():
-    """Verlet's half-step velocities are not inherited either (FieldSpec fill on split)."""
+def test_fracture_pieces_inherit_the_verlet_velocity_offset():
+    """Every piece keeps its parent's velocity offset (FieldSpec copy on split), so the offset put
+    back after the processes is the one the next step takes off."""
     sim = _free_flight(integrator="verlet")
-    sim.step()
     s = sim.state
+    s.fields["verlet_velocity_offset"][:] = [1e-3, -2e-3, 3e-6]
+    fracture = next(p for p in sim.plugins if p.key == "fracture")
+    fracture.floesim_process(state=s, clock=sim.clock)
     assert s.n >= 3
-    assert not s.fields["verlet_has_history"].any() and not s.fields["verlet_half_velocity"].any()
+    assert np.array_equal(s.fields["verlet_velocity_offset"], np.tile([1e-3, -2e-3, 3e-6], (s.n, 1)))
 
 
 def test_free_flight_fracture_conserves_mass_momentum_angular_momentum_energy():
@@ -96,8 +99,10 @@ def test_free_flight_fracture_conserves_mass_momentum_angular_momentum_energy():
     assert abs(s.area.sum() - area0) <= 1e-12 * area0
     # Every piece moves with the rigid parent: same spin, rigid-body velocity at its centroid.
     assert np.all(s.omega == 3e-4)
-    # AB2 history is not inherited (FieldSpec fill): the pieces restart with forward Euler.
-    assert not s.fields["ab2_has_history"].any() and not s.fields["ab2_previous_tendency"].any()
+    # AB2's velocity offset is inherited (no force: zero); the centroid velocity history is not
+    # (a piece's centroid velocity is not its parent's): the first position update is forward Euler.
+    assert np.all(s.fields["ab2_velocity_offset"] == 0.0)
+    assert np.isnan(s.fields["ab2_previous_velocity"]).all()
     assert np.array_equal(s.lineage.parents_of(int(s.id[0])), [0])
     assert set(s.lineage.process) == {"fracture"}
 

@@ -79,13 +79,14 @@ def ab2_oscillator(steps_of, variable=True):
     """x'' = −x integrated to t = 2 with the AB2 kernel on a step sequence h, 2h, h, 2h ..."""
     state = [np.array([v]) for v in (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)]  # x, y, alpha, u, v, omega
     x, y, alpha, u, v, omega = state
-    previous = np.zeros((1, 6))
-    has = np.zeros(1, dtype=bool)
+    offset = np.full((1, 3), np.nan)  # no history: the first step is forward Euler
+    previous_velocity = np.full((1, 3), np.nan)
     one = np.ones(1)
     t, last = 0.0, None
     for h in steps_of:
         ratio = 1.0 if (last is None or not variable) else h / last
-        _ab2_step(h, ratio, x, y, alpha, u, v, omega, -x.copy(), np.zeros(1), np.zeros(1), one, one, previous, has)
+        _ab2_step(h, ratio, False, x, y, alpha, u, v, omega, -x.copy(), np.zeros(1), np.zeros(1), one, one,
+                  offset, previous_velocity)
         t += h
         last = h
     return x[0], u[0], t

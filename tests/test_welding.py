@@ -83,17 +83,22 @@ def test_welding_only_while_freezing_and_below_max_area():
     assert sim.state.n == 2
 
 
-def test_welded_stress_is_mass_weighted_and_ab2_restarts():
+def test_welded_stress_and_ab2_velocity_offset_are_mass_weighted():
     a, b = square(0, 0, 1000), square(900, 0, 1000)
     cfg = [*QUIET, "welding.when=always", "collision=default", "stress_history=exponential"]
     sim = floesim.Simulation(floesim.compose(cfg), output=False, state=_two(a, b, [1.0, 3.0]))
     weld = next(p for p in sim.plugins if p.key == "welding")
     acc = sim.state.fields["stress_accumulated"]
     acc[0], acc[1] = np.eye(2) * 4.0, np.eye(2) * 8.0
-    sim.state.fields["ab2_has_history"][:] = True
+    offset = sim.state.fields["ab2_velocity_offset"]
+    offset[0], offset[1] = [1e-3, 0.0, 0.0], [5e-3, 0.0, 0.0]
+    sim.state.fields["ab2_previous_velocity"][:] = 0.0
     weld.floesim_process(state=sim.state, clock=sim.clock)
     assert np.allclose(sim.state.fields["stress_accumulated"][0], np.eye(2) * (4 * 1 + 8 * 3) / 4, rtol=1e-12)
-    assert not sim.state.fields["ab2_has_history"][0]
+    # The offset put back after the processes is the parents' momentum-weighted one; the merged
+    # floe's centroid velocity history restarts (its first position update is forward Euler).
+    assert np.allclose(sim.state.fields["ab2_velocity_offset"][0], [(1e-3 * 1 + 5e-3 * 3) / 4, 0, 0], rtol=1e-12)
+    assert np.isnan(sim.state.fields["ab2_previous_velocity"][0]).all()
 
 
 def _two(a, b, h):
