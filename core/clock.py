@@ -134,13 +134,15 @@ class IterationInterval:
 
 
 class TimeInterval:
-    """Due at the first step at or after each multiple of ``seconds`` of model time."""
+    """Due at the first step ending at or after each multiple of ``seconds`` of model time
+    (``seconds``, ``2 seconds`` ...: not at t = 0, as an :class:`IterationInterval` first fires
+    at step ``n``), so a process's call rate does not depend on ``run.dt``."""
 
     def __init__(self, seconds: float):
         if not seconds > 0 or not math.isfinite(seconds):
             raise ConfigError(f"every: a time interval must be positive, got {seconds!r}")
         self.seconds = float(seconds)
-        self.next_time = 0.0
+        self.next_time = self.seconds
 
     def __call__(self, clock: Clock) -> bool:
         # Half-step tolerance: 600 s with dt = 10 s fires every 60 steps exactly.

@@ -32,7 +32,7 @@ def test_iteration_interval():
 
 def test_time_interval_and_checkpoint():
     s = TimeInterval(60.0)
-    assert due_steps(s, 25.0, 10) == [1, 3, 5, 8, 10]  # first step at/after 0, 60, 120, 180, 240 s... after t=25
+    assert due_steps(s, 25.0, 10) == [3, 5, 8, 10]  # the first step ending at/after 60, 120, 180, 240 s
     clock = Clock(dt=10.0)
     a = TimeInterval(30.0)
     fired = [a(clock) or None for _ in range(1)]
@@ -48,7 +48,7 @@ def test_time_interval_and_checkpoint():
         c.tick()
         clock.tick()
         assert a(clock) == b(c)
-    assert fired == [True]
+    assert fired == [None]  # not at t = 0
 
 
 @pytest.mark.parametrize("every, kind", [(5, IterationInterval), ("600s", TimeInterval), ("2h", TimeInterval),

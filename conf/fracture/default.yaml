@@ -2,7 +2,7 @@
 # into Voronoi pieces that move as parts of the rigid parent.
 # criterion: hibler | mohr_coulomb | {_target_: module.Class, ...} (a floesim.FractureCriterion)
 plugin: fracture
-every: 150            # steps (paper: 150 Nares, 75 winter, 100 compression)
+every: 1500s          # model time (paper, at its 10 s step: 150 steps Nares, 75 winter); an integer counts steps
 criterion: hibler
 stress: accumulated   # accumulated (stress_history) | instantaneous (collision)
 pieces: 3

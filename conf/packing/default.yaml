@@ -1,7 +1,7 @@
 # New floes in open water (paper 3.2, eq. 1; Table 3: every 5500 steps): Voronoi pieces of
 # the open water of each grid cell, until the cell's concentration reaches `target`.
 plugin: packing
-every: 5500
+every: 55000s                       # model time (Table 3: 5500 steps of 10 s); an integer counts steps
 target: 0.9                         # scalar, or an ny x nx list of lists (row 0 = south)
 nx: 10                              # grid cells over the domain
 ny: 10

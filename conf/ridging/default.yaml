@@ -1,7 +1,7 @@
 # Ridging and rafting (paper 4.3, eq. 12; Table 3): the overlap of two floes is moved onto
 # the winner's thickness; P_raft when both are at most h_c thick, else P_ridge.
 plugin: ridging
-every: 10           # steps (the paper gives no interval for ridging)
+every: 100s         # model time (the paper gives none: 10 steps of its 10 s); an integer counts steps
 P_ridge: 0.1
 P_raft: 0.1
 h_c: 0.25            # m

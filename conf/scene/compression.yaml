@@ -2,7 +2,7 @@
 # Uniaxial compression (paper section 7.1): 200 fully packed floes (Lloyd-relaxed
 # Voronoi: no slivers), dt = 2.5 s (the paper's 5 s needed its force clamps), no wind or
 # current (still-ocean drag), walls moving in from north and south at 0.1 m/s,
-# east and west walls fixed, Mohr-Coulomb fracture every 100 steps, A_min = 4 km2
+# east and west walls fixed, Mohr-Coulomb fracture every 100 steps of 5 s (500 s), A_min = 4 km2
 # (smaller pieces become dissolved ice, held in place: there is no current).
 # Velocity Verlet and run.substeps=auto keep it stable for 40 000 steps (see README).
 # Sweep: -m collision.E=5e7,1e8,1.5e8
@@ -32,7 +32,7 @@ collision:
   E: 1.0e8
 fracture:
   criterion: mohr_coulomb
-  every: 100
+  every: 500s              # paper 7.1: every 100 steps of its 5 s
 small_floes:
   min_area: 4.0e6
   advect: none

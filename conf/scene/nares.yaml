@@ -56,7 +56,7 @@ drag:
   coriolis_parameter: 0.0   # Table 2 lists none
 fracture:
   criterion: hibler
-  every: 150                # Table 2
+  every: 1500s              # Table 2: 150 steps of the paper's 10 s
   pieces: 3
   P_star: 1.0e5             # N/m (Table 2)
 small_floes:

@@ -52,14 +52,14 @@ collision:
   nu: 0.3
   mu: 0.3
 fracture:
-  every: 75
+  every: 750s                # Table 3: 75 steps of the paper's 10 s
   pieces: 3
   criterion: hibler
   P_star: 5.0e3             # Table 3 (N/m, per metre of thickness: Pa)
 corner_grinding:
-  every: 10
+  every: 100s                # Table 3: 10 steps
 welding:
-  every: 25
+  every: 250s                # Table 3: 25 steps
   P_heat: 150.0
 ridging:
   P_ridge: 0.1
@@ -71,9 +71,9 @@ thermo:
   k: 2.14
   L: 2.93e5
 packing:
-  every: 5500
+  every: 55000s              # Table 3: 5500 steps
 simplification:
-  every: 20
+  every: 200s                # Table 3: 20 steps
 small_floes:
   min_area: 2.0e6           # Table 3
   advect: ocean

@@ -2,7 +2,7 @@
 # greedy Douglas-Peucker, area-preserving edge offset, thickness fix (mass exact),
 # momentum and angular momentum exact.
 plugin: simplification
-every: 20
+every: 200s             # model time (Table 3: 20 steps of 10 s); an integer counts steps
 max_vertices: 30        # floes with more vertices are simplified to at most this many
 tolerance: 0.0          # m; > 0 also simplifies any floe that can lose vertices within this distance
 area_preserving: true   # offset the edges so the area is unchanged (else only the thickness fix)
