@@ -68,6 +68,7 @@ FLOAT_FIELDS = KINEMATIC + ("h", "area", "mass", "inertia", "rmax") + ACCUMULATO
 
 
 SPLIT_RULES = ("copy", "fill", "share")
+MOTIONS = ("conserve", "rigid", "hold", "inelastic")  # reshape's rules for velocity and spin
 MERGE_RULES = ("mass_mean", "sum", "max", "min", "fill")
 
 
@@ -399,15 +400,15 @@ class FloeState:
         ``motion`` sets velocity ``U`` and spin ``ω`` from the old values
         (``m, I, c`` before, ``m', I', c'`` after):
 
-        ``"conserve"``  the floe's own linear and angular momentum are kept
-            (a simplification with a thickness fix, a reshape that moves no
-            mass elsewhere)::
+        ``"conserve"``  the floe's own linear and angular momentum are kept::
 
                 U' = m U / m'
                 ω' = (I ω + m (c − c') × U) / I'
 
             (angular momentum about any fixed point is conserved: the
             orbital part changes by ``m (c' − c) × U``, which the spin takes up).
+            Where the centroid moves that spin depends on the frame's velocity
+            ``U`` and can add kinetic energy: shape fixes use ``"inelastic"``.
         ``"rigid"``  the floe keeps moving as the same rigid body
             (a piece was cut off and moves on as its own rigid part, as in
             corner grinding)::
@@ -418,14 +419,30 @@ class FloeState:
             exactly the parent's momentum and angular momentum.
         ``"hold"``  ``U' = U``, ``ω' = ω`` (thermodynamic growth or melt: the
             momentum of the mass gained or lost is exchanged with the ocean).
+        ``"inelastic"``  the ice of the floe is rearranged within it (a shape
+            fix, mass moved by a thickness change), adding no kinetic energy
+            and not depending on the frame::
+
+                U' = U min(1, m / m'),   I'ω' = I ω min(1, sqrt(I' / I))
+
+            The spin angular momentum about the centroid is kept where
+            ``I' >= I``; where ``I' < I`` keeping it would raise the spin
+            energy, so the spin energy is kept and ``Iω (1 − sqrt(I'/I))`` is
+            given up.  Linear
+            momentum is kept where the mass does not drop (a mass kept to
+            round-off, as the thickness fixes do).  Kinetic energy after is
+            ``½ m' U'² + ½ (Iω)²/max(I, I') <= ½ m U² + ½ I ω²``.  Unlike
+            ``"conserve"``, a centroid moved by ``c' − c`` gives the spin
+            nothing: angular momentum about a fixed point changes by
+            ``m (c' − c) × U`` (the caller moved that mass) plus the capped spin.
 
         Returns the new shape keys of the rows (unchanged keys if
         ``polygons`` is ``None``).
         """
         rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
         m = rows.size
-        if motion not in ("conserve", "rigid", "hold"):
-            raise FloeError(f"reshape: motion must be 'conserve', 'rigid' or 'hold', got {motion!r}")
+        if motion not in MOTIONS:
+            raise FloeError(f"reshape: motion must be one of {MOTIONS}, got {motion!r}")
         if m == 0:
             return np.zeros(0, dtype=np.int64)
         if m > 1 and not np.all(rows[1:] > rows[:-1]) and np.unique(rows).size != m:  # (increasing: no repeat)
@@ -468,6 +485,11 @@ class FloeState:
             self.v[rows] = ratio * old_v
             # (c - c') x U = -(dx v - dy u)
             self.omega[rows] = (old_inertia * old_omega - old_mass * (dx * old_v - dy * old_u)) / self.inertia[rows]
+        elif motion == "inelastic":
+            keep = np.minimum(1.0, old_mass / self.mass[rows])
+            self.u[rows], self.v[rows] = keep * old_u, keep * old_v
+            spin = old_inertia * old_omega * np.minimum(1.0, np.sqrt(self.inertia[rows] / old_inertia))
+            self.omega[rows] = spin / self.inertia[rows]
         if polygons is not None:  # a thickness change alone leaves every shape cache valid
             self.topology_version += 1
         return self.shape_key[rows].copy()

@@ -11,9 +11,10 @@ pieces of random seeds drawn from the plugin's own random stream, clipped to
 the floe (:mod:`.split`; concave floes may give more pieces).
 
 A failed floe first yields: its overlaps with its neighbours (floes,
-walls, coasts) are cut out of it, mass kept by the thickness, momenta
-exact (:meth:`Fracture.relieve`), so the pieces do not start with more
-contact energy than the parent had.  Pieces move as parts of the rigid parent: piece ``k`` with centroid
+walls, coasts) are cut out of it, mass kept by the thickness, momentum
+exact, kinetic energy not raised, the centre-of-mass shift reported
+(:meth:`Fracture.relieve`), so the pieces do not start with more contact
+energy than the parent had.  Pieces move as parts of the rigid parent: piece ``k`` with centroid
 ``c_k`` gets ``U_k = U + ω ẑ × (c_k − X)`` and ``ω_k = ω``, its own exact
 area, centroid and inertia, the parent's thickness and angle.  Because the
 pieces tile the parent, their masses, momenta and angular momenta (spin +
@@ -39,7 +40,9 @@ has one owner and nothing is counted twice.
 ``/summary``: ``fracture_count`` (floes fractured), ``fracture_pieces``
 (floes created), ``fracture_mass`` (kg of ice in fractured floes), all
 cumulative, ``fracture_overlap_relieved`` (m² of overlap cut out of failed floes),
-``fracture_unrelieved`` (failed floes split uncut), ``fracture_calls`` and ``fracture_last_call`` (floes fractured
+``fracture_unrelieved`` (failed floes split uncut), ``fracture_relief_com_shift`` and
+``fracture_relief_com_shift_max`` (m: centre-of-mass shift by the cuts, :meth:`Fracture.relieve`),
+``fracture_relief_spin_removed`` (kg m²/s), ``fracture_calls`` and ``fracture_last_call`` (floes fractured
 at the latest call).  The store's root attribute ``fracture_per_call`` lists
 ``[time (s), floes fractured]`` for every call that fractured something.
 """
@@ -148,6 +151,9 @@ class Fracture(Plugin):
         self.per_call = []
         self.overlap_relieved = 0.0
         self.unrelieved = 0
+        self.relief_com_shift = 0.0  # m
+        self.relief_com_shift_max = 0.0  # m
+        self.relief_spin_removed = 0.0  # kg m²/s
         self._recent = deque(maxlen=max(p.child_wait, 1))
 
     @floesim.hookimpl
@@ -203,10 +209,22 @@ class Fracture(Plugin):
         a call raised the overlap energy ``Σ K A²/2c`` from 1.0e12 to 1.8e12 J
         and pieces shot off at 4-5 m/s within 4 steps (walls at 1 m/s).  The
         mass is kept by the thickness fix ``h' = m / (ρ A')`` and the floe is
-        reshaped with ``motion="conserve"`` (momentum and angular momentum
-        exact) before it is split.  A floe whose clipped shape would fall
+        reshaped with ``motion="inelastic"`` before it is split: momentum
+        exact, the spin angular momentum about the centre of mass kept unless
+        the floe's inertia fell (then its spin energy is kept), so kinetic
+        energy never rises.  A floe whose clipped shape would fall
         apart, hold a hole or lose more than half its area (deep or
         pathological contact) is split unclipped, counted in ``fracture_unrelieved``.
+
+        The thickness fix spreads the cut ice over the rest of the floe, so
+        the centre of mass moves to the clipped shape's centroid, away from
+        the contact, by ``A_cut |c_cut − c| / A'`` (``c_cut`` the cut's
+        centroid; at most ``rmax``, since at most half the area is cut).
+        Moving the shape back would push it into the neighbour it was cut
+        from, so the shift is reported: ``fracture_relief_com_shift`` (m,
+        cumulative) and ``fracture_relief_com_shift_max`` (m).  Angular
+        momentum about a fixed point changes by ``m (c' − c) × U`` and by the
+        spin given up, ``fracture_relief_spin_removed`` (kg m²/s, cumulative).
 
         Every overlap is cut, however small (no tolerance): the overlaps and
         the cuts come from the contact overlap kernel and the boundary tracer
@@ -232,7 +250,12 @@ class Fracture(Plugin):
         if take.size:
             self.overlap_relieved += float((state.area[take] - area[cut]).sum())
             h = state.mass[take] / (state.ice_density * area[cut])
-            state.reshape(take, list(after[cut]), h=h, motion="conserve")
+            x0, y0, spin = state.x[take].copy(), state.y[take].copy(), state.inertia[take] * state.omega[take]
+            state.reshape(take, list(after[cut]), h=h, motion="inelastic")
+            shift = np.hypot(state.x[take] - x0, state.y[take] - y0)
+            self.relief_com_shift += float(shift.sum())
+            self.relief_com_shift_max = max(self.relief_com_shift_max, float(shift.max()))
+            self.relief_spin_removed += float(np.abs(spin - state.inertia[take] * state.omega[take]).sum())
 
     def split(self, state, rows, time) -> np.ndarray:
         """Replace floes ``rows`` by their Voronoi pieces moving with the rigid parent; return the new ids."""
@@ -271,6 +294,14 @@ class Fracture(Plugin):
                 "units": "m2", "long_name": "overlap with neighbours cut out of fractured floes (cumulative)"}),
             f"{k}_unrelieved": (self.unrelieved, {
                 "units": "1", "long_name": "fractured floes split without cutting their overlaps (cumulative)"}),
+            f"{k}_relief_com_shift": (self.relief_com_shift, {
+                "units": "m", "long_name": "centre-of-mass shift of failed floes by cutting out their overlaps "
+                                          "(cumulative)"}),
+            f"{k}_relief_com_shift_max": (self.relief_com_shift_max, {
+                "units": "m", "long_name": "largest centre-of-mass shift of a failed floe by cutting out its overlaps"}),
+            f"{k}_relief_spin_removed": (self.relief_spin_removed, {
+                "units": "kg m2 s-1", "long_name": "spin angular momentum given up by failed floes whose overlaps "
+                                                   "were cut (no energy gain; cumulative)"}),
             f"{k}_calls": (self.calls, {"units": "1", "long_name": "fracture calls (cumulative)"}),
             f"{k}_last_call": (self.last_call, {"units": "1",
                                                 "long_name": "floes fractured at the latest call (not cumulative)"}),

@@ -25,19 +25,37 @@ wholly inside the winner moves all its mass; a winner wholly inside the loser
 ``/summary/ridging_refused_holes`` (floes carry no holes).
 
 Momentum rule: every part of the loser keeps the loser's rigid-body motion
-(``U + ω ẑ × (X_part − X)``, ``ω``), so the removed ice carries exactly its
-own rigid-body momentum ``m_r V_r`` (``V_r`` the loser's velocity at the
-removed ice's centroid ``c_r``) and angular momentum, which go to the
-winner::
+(``U + ω ẑ × (X_part − X)``, ``ω``), so the removed ice ``r`` (mass ``m_r``,
+centroid ``c_r``, polar moment ``J_r`` about ``c_r``, the loser's rigid
+velocity ``V_r`` at ``c_r`` and spin ``ω_l``) carries exactly its own momentum,
+angular momentum and kinetic energy; the removed ice's moments are the
+loser's minus its parts' (so the bookkeeping closes exactly).  The winner and
+the removed ice then merge perfectly inelastically (:mod:`.merge_motion`)::
 
-    U_w' = (m_w U_w + m_r V_r) / (m_w + m_r)
-    ω_w' = [I_w ω_w + m_r (c_r − X_w) × U_l + ω_l ρ h_l (J_r + A_r (c_r − X_w)·(c_r − X_l))] / I_w'
+    U_w' = (m_w U_w + m_r V_r) / (m_w + m_r)                 (momentum exact)
+    S    = L* · min(1, sqrt(I_w' / I_rigid)),  ω_w' = S / I_w'
 
-with ``J_r`` the polar moment of the removed ice about ``c_r`` and
-``I_w' = I_w h_w'/h_w``.  Linear momentum and spin + orbital angular
-momentum are then exact; the removed ice's moments are the loser's minus
-its parts' (so the bookkeeping closes exactly).  The mass moved is
-``/summary/ridging_mass`` (kg, cumulative).
+with ``L*`` the angular momentum of winner and removed ice about their centre
+of mass ``X*`` in its frame, ``I_rigid`` their inertia as one rigid body about
+``X*`` and ``I_w' = I_w h_w'/h_w``.  Kinetic energy never rises (the loss is
+``/summary/ridging_kinetic_energy_change``, J, ≤ 0); ``I_w'`` is usually
+below ``I_rigid`` (the ridge is at the winner's edge, its spread mass is not),
+and then the rigid pair's spin energy is kept and ``|L* − S|`` is summed in
+``/summary/ridging_spin_removed`` (kg m²/s).
+
+**Centre of mass.**  The winner's thickness grows uniformly, so the moved ice
+goes from ``c_r`` (the overlap, at the contact) to the winner's centroid
+``X_w``: the pair's (winner + loser) centre of mass moves by
+``m_r (X_w − c_r) / (m_w + m_l)``: at most ``m_r / (m_w + m_l)`` times the
+winner's ``rmax`` (``c_r`` lies in the overlap, inside the winner), or times
+the largest distance from ``X_w`` to the loser where rubble goes too; ``m_r``
+is the overlap's ``ρ h_l A_overlap`` plus the rubble.
+Keeping it at ``c_r`` would need a winner that is thicker at the contact (floes
+have one thickness) or a winner moved into the loser; so the geometry is kept
+and the shift reported: ``/summary/ridging_com_shift`` (m, sum over events)
+and ``/summary/ridging_com_shift_max`` (m).  Angular momentum about a fixed
+point changes by ``(m_w + m_r)(X_w − X*) × U_w' − (L* − S)``.  The mass moved
+is ``/summary/ridging_mass`` (kg, cumulative).
 """
 
 from __future__ import annotations
@@ -53,11 +71,12 @@ from floesim.geometry import polygon_properties
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
 from .shapes import traced_overlay
-from .welding import cross
+from .merge_motion import Body, merged_motion
 
 
 class RidgingRafting(PairProcess):
-    """Move overlapping ice onto the winning floe's thickness; ``ridging=default``."""
+    """Move overlapping ice onto the winning floe's thickness (mass and momentum exact, no energy gained);
+    ``ridging=default``."""
 
     @dataclass
     class Params:
@@ -80,6 +99,10 @@ class RidgingRafting(PairProcess):
         self.events = 0
         self.moved_mass = 0.0
         self.refused_holes = 0
+        self.kinetic_energy_change = 0.0  # J
+        self.com_shift = 0.0  # m, sum over events of the pair's centre-of-mass shift
+        self.com_shift_max = 0.0  # m
+        self.spin_removed = 0.0  # kg m²/s
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -149,29 +172,32 @@ class RidgingRafting(PairProcess):
             (p_cx[big] - cx_r[ev_big]) ** 2 + (p_cy[big] - cy_r[ev_big]) ** 2), minlength=loser.size)
         J_r = about_c - parts_about_c
         # Parts below min_area are rubble on the ridge: they go with the removed ice.
-        moved_area = removed_area
-        m_r = rho * h_l * moved_area
+        m_r = rho * h_l * removed_area
         u_l, v_l, w_l = state.u[loser], state.v[loser], state.omega[loser]
-        vr_x = u_l - w_l * (cy_r - state.y[loser])
-        vr_y = v_l + w_l * (cx_r - state.x[loser])
-        xw, yw = state.x[winner] + dx, state.y[winner] + dy
-        spin_r = (m_r * cross(cx_r - xw, cy_r - yw, u_l, v_l)
-                  + w_l * rho * h_l * (J_r + moved_area * ((cx_r - xw) * (cx_r - state.x[loser])
-                                                            + (cy_r - yw) * (cy_r - state.y[loser]))))
-        ok = moved_area > 0
-        w, m_r, vr_x, vr_y, spin_r = winner[ok], m_r[ok], vr_x[ok], vr_y[ok], spin_r[ok]
-        m_w = state.mass[w]
-        h_new = state.h[w] + rho * h_l[ok] * moved_area[ok] / (rho * state.area[w])
+        removed = Body(m_r, cx_r, cy_r, u_l - w_l * (cy_r - state.y[loser]), v_l + w_l * (cx_r - state.x[loser]),
+                       rho * h_l * J_r, w_l)
+        ok = removed_area > 0
+        w = winner[ok]
+        xw, yw = state.x[w] + dx[ok], state.y[w] + dy[ok]
+        h_new = state.h[w] + h_l[ok] * removed_area[ok] / state.area[w]
         inertia_new = state.inertia[w] * h_new / state.h[w]
-        omega = (state.inertia[w] * state.omega[w] + spin_r) / inertia_new
-        u = (m_w * state.u[w] + m_r * vr_x) / (m_w + m_r)
-        v = (m_w * state.v[w] + m_r * vr_y) / (m_w + m_r)
+        winner_body = Body(state.mass[w], xw, yw, state.u[w], state.v[w], state.inertia[w], state.omega[w])
+        motion = merged_motion(winner_body, Body(*(field[ok] for field in removed)), xw, yw, inertia_new)
+        # The pair's (winner + loser) centre of mass moves by m_r (X_w - c_r) / (m_w + m_l).
+        pair_shift = np.hypot(motion.shift_x, motion.shift_y) * (state.mass[w] + m_r[ok]) / (
+            state.mass[w] + state.mass[loser[ok]])
+        m_w = state.mass[w]
         state.reshape(w, h=h_new, motion="hold")
-        state.u[w], state.v[w], state.omega[w] = u, v, omega
-        state.mass[w] = m_w + m_r  # exactly (reshape's rho h A agrees to round-off)
+        state.u[w], state.v[w], state.omega[w] = motion.u, motion.v, motion.omega
+        state.mass[w] = m_w + m_r[ok]  # exactly (reshape's rho h A agrees to round-off)
         state.inertia[w] = inertia_new
-        self.moved_mass += float(m_r.sum())
+        self.moved_mass += float(m_r[ok].sum())
         self.events += int(ok.sum())
+        self.kinetic_energy_change -= float(motion.energy_lost.sum())
+        self.spin_removed += float(np.abs(motion.spin_removed).sum())
+        if pair_shift.size:
+            self.com_shift += float(pair_shift.sum())
+            self.com_shift_max = max(self.com_shift_max, float(pair_shift.max()))
         big_rows = np.flatnonzero(big)
         self._reshape_losers(state, loser, parts.take(big_rows), event[big], p_area[big], p_cx[big], p_cy[big], time)
 
@@ -202,4 +228,14 @@ class RidgingRafting(PairProcess):
                 "units": "1", "long_name": "cumulative count of events refused because the loser would have a hole"}),
             "ridging_mass": (self.moved_mass, {"units": "kg",
                                                      "long_name": "cumulative mass moved by ridging/rafting"}),
+            "ridging_kinetic_energy_change": (self.kinetic_energy_change, {
+                "units": "J", "long_name": "cumulative kinetic energy change by ridging/rafting (never positive)"}),
+            "ridging_com_shift": (self.com_shift, {
+                "units": "m", "long_name": "cumulative shift of the pairs' centres of mass by spreading the moved "
+                                          "ice over the winners"}),
+            "ridging_com_shift_max": (self.com_shift_max, {
+                "units": "m", "long_name": "largest centre-of-mass shift of a ridging/rafting pair"}),
+            "ridging_spin_removed": (self.spin_removed, {
+                "units": "kg m2 s-1", "long_name": "cumulative angular momentum about the merging bodies' centre of "
+                                                   "mass not given to winners (spin capped: no energy gain)"}),
         }

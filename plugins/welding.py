@@ -9,24 +9,46 @@ and only if the union stays below ``max_area``.  Each floe welds at most once
 per call (pairs taken in random order).  The plugin's own random stream
 (``simulation.rng_for("welding")``): the same seed gives the same welds.
 
-The welded floe is the union polygon (a new floe, parents ``i`` and ``j`` in
-the lineage) with
+The welded floe is the union polygon, in place (a new floe, parents ``i``
+and ``j`` in the lineage): the ice keeps its footprint, so no contact with a
+neighbour is deepened.  It has
 
-* mass ``M = m_i + m_j`` and thickness ``M / (ρ_ice A_union)`` (the volume of
-  the overlap is kept: ice is neither lost nor created);
-* centroid velocity ``U' = (m_i U_i + m_j U_j) / M`` (linear momentum exact);
-* spin from angular momentum about the new centroid ``X'``::
+* mass ``M = m_i + m_j`` and the uniform thickness ``M / (ρ_ice A_union)``
+  (the volume of the overlap is kept: ice is neither lost nor created);
+* velocity ``U' = (m_i U_i + m_j U_j) / M`` (linear momentum exact);
+* the spin of a perfectly inelastic merge (:mod:`.merge_motion`): the pair's
+  angular momentum ``L*`` about its centre of mass ``X*``, in its own frame,
+  or less where the welded floe's inertia ``I'`` is below the pair's rigid
+  inertia ``I_rigid`` (then the spin energy of the rigid pair is kept, and the
+  rest of ``L*`` is given up).  Kinetic energy never rises; what is lost is
+  ``/summary/welding_kinetic_energy_change`` (J, ≤ 0).
 
-      ω' = [I_i ω_i + I_j ω_j + m_i (X_i − X') × U_i + m_j (X_j − X') × U_j] / I'
+**Centre of mass.**  A floe of uniform thickness has its mass centroid at its
+area centroid, so the welded floe puts the pair's mass at the union's centroid
+``c``, not at ``X*``: the mass of the thicker floe is spread over the thinner
+one.  The shift ``Δ = c − X*`` is zero for floes of one thickness and grows
+with the thickness contrast (``Δ ≈ d a_i a_j (h_j − h_i) / h̄`` for area
+fractions ``a`` of the union, mean thickness ``h̄`` and centroid distance
+``d``: 1.05 km for two 4 km squares of 1.0 m and 0.3 m).  Moving the union
+onto ``X*`` instead would push it that far into its neighbours, creating
+contact energy, so the footprint is kept and the shift is bounded and
+reported:
 
-  (``a × b = a_x b_y − a_y b_x``, ``I' = ρ_ice h' ∫∫|r − X'|² dA``), so spin +
-  orbital angular momentum about any fixed point is exact too;
-* kinetic energy changes (lost, as in an inelastic collision; the uniform
-  thickness of the welded floe redistributes the mass, so the change is
-  computed, not assumed negative): the cumulative change is
-  ``/summary/welding_kinetic_energy_change`` (J);
-* plugin fields by their ``FieldSpec.on_merge`` rule (stresses mass-weighted,
-  AB2 history restarted); lineage process ``welding``.
+* a weld with ``|Δ| > max_shift_ratio · R_g`` (``R_g = sqrt(J_union / A_union)``
+  the union's radius of gyration) is refused (no weld, counted in
+  ``/summary/welding_refused_shift``): the mass moved then carries at most
+  ``M Δ² <= max_shift_ratio² I'`` of inertia.  The default 0.5 refuses, for
+  two floes of equal area, thickness ratios above about 4.6 (and the 8 km,
+  0.1 m floe against a 2 km, 3 m one: ``|Δ| = 2.9 km = 0.86 R_g``), and
+  no weld of a small floe onto a large one;
+* ``/summary/welding_com_shift`` (m, the sum of ``|Δ|`` over welds) and
+  ``/summary/welding_com_shift_max`` (m, the largest);
+* angular momentum about a fixed point changes by ``M Δ × U' − (L* − S)``
+  (``S`` the spin kept); ``/summary/welding_spin_removed`` (kg m²/s) sums
+  ``|L* − S|``.
+
+Plugin fields follow their ``FieldSpec.on_merge`` rule (stresses mass-weighted,
+AB2 history restarted); lineage process ``welding``.
 
 Unions with holes (two C shapes closing a ring of water) are refused: no weld,
 counted in ``/summary/welding_refused_holes``.  Filling the hole would create
@@ -45,23 +67,20 @@ from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
+from .merge_motion import Body, Merged, merged_motion
 from .shapes import traced_overlay
 
 WHEN = ("freezing", "always")
 
-
-def cross(ax, ay, bx, by):
-    return ax * by - ay * bx
-
-
 class Welding(PairProcess):
-    """Fuse touching floes, conserving mass, momentum and angular momentum; ``welding=default``."""
+    """Fuse touching floes (mass and momentum exact, no energy gained); ``welding=default``."""
 
     @dataclass
     class Params:
         P_heat: float = 150.0  # 1: welding probability coefficient
         max_area: float = 1.0e9  # m2: no weld whose union would exceed this
         when: str = "freezing"  # freezing (needs a thermo process) | always
+        max_shift_ratio: float = 0.5  # 1: no weld moving the centre of mass more than this x R_g of the union
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
@@ -72,10 +91,16 @@ class Welding(PairProcess):
             raise ConfigError(f"P_heat: must be >= 0, got {p.P_heat}")
         if not p.max_area > 0:
             raise ConfigError(f"max_area: must be positive, got {p.max_area}")
+        if not p.max_shift_ratio >= 0:
+            raise ConfigError(f"max_shift_ratio: must be >= 0, got {p.max_shift_ratio}")
         self.welds = 0
         self.welded_mass = 0.0
         self.refused_holes = 0
+        self.refused_shift = 0
         self.kinetic_energy_change = 0.0
+        self.com_shift = 0.0  # m, sum of |Δ|
+        self.com_shift_max = 0.0  # m
+        self.spin_removed = 0.0  # kg m²/s, sum of |L* - S|
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -133,26 +158,36 @@ class Welding(PairProcess):
         area, cx, cy, polar = polygon_properties(*union)
         h = mass / (state.ice_density * area)
         inertia = state.ice_density * h * polar
-        u = (m_i * state.u[i] + m_j * state.u[j]) / mass
-        v = (m_i * state.v[i] + m_j * state.v[j]) / mass
-        xj, yj = state.x[j] + shift_x, state.y[j] + shift_y
-        spin = (state.inertia[i] * state.omega[i] + state.inertia[j] * state.omega[j]
-                + m_i * cross(state.x[i] - cx, state.y[i] - cy, state.u[i], state.v[i])
-                + m_j * cross(xj - cx, yj - cy, state.u[j], state.v[j]))
-        omega = spin / inertia
-        energy_before = 0.5 * np.sum(m_i * (state.u[i] ** 2 + state.v[i] ** 2) + state.inertia[i] * state.omega[i] ** 2
-                                     + m_j * (state.u[j] ** 2 + state.v[j] ** 2) + state.inertia[j] * state.omega[j] ** 2)
-        ids = state.add(union, h, u=u, v=v, omega=omega, time=time,
+        motion = merged_motion(self._body(state, i, 0.0, 0.0), self._body(state, j, shift_x, shift_y), cx, cy, inertia)
+        shift = np.hypot(motion.shift_x, motion.shift_y)
+        # A uniform union moves the pair's centre of mass: past the bound, no weld.
+        near = shift <= self.params.max_shift_ratio * np.sqrt(polar / area)
+        self.refused_shift += int((~near).sum())
+        if not near.all():
+            i, j, shift, mass, h, inertia = i[near], j[near], shift[near], mass[near], h[near], inertia[near]
+            motion = Merged(*(field[near] for field in motion))
+            union = union.take(np.flatnonzero(near))
+            if i.size == 0:
+                return
+        ids = state.add(union, h, u=motion.u, v=motion.v, omega=motion.omega, time=time,
                         parents=[[a, b] for a, b in zip(state.id[i], state.id[j])], process=self.key)
         new_rows = np.arange(state.n - ids.size, state.n)
         # The polygon's own moments (state.add) and ours agree; keep the inertia used for omega.
         state.inertia[new_rows] = inertia
         state.mass[new_rows] = mass
-        energy_after = 0.5 * np.sum(mass * (u * u + v * v) + inertia * omega * omega)
-        self.kinetic_energy_change += float(energy_after - energy_before)
+        self.kinetic_energy_change -= float(motion.energy_lost.sum())
+        self.com_shift += float(shift.sum())
+        self.com_shift_max = max(self.com_shift_max, float(shift.max()))
+        self.spin_removed += float(np.abs(motion.spin_removed).sum())
         self.welds += int(i.size)
         self.welded_mass += float(mass.sum())
         state.remove(np.concatenate((i, j)))
+
+    @staticmethod
+    def _body(state, rows, shift_x, shift_y):
+        """The floes ``rows`` as rigid bodies, moved by the shifts (m; periodic images)."""
+        return Body(state.mass[rows], state.x[rows] + shift_x, state.y[rows] + shift_y, state.u[rows],
+                    state.v[rows], state.inertia[rows], state.omega[rows])
 
     @floesim.hookimpl
     def floesim_summary(self, state, clock):
@@ -161,6 +196,17 @@ class Welding(PairProcess):
             "welding_mass": (self.welded_mass, {"units": "kg", "long_name": "cumulative mass of floes made by welding"}),
             "welding_refused_holes": (float(self.refused_holes), {
                 "units": "1", "long_name": "cumulative count of welds refused because the union had a hole"}),
+            "welding_refused_shift": (float(self.refused_shift), {
+                "units": "1", "long_name": "cumulative count of welds refused because they moved the centre of mass "
+                                          "more than max_shift_ratio radii of gyration"}),
             "welding_kinetic_energy_change": (self.kinetic_energy_change, {
-                "units": "J", "long_name": "cumulative kinetic energy change by welding (negative: lost)"}),
+                "units": "J", "long_name": "cumulative kinetic energy change by welding (never positive)"}),
+            "welding_com_shift": (self.com_shift, {
+                "units": "m", "long_name": "cumulative shift of the welded pairs' centres of mass by the uniform "
+                                          "thickness of the welded floes"}),
+            "welding_com_shift_max": (self.com_shift_max, {
+                "units": "m", "long_name": "largest centre-of-mass shift of a weld"}),
+            "welding_spin_removed": (self.spin_removed, {
+                "units": "kg m2 s-1", "long_name": "cumulative angular momentum about the pairs' centres of mass "
+                                                   "not given to welded floes (spin capped: no energy gain)"}),
         }

@@ -7,6 +7,7 @@ import shapely.affinity
 
 import floesim
 from conftest import square
+from mechanics import centre_of_mass, polygon_moments
 from floesim.errors import ConfigError
 from floesim.plugins.fracture import build_criterion, principal_stresses
 from floesim.plugins.fracture_criteria import Hibler, MohrCoulomb
@@ -310,13 +311,19 @@ def test_fracture_pieces_are_born_without_the_parents_overlap():
     """A failed floe yields: its pieces do not inherit its overlaps, whose stiffer, lighter
     contacts would release more energy than the parent's (contact energy K A²/2c, K ∝ 1/sqrt(area)).
 
-    Mass, momentum and angular momentum stay exact through the cut and the split."""
+    Mass and momentum stay exact through the cut and the split; the centre of mass moves to the
+    cut shape's centroid (shapely), the spin keeps the angular momentum about it (capped at the spin
+    energy where the inertia fell: tests/mechanics.py), kinetic energy does not rise."""
     sim = _pressed_floe()
     s = sim.state
     frac = next(p for p in sim.plugins if p.key == "fracture")
     before = _overlap_with_others(s, [0], 4970.0)
     assert before == pytest.approx(40.0 * 6400.0 + 30.0 * 10000.0, rel=1e-9)  # neighbour strip + wall strip
     budget = (s.total_mass(), *s.momentum(), s.angular_momentum(), s.angular_momentum(-4e4, 7e4))
+    energy, spin, m, U = s.kinetic_energy(), s.inertia[0] * s.omega[0], s.mass[0], (s.u[0], s.v[0])
+    cut = shapely.Polygon(square(0.0, 0.0, 10000.0)) - shapely.box(4960, -3200, 5000, 3200) - \
+        shapely.box(-5000, 4970, 5000, 5000)
+    area_cut, cx, cy, polar_cut = polygon_moments(cut)
     frac.floesim_process(state=s, clock=sim.clock)
     pieces = np.flatnonzero(s.id >= 2)
     assert pieces.size >= 3 and frac.count == 1 and frac.unrelieved == 0
@@ -327,8 +334,37 @@ def test_fracture_pieces_are_born_without_the_parents_overlap():
     assert sum(a.intersection(b).area for k, a in enumerate(polys) for b in polys[k + 1:]) <= 1e-6
     assert np.allclose(s.h[pieces], 1.5 * 1e8 / (1e8 - before), rtol=1e-12)
     after = (s.total_mass(), *s.momentum(), s.angular_momentum(), s.angular_momentum(-4e4, 7e4))
-    for b, a, name in zip(budget, after, ["mass", "px", "py", "L", "L about another point"]):
+    for b, a, name in zip(budget[:3], after[:3], ["mass", "px", "py"]):
         assert abs(a - b) <= 1e-12 * abs(b), name
+    assert np.allclose(centre_of_mass(s, pieces), [cx, cy], rtol=0, atol=1e-9 * 1e4)
+    assert np.isclose(frac.relief_com_shift, np.hypot(cx, cy), rtol=1e-9) and frac.relief_com_shift_max > 0
+    inertia = m * polar_cut / area_cut  # (ρ h' J' with h' = m / (ρ A'))
+    kept = spin * min(1.0, np.sqrt(inertia / (1.5 * RHO * 1e4 ** 4 / 6)))  # (I of the 10 km square)
+    orbital = m * (cx * U[1] - cy * U[0])
+    for k in (3, 4):
+        assert np.isclose(after[k] - budget[k], orbital + kept - spin, rtol=1e-9), k
+    assert np.isclose(frac.relief_spin_removed, abs(spin - kept), rtol=1e-9)
+    assert s.kinetic_energy() <= energy * (1 + 1e-12)
+
+
+def test_overlap_relief_of_a_drifting_floe_adds_no_spin():
+    """The pressed floe drifting at (0.3, 0.05) m/s without spin: cutting its overlaps moves its
+    centre of mass ~20 m off the drift line, which must not spin it up (on main the spin took up
+    m (c − c') × U: the floe gained energy from the frame's velocity); kinetic energy is
+    unchanged (1e-12) and every piece moves with the drift."""
+    sim = _pressed_floe()
+    s = sim.state
+    s.omega[:] = 0.0
+    frac = next(p for p in sim.plugins if p.key == "fracture")
+    energy = s.kinetic_energy()
+    frac.floesim_process(state=s, clock=sim.clock)
+    pieces = np.flatnonzero(s.id >= 2)
+    assert pieces.size >= 3 and np.all(s.omega[pieces] == 0.0)
+    assert np.allclose(s.u[pieces], 0.3, rtol=1e-14) and np.allclose(s.v[pieces], 0.05, rtol=1e-14)
+    assert abs(s.kinetic_energy() / energy - 1) < 1e-12
+    assert 10.0 < frac.relief_com_shift < 40.0
+    summary = frac.floesim_summary(state=s, clock=sim.clock)
+    assert summary["fracture_relief_com_shift_max"][0] == frac.relief_com_shift
 
 
 def test_fracture_without_collision_cuts_nothing():

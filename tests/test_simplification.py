@@ -9,6 +9,7 @@ from conftest import square
 from floesim.geometry import polygon_properties
 from floesim.ragged import offsets_from_counts
 from floesim.simplify import douglas_peucker_rings, restore_area
+from mechanics import centre_of_mass
 
 RHO = 920.0
 
@@ -48,6 +49,7 @@ def test_400_vertex_floe(tolerance, bound, restore):
     ids0, key_square = s.id.copy(), s.shape_key[1]
     m0, p0, L0 = _budget(s)
     spin = np.abs(s.inertia * s.omega).sum() + np.abs(s.mass * (s.x * s.v - s.y * s.u)).sum()
+    com0, energy = centre_of_mass(s), s.kinetic_energy()
     sim.pm.hook.floesim_process(state=s, clock=sim.clock)
     after = shapely.Polygon(s.polygon(0))
     n_after = len(s.polygon(0))
@@ -58,11 +60,15 @@ def test_400_vertex_floe(tolerance, bound, restore):
         # Hausdorff distance (shapely, independent of our kernel) within the tolerance
         assert shapely.hausdorff_distance(before, after) <= tolerance * (1 + 1e-12)
     assert after.is_valid and after.area > 0
-    # Mass exact; momentum and angular momentum (about an arbitrary point) to round-off.
+    # Mass exact; momentum to round-off; the centre of mass stays (the ring is put on the centroid),
+    # so angular momentum (about an arbitrary point) changes only by the spin the cap gave up.
     m1, p1, L1 = _budget(s)
     assert abs(m1 - m0) <= 1e-14 * m0
     assert np.allclose(p1, p0, rtol=1e-13, atol=0)
-    assert abs(L1 - L0) <= 1e-13 * spin
+    assert np.allclose(centre_of_mass(s), com0, rtol=0, atol=1e-12 * 3e4)
+    plug = _plugin(sim)
+    assert abs(abs(L1 - L0) - plug.spin_removed) <= 1e-13 * spin
+    assert s.kinetic_energy() <= energy * (1 + 1e-14)
     # The square (4 vertices, nothing to drop) is untouched; ids unchanged.
     assert s.shape_key[1] == key_square and np.array_equal(s.id, ids0)
     plug = _plugin(sim)
