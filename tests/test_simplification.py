@@ -9,6 +9,7 @@ from conftest import square
 from floesim.geometry import polygon_properties
 from floesim.ragged import offsets_from_counts
 from floesim.simplify import douglas_peucker_rings, restore_area
+from floesim.plugins.simplification import simplify_rings
 from mechanics import centre_of_mass
 
 RHO = 920.0
@@ -277,3 +278,77 @@ def test_simplification_that_fills_a_notch_holding_a_neighbour_is_declined():
     assert plug.declined == 1 and plug.count == 1  # the notched floe declined, the free disc simplified
     assert np.array_equal(s.polygon(0), before) and s.shape_key[0] == keys[0] and len(s.polygon(2)) == 4
     assert keys[0] not in plug._settled
+
+
+def test_a_noisy_drifting_floe_is_simplified_on_its_centre_of_mass():
+    """A noisy 150-vertex floe (1 km radius, ±200 m roughness) drifting at (0.3, -0.2) m/s without
+    spin, simplified to 30 vertices: Douglas–Peucker and the offset put the centroid 35 m away;
+    the ring is moved back onto it, so the centre of mass stays (1e-9 of the size), the floe does
+    not spin (on main the spin took up m (c − c') × U) and its kinetic energy is unchanged."""
+    ring = rough_disc(n=150, radius=1000.0, bump=200.0, seed=2, centre=(3000.0, -2000.0))
+    res = simplify_rings(ring[:, 0] - 3000.0, ring[:, 1] + 2000.0, np.array([0, 150]),
+                         np.array([shapely.Polygon(ring).area]), max_vertices=30, tolerance=0.0)
+    assert res.changed[0] and 30.0 < np.hypot(res.shift_x[0], res.shift_y[0]) < 40.0
+    sim = _sim([], [ring], u=0.3, v=-0.2, omega=0.0)
+    s = sim.state
+    com0, energy, p0 = centre_of_mass(s), s.kinetic_energy(), np.array(s.momentum())
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    plug = _plugin(sim)
+    assert plug.count == 1 and len(s.polygon(0)) == 30
+    assert np.allclose(centre_of_mass(s), com0, rtol=0, atol=1e-9 * 1000)
+    assert s.omega[0] == 0.0
+    assert abs(s.kinetic_energy() / energy - 1) < 1e-12 and np.allclose(s.momentum(), p0, rtol=1e-13)
+    assert plug.com_shift == 0.0 and plug.off_centre == 0
+    assert plug.max_hausdorff * (1 + 1e-9) >= shapely.hausdorff_distance(shapely.Polygon(ring),
+                                                                         shapely.Polygon(s.polygon(0)))
+
+
+def test_a_floe_pressed_into_a_neighbour_is_simplified_in_place_and_the_shift_reported():
+    """The noisy floe (±150 m) pressed 20 m into a neighbour: the ring on its centroid would
+    push into the neighbour (contact energy), so the plain ring stays where Douglas–Peucker left
+    it; the centre of mass moves (25 m), that shift is in /summary, the overlap does not grow,
+    and drift gives no spin: kinetic energy unchanged."""
+    ring = rough_disc(n=150, radius=1000.0, bump=150.0, seed=2, centre=(0.0, 0.0))
+    neighbour = square(ring[:, 0].max() + 2000.0 - 20.0, 0.0, 4000.0)
+    sim = _contact_sim(["collision=default", "stress_history=none"], [ring, neighbour])
+    s = sim.state
+    s.omega[:] = 0.0
+    com0, energy, overlap = centre_of_mass(s, [0]), s.kinetic_energy(), _overlap(s)
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    plug = _plugin(sim)
+    assert plug.count == 1 and plug.off_centre == 1
+    shift = np.hypot(*(centre_of_mass(s, [0]) - com0))
+    assert 20.0 < shift < 30.0
+    summary = plug.floesim_summary(state=s, clock=sim.clock)
+    assert np.isclose(summary["simplification_com_shift"][0], shift, rtol=1e-9)
+    assert np.isclose(summary["simplification_com_shift_max"][0], shift, rtol=1e-9)
+    assert _overlap(s) <= overlap * (1 + 1e-9)
+    assert np.all(s.omega == 0.0) and abs(s.kinetic_energy() / energy - 1) < 1e-12
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_simplification_never_raises_kinetic_energy(seed):
+    """Spinning, drifting noisy floes (random roughness, spin, velocity, bound; with and without
+    the offset): kinetic energy does not rise (1e-13), momentum exact, centre of mass kept, and
+    the angular momentum given up is what /summary reports."""
+    rng = np.random.default_rng(seed)
+    rings = [rough_disc(n=int(rng.integers(60, 300)), radius=float(rng.uniform(500, 5000)),
+                        bump=float(rng.uniform(10, 150)), seed=seed * 10 + k, centre=(k * 15000.0 - 30000.0, 0.0))
+             for k in range(5)]
+    rings = [r for r in rings if shapely.Polygon(r).is_valid]
+    sim = _sim([f"simplification.max_vertices={int(rng.integers(8, 40))}",
+                f"simplification.area_preserving={bool(seed % 2)}"], rings,
+               u=rng.normal(0, 0.3, len(rings)), v=rng.normal(0, 0.3, len(rings)),
+               omega=rng.normal(0, 5e-4, len(rings)))
+    s = sim.state
+    energy, p0, com0 = s.kinetic_energy(), np.array(s.momentum()), centre_of_mass(s)
+    inertia, spin = s.inertia.copy(), s.inertia * s.omega
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    plug = _plugin(sim)
+    assert plug.count == len(rings)
+    assert s.kinetic_energy() <= energy * (1 + 1e-13)
+    assert np.allclose(s.momentum(), p0, rtol=1e-13, atol=1e-13 * np.abs(p0).max())
+    assert np.allclose(centre_of_mass(s), com0, rtol=0, atol=1e-9 * 3e4)
+    expected = spin * np.minimum(1.0, np.sqrt(s.inertia / inertia))
+    assert np.allclose(s.inertia * s.omega, expected, rtol=1e-12)
+    assert np.isclose(plug.spin_removed, np.abs(spin - expected).sum(), rtol=1e-6, atol=1e-12 * np.abs(spin).sum())

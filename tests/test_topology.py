@@ -8,6 +8,7 @@ import shapely
 
 import floesim
 from conftest import square
+from mechanics import floe_energy
 from floesim.errors import FloeError
 from floesim.state import FieldSpec
 
@@ -115,6 +116,33 @@ def test_reshape_rigid_with_cut_piece_conserves_momentum_exactly():
     assert np.allclose(p1, p0, rtol=1e-12)
     assert abs(L1 - L0) / abs(L0) < 1e-12
     assert abs(E1 - E0) / E0 < 1e-12  # rigid pieces of a rigid body: kinetic energy too
+
+
+def test_reshape_inelastic_keeps_momentum_and_spin_and_never_adds_energy():
+    """motion="inelastic" (shape fixes): momentum exact for a kept mass; spin angular momentum
+    about the centroid kept where the inertia grows, the spin energy kept where it falls
+    (I'ω' = Iω min(1, sqrt(I'/I))); no spin from the centroid's move, so a floe drifting
+    without spin stays without spin (the "conserve" rule spins it up from the frame's velocity).
+    Checked on floes shrunk (inertia falls) and grown (inertia rises) by a buffer, mass kept."""
+    for grow in (-60.0, 60.0):
+        s, _ = _random_state(5)
+        s.omega[3] = 0.0  # (drifting only)
+        rows = np.array([1, 3, 4])
+        polys = [shapely.Polygon(s.polygon(r)).buffer(grow, join_style="mitre") for r in rows]
+        # Off-centre: cut a slice off one side as well, so the centroid moves.
+        polys = [p.difference(shapely.box(p.bounds[2] - 300, p.bounds[1], p.bounds[2], p.bounds[3])) for p in polys]
+        new_h = s.mass[rows] / (RHO * np.array([p.area for p in polys]))
+        m, U, V, I, W = (s.mass[rows].copy(), s.u[rows].copy(), s.v[rows].copy(), s.inertia[rows].copy(),
+                         s.omega[rows].copy())
+        x0, y0, energy = s.x[rows].copy(), s.y[rows].copy(), floe_energy(s, rows)
+        s.reshape(rows, polys, h=new_h, motion="inelastic")
+        assert np.all(np.hypot(s.x[rows] - x0, s.y[rows] - y0) > 10.0)
+        assert np.allclose(s.mass[rows] * s.u[rows], m * U, rtol=1e-13) and np.allclose(s.v[rows], V, rtol=1e-13)
+        ratio = s.inertia[rows] / I
+        assert np.all(ratio < 1) if grow < 0 else np.all(ratio > 1)
+        assert np.allclose(s.inertia[rows] * s.omega[rows], I * W * np.minimum(1.0, np.sqrt(ratio)), rtol=1e-12)
+        assert s.omega[3] == 0.0
+        assert np.all(floe_energy(s, rows) <= energy * (1 + 1e-13))
 
 
 def test_reshape_thickness_only_hold():
