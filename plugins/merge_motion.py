@@ -27,8 +27,9 @@ shift, reported by the callers), and its inertia ``I'`` about ``c`` is not
   Where ``I' >= I_rigid`` that is ``L*`` (angular momentum about the centre of
   mass exact); where ``I' < I_rigid`` keeping ``L*`` would give the spin more
   energy than the rigid merge has, so the spin energy is kept at the rigid
-  merge's, ``½ L*² / I_rigid``, and ``L* − S`` is given up (to the ocean, as
-  a real frozen-together pair would lose its spin to drag).  Kinetic energy
+  merge's, ``½ L*² / I_rigid``, and ``L* − S`` is given up (a uniform floe
+  cannot carry it without gaining energy; the callers sum it in ``/summary``).
+  Kinetic energy
   after, ``½ M U'² + ½ L*² / max(I', I_rigid)``, never exceeds the energy
   before (to round-off).
 
@@ -38,6 +39,7 @@ drifting together at one velocity, no relative motion, would start to spin,
 gaining energy from nothing).  The rule above is Galilean invariant; about a
 fixed point ``O`` the angular momentum changes by ``M Δ × U' − (L* − S)``, the
 first term being the momentum carried by the mass the uniform thickness moved.
+Rules and measured cases: ``docs/merges.md``.
 """
 
 from __future__ import annotations

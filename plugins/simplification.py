@@ -20,24 +20,36 @@ round-off.  The restored ring is used only if it is a valid polygon and,
 when the plain ring met ``tolerance``, its Hausdorff distance to the
 original still does (checked with a rigorous upper bound,
 :func:`floesim.simplify.hausdorff_bound`, O(n)); otherwise Douglas–Peucker
-is rerun once at ``tolerance`` minus the offset's vertex shift, and failing
-that the plain ring is used.
+is rerun at ``tolerance`` minus 1, 2, then 4 times the excess the offset (and
+the centring below) added, and failing that the plain ring is used.
 A plain ring that is not a valid polygon (possible for concave floes) is
 refused: the floe keeps its shape, the refusal is counted and the shape is
 not retried.
 
 Conservation: the thickness becomes ``h' = m / (ρ A')`` so the mass is
-unchanged, and the floe is reshaped with ``motion="conserve"``: the
-centroid moves to the simplified polygon's centroid (by at most the
-deviation), ``U' = U`` (the mass is the same) and the spin takes up the
-change of orbital angular momentum, ``ω' = (I ω + m (c − c') × U) / I'``, so
-momentum and angular momentum (spin + orbital about any fixed point) are
-unchanged to round-off.  Plugin fields keep their values.
+unchanged, and the simplified ring is translated so that its centroid is the
+floe's (Douglas–Peucker and the offset move the area centroid; a uniform
+floe's centroid is its centre of mass, which must stay).  The Hausdorff bound
+includes that translation; where it takes a ring past ``tolerance`` (for a
+ring that met it) or ``max_hausdorff``, Douglas–Peucker is rerun tighter
+(:func:`simplify_rings`).  The floe is reshaped with ``motion="inelastic"``:
+``U' = U`` and the spin angular momentum kept (``I'ω' = Iω``) where the
+inertia does not fall; where it falls the spin energy is kept instead
+(``I'ω' = Iω sqrt(I'/I)``: keeping ``Iω`` would raise the kinetic energy), and
+the angular momentum given up is ``simplification_spin_removed`` (kg m²/s).
+So momentum is exact, the centre of mass stays, angular momentum (spin +
+orbital about any fixed point) is exact but for that cap, and kinetic energy
+never rises.  Plugin fields keep their values.
 
 With a collision process, a simplified ring never overlaps the floe's
 neighbours more than its shape does (overlap is contact energy): an
-area-restored ring that would is replaced by the plain ring, a plain ring
-that would is not used this call (:meth:`Simplification._no_new_overlap`).
+area-restored ring that would is replaced by the plain ring on the centroid,
+and that one, if it still would, by the plain ring where Douglas–Peucker left
+it, which moves the centre of mass by its centroid shift (reported:
+``simplification_off_centre``, ``simplification_com_shift`` and
+``simplification_com_shift_max``, m); a ring that would in every form is not
+used this call (:meth:`Simplification._no_new_overlap`).  Rules of all merges
+and shape fixes: ``docs/merges.md``.
 
 Only the floes that need it are touched: with ``tolerance`` = 0 only floes
 over the bound are examined; with ``tolerance`` > 0 a floe whose shape was

@@ -27,7 +27,7 @@ neighbour is deepened.  It has
 area centroid, so the welded floe puts the pair's mass at the union's centroid
 ``c``, not at ``X*``: the mass of the thicker floe is spread over the thinner
 one.  The shift ``Δ = c − X*`` is zero for floes of one thickness and grows
-with the thickness contrast (``Δ ≈ d a_i a_j (h_j − h_i) / h̄`` for area
+with the thickness contrast (``|Δ| ≈ d a_i a_j |h_i − h_j| / h̄`` for area
 fractions ``a`` of the union, mean thickness ``h̄`` and centroid distance
 ``d``: 1.05 km for two 4 km squares of 1.0 m and 0.3 m).  Moving the union
 onto ``X*`` instead would push it that far into its neighbours, creating
@@ -38,9 +38,10 @@ reported:
   the union's radius of gyration) is refused (no weld, counted in
   ``/summary/welding_refused_shift``): the mass moved then carries at most
   ``M Δ² <= max_shift_ratio² I'`` of inertia.  The default 0.5 refuses, for
-  two floes of equal area, thickness ratios above about 4.6 (and the 8 km,
-  0.1 m floe against a 2 km, 3 m one: ``|Δ| = 2.9 km = 0.86 R_g``), and
-  no weld of a small floe onto a large one;
+  two equal squares side by side, thickness ratios above about 4.6 (and the 8 km,
+  0.1 m floe against a 2 km, 3 m one: ``|Δ| = 2.9 km = 0.86 R_g``); a
+  small floe welding onto a large one moves the mass little (``|Δ|`` grows
+  with its area fraction);
 * ``/summary/welding_com_shift`` (m, the sum of ``|Δ|`` over welds) and
   ``/summary/welding_com_shift_max`` (m, the largest);
 * angular momentum about a fixed point changes by ``M Δ × U' − (L* − S)``
@@ -53,6 +54,8 @@ AB2 history restarted); lineage process ``welding``.
 Unions with holes (two C shapes closing a ring of water) are refused: no weld,
 counted in ``/summary/welding_refused_holes``.  Filling the hole would create
 ice from nothing (or swallow the floes inside it), and floes carry no holes.
+
+The rules of all merges and shape fixes, with measured cases: ``docs/merges.md``.
 """
 
 from __future__ import annotations
