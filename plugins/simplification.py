@@ -254,7 +254,8 @@ def simplify_rings(px, py, offsets, area, *, max_vertices, tolerance, area_prese
 
 
 class Simplification(Plugin):
-    """Douglas–Peucker simplification of floes with too many vertices, mass and momenta conserved."""
+    """Douglas–Peucker simplification of floes with too many vertices: mass and momentum exact, centre of
+    mass kept (or the shift reported), no kinetic energy gained."""
 
     @dataclass
     class Params:
