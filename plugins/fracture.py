@@ -298,7 +298,8 @@ class Fracture(Plugin):
                 "units": "m", "long_name": "centre-of-mass shift of failed floes by cutting out their overlaps "
                                           "(cumulative)"}),
             f"{k}_relief_com_shift_max": (self.relief_com_shift_max, {
-                "units": "m", "long_name": "largest centre-of-mass shift of a failed floe by cutting out its overlaps"}),
+                "units": "m",
+                "long_name": "largest centre-of-mass shift of a failed floe by cutting out its overlaps"}),
             f"{k}_relief_spin_removed": (self.relief_spin_removed, {
                 "units": "kg m2 s-1", "long_name": "spin angular momentum given up by failed floes whose overlaps "
                                                    "were cut (no energy gain; cumulative)"}),
