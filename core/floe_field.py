@@ -160,7 +160,7 @@ def read_geojson(path, *, default_h=None, key="floes.source"):
         rings = geom.get("coordinates") or []
         if len(rings) != 1:
             raise FloeError(f"{path}: feature {k}: polygons with holes are not supported")
-        poly = shapely.Polygon(rings[0])
+        poly = shapely.Polygon(_ring_coordinates(rings[0], path, k))
         if not poly.is_valid:
             raise FloeError(f"{path}: feature {k}: invalid polygon ({shapely.is_valid_reason(poly)})")
         p = feat.get("properties") or {}
@@ -178,10 +178,27 @@ def read_geojson(path, *, default_h=None, key="floes.source"):
             props[name].append(float(value))
     if not polygons:
         raise FloeError(f"{path}: no features")
-    if without_h:
+    if without_h and key == "floes.source":
         log.info("%s: %d of %d features have no 'h'; they take floes.h = %g m", path, without_h, len(polygons),
                  default_h)
     return polygons, {k: np.asarray(v) for k, v in props.items()}
+
+
+def _ring_coordinates(ring, path, k) -> np.ndarray:
+    """A GeoJSON ring as an ``(n, 2)`` float array; an error names the file, feature and vertex
+    of a vertex that is not two finite numbers (Python's JSON reader accepts NaN and Infinity)."""
+    if not isinstance(ring, list):
+        raise FloeError(f"{path}: feature {k}: a polygon ring must be a list of [x, y] vertices, got {ring!r}")
+    for v, vertex in enumerate(ring):
+        if (not isinstance(vertex, list) or len(vertex) < 2
+                or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in vertex[:2])):
+            raise FloeError(f"{path}: feature {k}: vertex {v} must be [x, y] numbers (m), got {vertex!r}")
+        if not (np.isfinite(vertex[0]) and np.isfinite(vertex[1])):
+            raise FloeError(f"{path}: feature {k}: vertex {v} is not finite: {vertex!r}")
+    if len(ring) < 4:
+        raise FloeError(f"{path}: feature {k}: a polygon ring needs at least 3 vertices and the closing one, "
+                        f"got {len(ring)}")
+    return np.asarray([vertex[:2] for vertex in ring], dtype=np.float64)
 
 
 def _check_number(value, path, k, name, what) -> None:

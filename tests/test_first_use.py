@@ -1,0 +1,43 @@
+"""What a new user meets first: bad input gives exit 2 and a message naming file, feature and vertex."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import floesim
+from floesim.errors import FloeError
+
+SQUARE = [[0.0, 0.0], [1000.0, 0.0], [1000.0, 1000.0], [0.0, 1000.0], [0.0, 0.0]]
+
+
+def collection(ring):
+    feature = {"type": "Feature", "properties": {"h": 1.0}, "geometry": {"type": "Polygon", "coordinates": [ring]}}
+    return {"type": "FeatureCollection", "features": [feature]}
+
+
+@pytest.mark.parametrize("ring, message", [
+    ([[float("nan"), 0.0], *SQUARE[1:4], [float("nan"), 0.0]], "feature 0: vertex 0 is not finite"),
+    ([*SQUARE[:2], [1000.0, float("inf")], *SQUARE[3:]], "feature 0: vertex 2 is not finite"),
+    ([*SQUARE[:2], ["1000", 1000.0], *SQUARE[3:]], "feature 0: vertex 2 must be"),
+    ([*SQUARE[:2], [1000.0], *SQUARE[3:]], "feature 0: vertex 2 must be"),
+    (SQUARE[:3], "at least 3 vertices"),
+])
+def test_bad_vertex_names_file_feature_and_vertex(tmp_path, ring, message):
+    path = tmp_path / "floes.geojson"
+    path.write_text(json.dumps(collection(ring)))  # json writes NaN/Infinity tokens, which its reader accepts
+    with pytest.raises(FloeError, match=message) as info:
+        floesim.Simulation(floesim.compose([f"floes.source={path}"]), output=False)
+    assert "floes.geojson" in str(info.value)
+
+
+def test_nan_vertex_from_the_cli_exits_2_without_a_traceback(tmp_path):
+    path = tmp_path / "floes.geojson"
+    path.write_text(json.dumps(collection([[float("nan"), 0.0], *SQUARE[1:4], [float("nan"), 0.0]])))
+    floesim_cli = str(Path(sys.executable).with_name("floesim"))
+    out = subprocess.run([floesim_cli, f"floes.source={path}", "run.steps=1", f"output.path={tmp_path / 's.zarr'}"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2, out.stderr
+    assert "vertex 0 is not finite" in out.stderr and "Traceback" not in out.stderr
