@@ -507,13 +507,27 @@ def floes_at(tree, index: int):
     return floes.isel(record=slice(start, start + count), node=slice(node_start, node_stop))
 
 
-def floe_polygons(floes):
-    """Shapely polygons of a ``/floes`` Dataset (as from :func:`floes_at`)."""
+def floe_polygons(floes, records=None):
+    """Shapely polygons of a ``/floes`` Dataset whose nodes are those of its records: the whole
+    ``/floes`` group or one output time from :func:`floes_at`.
+
+    ``records``: indices (or a boolean mask) of the records wanted, from such a Dataset.  A
+    Dataset of some records whose nodes were not selected with them (``ds.isel(record=...)``)
+    cannot tell which nodes are whose: a ValueError says so, rather than returning other
+    floes' rings.
+    """
     import shapely
 
-    counts = np.asarray(floes.node_count)
+    counts = np.asarray(floes.node_count, dtype=np.int64)
     x = np.asarray(floes.node_x)
     y = np.asarray(floes.node_y)
+    if counts.sum() != x.size:
+        raise ValueError(f"floe_polygons: the {counts.size} records have {counts.sum()} nodes but the Dataset "
+                         f"holds {x.size}: select records with floe_polygons(floes, records=...) on the whole "
+                         f"/floes group, or take one output time with floesim.floes_at(tree, k)")
     ends = np.cumsum(counts)
     starts = ends - counts
+    if records is not None:
+        pick = np.arange(counts.size)[np.asarray(records)]
+        starts, ends = starts[pick], ends[pick]
     return [shapely.Polygon(np.column_stack((x[s:e], y[s:e]))) for s, e in zip(starts, ends)]

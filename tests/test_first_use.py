@@ -41,3 +41,22 @@ def test_nan_vertex_from_the_cli_exits_2_without_a_traceback(tmp_path):
                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert out.returncode == 2, out.stderr
     assert "vertex 0 is not finite" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_floe_polygons_of_a_record_subset(tmp_path):
+    """Records selected without their nodes raise; records= selects them with their nodes."""
+    import numpy as np
+    import shapely
+
+    cfg = floesim.compose(["floes.count=12", "run.steps=4", "output.every=2", f"output.path={tmp_path / 's.zarr'}"])
+    floesim.Simulation(cfg).run(progress=False)
+    tree = floesim.open_output(tmp_path / "s.zarr")
+    floes = tree["floes"].to_dataset()
+    everything = floesim.floe_polygons(floes)
+    pick = np.array([3, 17, 30])
+    with pytest.raises(ValueError, match="records="):
+        floesim.floe_polygons(floes.isel(record=pick))
+    chosen = floesim.floe_polygons(floes, records=pick)
+    for k, poly in zip(pick, chosen):
+        assert poly.equals(everything[k])
+        assert abs(shapely.area(poly) - float(floes.area[k])) <= 1e-6 * float(floes.area[k])
