@@ -13,9 +13,10 @@ clipped to the current domain):
    the same floes), their Voronoi cells are clipped to the open water (so
    they overlap no floe, coast or each other), parts with holes are cut
    through each hole until none is left (floes have no holes), and the pieces
-   are taken in random order, each one while it brings the concentration
-   closer to the target (so a cell ends within half a piece of it, never
-   filled past it by more);
+   are taken in random order, each one that still fits below the target
+   (``floe_area`` sets the pieces' size, and they are made smaller where
+   that is needed for one to fit: a cell never ends above its target, and
+   within about one piece below it);
 3. new floes get thickness ``h`` or, with ``h: null``, eq. 1
    ``h0 = sqrt(2 k Δt_pack (T_ocean − T_air) / (ρ_ice L))``, with ``Δt_pack``
    the model time since the previous call (the first: since the start) and
@@ -188,7 +189,11 @@ class Packing(Plugin):
     def _pieces(self, cell, water, deficit):
         """New-floe polygons for one cell: Voronoi pieces of the open water, chosen to meet ``deficit`` (m²)."""
         open_area = water.area
-        n_points = max(1, int(round(open_area / self.params.floe_area)))
+        # Pieces of about floe_area, and small enough (about half the deficit) that one fits in it,
+        # but none below min_area.
+        fits = math.ceil(2.0 * open_area / deficit)
+        most = max(1, int(open_area // max(self.params.min_area, 1.0)))
+        n_points = max(1, int(round(open_area / self.params.floe_area)), min(fits, most))
         points = self._points_in(water, n_points)
         if points.shape[0] < 2:
             pieces = np.array([water], dtype=object)
@@ -208,7 +213,7 @@ class Packing(Plugin):
         chosen = np.zeros(parts.size, dtype=bool)
         filled = 0.0
         for k in range(parts.size):
-            if deficit - filled >= 0.5 * areas[k]:
+            if filled + areas[k] <= deficit:
                 chosen[k] = True
                 filled += areas[k]
         return parts[chosen]

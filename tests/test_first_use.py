@@ -60,3 +60,20 @@ def test_floe_polygons_of_a_record_subset(tmp_path):
     for k, poly in zip(pick, chosen):
         assert poly.equals(everything[k])
         assert abs(shapely.area(poly) - float(floes.area[k])) <= 1e-6 * float(floes.area[k])
+
+
+def test_packing_never_fills_a_cell_past_its_target():
+    """A new floe's area at least the cell's open water (floe_area = the cell): the cell still
+    ends at or below its target, not full."""
+    import shapely
+
+    cfg = floesim.compose(["floes.count=0", "drag=none", "collision=none", "stress_history=none",
+                           "packing=default", "packing.every=1", "packing.h=0.3", "packing.nx=2", "packing.ny=2",
+                           "packing.target=0.8", "packing.floe_area=2.5e9", "packing.min_area=1e6"])
+    sim = floesim.Simulation(cfg, output=False)
+    sim.step()
+    polys = sim.state.polygons()
+    cells = [shapely.box(x0, y0, x0 + 50_000, y0 + 50_000) for x0 in (-50_000, 0) for y0 in (-50_000, 0)]
+    for cell in cells:
+        conc = sum(p.intersection(cell).area for p in polys) / cell.area
+        assert 0.3 <= conc <= 0.8 + 1e-9, conc
