@@ -48,7 +48,7 @@ output:
   every: 10         # steps between records
   buffer: 10        # records buffered between writes
   flush_seconds: 10.0  # s: no record stays unwritten longer (a killed run loses at most this)
-  overwrite: true
+  overwrite: false  # true: replace an existing store at output.path (false: refuse, exit 2)
 
 domain:
   x0: -50000.0

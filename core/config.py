@@ -57,7 +57,7 @@ class OutputConfig:
     every: int = 10  # steps between records
     buffer: int = 10  # records held in memory between writes
     flush_seconds: float = 10.0  # s of wall time a record may stay in memory (bounds what a kill loses)
-    overwrite: bool = True
+    overwrite: bool = False  # an existing store at output.path: refused (exit 2), or replaced with true
 
 
 @dataclass

@@ -93,7 +93,7 @@ class OutputWriter:
         (so a killed run loses at most that much wall time of records); ``None``: no bound
     """
 
-    def __init__(self, path, *, config_yaml: str = "", buffer: int = 10, overwrite: bool = True, attrs=None,
+    def __init__(self, path, *, config_yaml: str = "", buffer: int = 10, overwrite: bool = False, attrs=None,
                  flush_seconds: float | None = None, _reopen: dict | None = None):
         self.path = Path(path)
         self.buffer_size = int(buffer)
@@ -105,7 +105,8 @@ class OutputWriter:
             return
         if self.path.exists():
             if not overwrite:
-                raise FileExistsError(f"output.path: {self.path} exists (set output.overwrite=true to replace it)")
+                raise ConfigError(f"output.path: {self.path} exists; nothing was written (name another output.path, "
+                                  f"or set output.overwrite=true to replace it)")
             shutil.rmtree(self.path)
         self.root = zarr.open_group(str(self.path), mode="w", zarr_format=3)
         self.root.attrs.update({

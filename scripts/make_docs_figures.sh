@@ -12,7 +12,7 @@ work="${1:-$(mktemp -d)}"
 docs="$repo/docs"
 mkdir -p "$docs"
 cd "$work"
-run() { floesim "$@" hydra.run.dir="$work/hydra" run.progress=false > /dev/null; }
+run() { floesim "$@" hydra.run.dir="$work/hydra" run.progress=false output.overwrite=true > /dev/null; }
 run output.path=default.zarr floes.h_std=0.3
 run scene=compression output.path=compression.zarr collision.E=1.5e8
 run scene=winter output.path=winter.zarr run.steps=17280                     # 2 of the 35 days

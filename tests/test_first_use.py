@@ -77,3 +77,14 @@ def test_packing_never_fills_a_cell_past_its_target():
     for cell in cells:
         conc = sum(p.intersection(cell).area for p in polys) / cell.area
         assert 0.3 <= conc <= 0.8 + 1e-9, conc
+
+
+def test_second_cli_run_at_the_same_path_exits_2_and_keeps_the_store(tmp_path):
+    floesim_cli = str(Path(sys.executable).with_name("floesim"))
+    args = [floesim_cli, "floes.count=5", "run.steps=2", f"output.path={tmp_path / 's.zarr'}"]
+    first = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    second = subprocess.run([*args[:2], "run.steps=4", args[3]], cwd=tmp_path, capture_output=True, text=True,
+                            timeout=300)
+    assert second.returncode == 2 and "output.overwrite=true" in second.stderr, second.stderr
+    assert int(floesim.open_output(tmp_path / "s.zarr")["summary"].iteration[-1]) == 2

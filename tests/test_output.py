@@ -11,6 +11,7 @@ import pytest
 import xarray as xr
 
 import floesim
+from floesim.errors import ConfigError
 
 
 @pytest.fixture
@@ -77,12 +78,16 @@ def test_summary_conserves_mass_without_processes(finished_run):
     assert np.array_equal(s.iteration, [0, 10, 20, 30, 40])
 
 
-def test_existing_store_kept_without_overwrite(tmp_path):
+def test_existing_store_kept_unless_overwrite(tmp_path):
+    """By default a second run at the same output.path is refused and the first store kept."""
     path = tmp_path / "keep.zarr"
     floesim.Simulation(floesim.compose(["floes.count=5", f"output.path={path}"])).run(1, progress=False)
-    with pytest.raises(FileExistsError, match="output.path"):
-        floesim.Simulation(floesim.compose(["floes.count=5", f"output.path={path}", "output.overwrite=false"]))
+    with pytest.raises(ConfigError, match="output.overwrite=true"):
+        floesim.Simulation(floesim.compose(["floes.count=5", f"output.path={path}"]))
     assert floesim.open_output(path)["summary"].sizes["time"] == 2  # steps 0 and 1 (the last step)
+    floesim.Simulation(floesim.compose(["floes.count=5", f"output.path={path}", "output.overwrite=true"])).run(
+        3, progress=False)
+    assert floesim.open_output(path)["summary"].sizes["time"] == 2  # steps 0 and 3: replaced
 
 
 def test_killed_run_leaves_readable_store(tmp_path):
