@@ -159,13 +159,31 @@ def _floe_column(tree, name) -> np.ndarray:
     return np.asarray(tree["floes"][name].values[:stop])
 
 
+def within_polygon(within):
+    """A region to count floes in: a shapely polygon, an ``(n, 2)`` vertex array (m), or a box
+    ``[x0, x1, y0, y1]`` (m, the ``floes.region`` convention)."""
+    import shapely
+
+    if isinstance(within, shapely.Geometry):
+        return within
+    values = np.asarray(within, dtype=float)
+    if values.shape == (4,):
+        x0, x1, y0, y1 = values
+        if not (x1 > x0 and y1 > y0):
+            raise ValueError(f"within: a box is [x0, x1, y0, y1] with x1 > x0 and y1 > y0, got {list(values)}")
+        return shapely.box(x0, y0, x1, y1)
+    if values.ndim != 2 or values.shape[1] != 2 or values.shape[0] < 3:
+        raise ValueError(f"within: a box [x0, x1, y0, y1] or (n >= 3, 2) vertices, got shape {values.shape}")
+    return shapely.Polygon(values)
+
+
 def _inside(polygon, x, y) -> np.ndarray:
     import shapely
 
     if polygon is None:
         return np.ones(x.shape, dtype=bool)
     if not isinstance(polygon, shapely.Geometry):
-        polygon = shapely.Polygon(np.asarray(polygon, dtype=float))
+        polygon = within_polygon(polygon)
     return shapely.contains_xy(polygon, x, y)
 
 

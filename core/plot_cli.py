@@ -1,23 +1,59 @@
 """The ``floesim-plot`` command: pictures of a run's store (see :mod:`floesim.plot`).
 
-    floesim-plot frame STORE -o frame.png --time -1 --color h
-    floesim-plot animate STORE -o run.mp4 --color speed --every 2 --fps 12
-    floesim-plot fsd STORE -o fsd.png [--within x0,y0,x1,y1,...]
-    floesim-plot itd STORE -o itd.png
-    floesim-plot summary STORE -o summary.png
+    floesim-plot frame [STORE ...] -o frame.png --time -1 --color h
+    floesim-plot animate [STORE ...] -o run.mp4 --color speed --every 2 --fps 12
+    floesim-plot fsd [STORE ...] -o fsd.png [--within x0,x1,y0,y1 | --within x0,y0,x1,y1,x2,y2,...]
+    floesim-plot itd [STORE ...] -o itd.png
+    floesim-plot summary [STORE ...] -o summary.png
+
+No STORE: the newest run below ./outputs and ./multirun (Hydra's directories); several (a shell
+glob such as ``outputs/*/*/floesim.zarr``): the newest of them.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+WITHIN_HELP = ("count floes whose centroid is inside a box x0,x1,y0,y1 or a polygon x0,y0,x1,y1,x2,y2,... (m)")
 
 
-def _polygon(text):
-    values = [float(v) for v in text.split(",")]
+def _within(text):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: numbers separated by commas") from None
+    if len(values) == 4:
+        if not (values[1] > values[0] and values[3] > values[2]):
+            raise argparse.ArgumentTypeError("a box is x0,x1,y0,y1 (m) with x1 > x0 and y1 > y0")
+        return values
     if len(values) < 6 or len(values) % 2:
-        raise argparse.ArgumentTypeError("a polygon is x0,y0,x1,y1,x2,y2,... (m, at least 3 vertices)")
+        raise argparse.ArgumentTypeError("a box x0,x1,y0,y1 or a polygon x0,y0,x1,y1,x2,y2,... (m, >= 3 vertices)")
     return list(zip(values[::2], values[1::2]))
+
+
+def newest_store(given) -> tuple[Path | None, str]:
+    """The store to draw: the newest (by modification time) of ``given``, or of the runs below
+    ./outputs and ./multirun when none is given; and a note saying which was chosen."""
+    candidates = [Path(p) for p in given] if given else [
+        *Path("outputs").glob("*/*/floesim.zarr"), *Path("multirun").glob("*/*/*/floesim.zarr")]
+    if not candidates:
+        return None, "no store given and none found below ./outputs or ./multirun"
+    if len(candidates) == 1:
+        return candidates[0], ""
+    newest = max(candidates, key=lambda p: p.stat().st_mtime if p.exists() else -1.0)
+    return newest, f"{newest} (the newest of {len(candidates)})"
+
+
+def _join_within(argv):
+    """``--within -1e4,...`` as ``--within=-1e4,...``: argparse would read a leading minus as an option."""
+    out = list(argv)
+    for k in range(len(out) - 1):
+        if out[k] == "--within":
+            out[k:k + 2] = [f"--within={out[k + 1]}"]
+            break
+    return out
 
 
 def _size(text):
@@ -34,7 +70,8 @@ def parser() -> argparse.ArgumentParser:
 
     def add(name, help_, default_out, size):
         s = sub.add_parser(name, help=help_)
-        s.add_argument("store", help="the run's Zarr store (…/floesim.zarr)")
+        s.add_argument("store", nargs="*", help="the run's Zarr store (…/floesim.zarr); several: the newest; "
+                                                 "none: the newest run below ./outputs or ./multirun")
         s.add_argument("-o", "--output", default=default_out, help=f"file to write (default {default_out})")
         s.add_argument("--dpi", type=int, default=100)
         s.add_argument("--size", type=_size, default=size,
@@ -57,24 +94,30 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true")
     s = add("fsd", "floe size distribution with its power-law fit (PNG)", "fsd.png", (11.0, 4.5))
     s.add_argument("--time", type=int, default=-1, help="output index (-1: last)")
-    s.add_argument("--within", type=_polygon, default=None, help="count floes whose centroid is inside x0,y0,x1,y1,… (m; write --within=-1e4,… for a leading minus)")
+    s.add_argument("--within", type=_within, default=None, help=WITHIN_HELP)
     s = add("itd", "ice thickness distribution (PNG)", "itd.png", (11.0, 4.5))
     s.add_argument("--times", type=int, default=5, help="number of output times drawn")
-    s.add_argument("--within", type=_polygon, default=None)
+    s.add_argument("--within", type=_within, default=None, help=WITHIN_HELP)
     add("summary", "floe count, mass budget and energy through the run (PNG)", "summary.png", (11.0, 7.0))
     return p
 
 
 def main(argv=None) -> int:
     """Console-script entry point; returns the exit code (2 for a bad store or argument)."""
-    args = parser().parse_args(argv)
+    args = parser().parse_args(_join_within(sys.argv[1:] if argv is None else argv))
     from . import plot
     from .output import open_output
 
+    store, note = newest_store(args.store)
+    if store is None:
+        print(f"floesim-plot: error: {note}", file=sys.stderr)
+        return 2
+    if note:
+        print(f"floesim-plot: {note}")
     try:
-        tree = open_output(args.store)
+        tree = open_output(store)
     except (FileNotFoundError, KeyError, ValueError) as err:
-        print(f"floesim-plot: error: {args.store}: not a floesim store ({err})", file=sys.stderr)
+        print(f"floesim-plot: error: {store}: not a floesim store ({err})", file=sys.stderr)
         return 2
     common = dict(dpi=args.dpi, figsize=args.size, title=args.title)
     try:

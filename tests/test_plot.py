@@ -91,3 +91,34 @@ def test_animate_mp4_and_gif(store, tmp_path):
     with Image.open(gif) as im:
         assert im.size == (320, 320)
         assert im.n_frames == 4
+
+
+def test_cli_takes_the_newest_of_several_stores_and_none(store, tmp_path, monkeypatch, capsys):
+    """A shell glob that matches two runs draws the newer; no store: the newest below ./outputs."""
+    import os
+    import shutil
+
+    older = tmp_path / "outputs" / "2026-01-01" / "00-00-00" / "floesim.zarr"
+    newer = tmp_path / "outputs" / "2026-01-02" / "00-00-00" / "floesim.zarr"
+    for path, stamp in ((older, 1.0e9), (newer, 2.0e9)):
+        shutil.copytree(store, path)
+        os.utime(path, (stamp, stamp))
+    monkeypatch.chdir(tmp_path)
+    assert plot_cli.main(["frame", str(older), str(newer), "-o", "two.png"]) == 0
+    assert f"{newer} (the newest of 2)" in capsys.readouterr().out
+    assert plot_cli.main(["frame", "-o", "none.png"]) == 0
+    assert "(the newest of 2)" in capsys.readouterr().out
+
+
+def test_cli_within_a_box_with_a_leading_minus(store, tmp_path):
+    """--within x0,x1,y0,y1 (a box, floes.region's order) counts the same floes as the polygon."""
+    from floesim import analysis
+
+    tree = floesim.open_output(store)
+    box = analysis.floe_sizes(tree, -1, within=[-50000, 0, -50000, 50000])
+    polygon = analysis.floe_sizes(tree, -1, within=[(-50000, -50000), (0, -50000), (0, 50000), (-50000, 50000)])
+    assert box.size > 0 and np.array_equal(np.sort(box), np.sort(polygon))
+    assert box.size < analysis.floe_sizes(tree, -1).size
+    out = tmp_path / "fsd.png"
+    assert plot_cli.main(["fsd", str(store), "-o", str(out), "--within", "-50000,0,-50000,50000"]) == 0
+    assert _size(out) == (1100, 450)
