@@ -98,8 +98,8 @@ def test_shear_flow_floes_follow_the_jet():
 
 def test_coast_script_rebuilds_the_shipped_file(tmp_path):
     """scripts/make_nares_coast.py (extra `data`) reproduces core/data/nares_coast.geojson."""
-    pytest.importorskip("global_land_mask")
-    pytest.importorskip("pyproj")
+    pytest.importorskip("global_land_mask", reason='the data extra: pip install ".[data]"')
+    pytest.importorskip("pyproj", reason='the data extra: pip install ".[data]"')
     import importlib.util
     from pathlib import Path
 
