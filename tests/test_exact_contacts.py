@@ -215,3 +215,53 @@ def test_normal_dashpot_adds_two_zeta_root_k_m_times_closing_speed(damping):
     # i moves east into j: closing speed along n = (−1, 0) is (v_j − v_i)·n = +closing.
     fn = K * overlap_of(sim).area + 2 * damping * math.sqrt(K * SIDE_J / inv_m) * closing
     assert s.force_x[0] == pytest.approx(-fn, rel=1e-9)
+
+
+def test_paper_friction_below_saturation_is_c_G_dt_Fn_times_slip():
+    """Eq. 6 unsaturated: F_t = c G Δt |F_n| |v_t| when that is below μ|F_n| (a slip of 1e-22 m/s)."""
+    dt, slip = 10.0, 1e-22
+    sim = pair_sim(["collision.friction=paper", f"run.dt={dt}"], v=(0.0, slip))
+    s = forces_of(sim)
+    fn = plate_stiffness(H_I, SIDE_I ** 2, H_J, SIDE_J ** 2) * overlap_of(sim).area
+    ft = SIDE_J * G * dt * fn * slip
+    assert ft < 1e-3 * MU * fn
+    assert s.force_y[0] == pytest.approx(ft, rel=1e-9)
+    assert s.force_y[1] == pytest.approx(-ft, rel=1e-9)
+
+
+def test_contact_torques_are_r_cross_f_about_each_centroid():
+    """A floe j whose centroid is not level with the overlap's: both torques are (R − X) × F with R the
+    overlap centroid, F = ±(F_x, F_y) (normal and friction), for floe i and floe j alike."""
+    # j's west edge x = 488 for y in [−200, 400], then a slanted edge leaving i's east side at y ≈ 454: the two
+    # boundary crossings lie on x = 500, so the normal is along x; j's centroid is well north of the overlap's.
+    j = np.array([[488.0, -200.0], [1088.0, -200.0], [1088.0, 900.0], [600.0, 900.0], [488.0, 400.0]])
+    cfg = floesim.compose(["floes.count=0", *QUIET, "collision.friction=spring"])
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(0.0, 0.0, SIDE_I), j], [H_I, H_J], v=[0.0, 0.01])
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    s = forces_of(sim)
+    a, b = s.polygons()
+    R = a.intersection(b).centroid
+    assert abs(R.y - s.y[1]) > 100 and abs(s.force_y[0]) > 1e-3 * abs(s.force_x[0])
+    for row in (0, 1):
+        want = (R.x - s.x[row]) * s.force_y[row] - (R.y - s.y[row]) * s.force_x[row]
+        assert s.torque[row] == pytest.approx(want, rel=1e-9), row
+    assert s.force_x[1] == -s.force_x[0] and s.force_y[1] == -s.force_y[0]
+
+
+@pytest.mark.parametrize("offset", [(30.0, -40.0), (0.0, 0.0)])
+def test_a_floe_wholly_inside_another_is_pushed_out_along_the_centre_line(offset):
+    """Degenerate contact (the overlap is all of the small floe: no boundary crossing, zero area
+    gradient): the normal is the line between the centroids, or x when they coincide; the force is
+    still K A with A the small floe's area, equal and opposite."""
+    cfg = floesim.compose(["floes.count=0", *QUIET, "collision.friction=none", "floes.allow_overlap=true"])
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(0.0, 0.0, SIDE_I), square(offset[0], offset[1], 100.0)], [H_I, H_J])
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    s = forces_of(sim)
+    F = plate_stiffness(H_I, SIDE_I ** 2, H_J, 100.0 ** 2) * 100.0 ** 2
+    d = np.array([0.0 - offset[0], 0.0 - offset[1]])
+    n = d / np.linalg.norm(d) if np.any(d) else np.array([1.0, 0.0])
+    assert s.force_x[0] == pytest.approx(F * n[0], rel=1e-9, abs=1e-9 * F)
+    assert s.force_y[0] == pytest.approx(F * n[1], rel=1e-9, abs=1e-9 * F)
+    assert s.force_x[1] == -s.force_x[0] and s.force_y[1] == -s.force_y[0]

@@ -158,6 +158,7 @@ def test_upwind_step_on_cells_with_dx_not_dy_moves_mass_by_u_dt_over_dx_and_v_dt
 @pytest.mark.parametrize("sides, where", [
     ({"west": "periodic", "east": "periodic", "south": "wall", "north": "wall"}, "wrap"),
     ({"west": "open", "east": "open", "south": "open", "north": "open"}, "open"),
+    ({"west": "wall", "east": "wall", "south": "periodic", "north": "periodic"}, "wrap north"),
 ])
 def test_upwind_step_through_the_sides(sides, where):
     """A loaded north-east corner cell, flow north-east: periodic sides wrap the flux to the opposite
@@ -168,7 +169,12 @@ def test_upwind_step_through_the_sides(sides, where):
     mass[-1, -1] = 1.0e6
     new, out = upwind_step(mass, np.full((ny, nx + 1), u), np.full((ny + 1, nx), v), dt, dx, dy, sides)
     east, north = 1.0e6 * u * dt / dx, 1.0e6 * v * dt / dy
-    if where == "wrap":
+    if where == "wrap north":
+        # Through the periodic north side into row 0; the east wall holds the rest.
+        assert new[-1, -1] == pytest.approx(1.0e6 - north, rel=1e-14)
+        assert new[0, -1] == pytest.approx(north, rel=1e-14) and out == 0.0
+        assert new.sum() == pytest.approx(1.0e6, rel=1e-14)
+    elif where == "wrap":
         # Through the periodic east side into column 0; the north wall holds the rest.
         assert new[-1, -1] == pytest.approx(1.0e6 - east, rel=1e-14)
         assert new[-1, 0] == pytest.approx(east, rel=1e-14) and out == 0.0
