@@ -65,7 +65,6 @@ def written_run(tmp_path_factory):
     state = floesim.FloeState(cfg.ice.density)
     state.add(INITIAL, H, u=U, v=V, omega=OMEGA)
     sim = floesim.Simulation(cfg, state=state)
-    x0, y0 = state.x.copy(), state.y.copy()
     snaps = []
     original = sim.write_output
 
@@ -76,15 +75,16 @@ def written_run(tmp_path_factory):
             plugin_scalars.update({k: float(v) for k, (v, _) in (scalars or {}).items()})
         snaps.append({"t": sim.clock.time, "iteration": sim.clock.iteration, "id": s.id.copy(),
                       **{k: getattr(s, k).copy() for k in ("x", "y", "alpha", "u", "v", "omega")},
-                      "stress": s.fields["stress"].copy(), "plugins": plugin_scalars})
+                      "stress": s.fields["stress"].copy(), "stress_accumulated": s.fields["stress_accumulated"].copy(),
+                      "plugins": plugin_scalars})
         original()
 
     sim.write_output = spy
     sim.run(STEPS, progress=False)
-    return floesim.open_output(path), snaps, x0, y0
+    return floesim.open_output(path), snaps
 
 
-def expected_polygons(snap, x0, y0):
+def expected_polygons(snap):
     """The initial polygons moved rigidly to the snapshot's centroid and angle."""
     out = []
     for fid, x, y, alpha in zip(snap["id"], snap["x"], snap["y"], snap["alpha"]):
@@ -95,8 +95,8 @@ def expected_polygons(snap, x0, y0):
     return out
 
 
-def expected_floes(snap, x0, y0):
-    polys = expected_polygons(snap, x0, y0)
+def expected_floes(snap):
+    polys = expected_polygons(snap)
     h = np.array([H[i] for i in snap["id"]])
     area = np.array([p.area for p in polys])
     inertia = RHO * h * np.array([polar_moment(p) for p in polys])
@@ -106,20 +106,20 @@ def expected_floes(snap, x0, y0):
 
 
 def test_the_run_exercises_what_the_store_must_record(written_run):
-    tree, snaps, _, _ = written_run
+    tree, snaps = written_run
     counts = [s["id"].size for s in snaps]
     assert len(snaps) == STEPS + 1 and counts[0] == 4 and counts[-1] == 3  # floe 0 left through the east side
     assert tree["summary"].sizes["time"] == STEPS + 1
 
 
 def test_summary_variables_are_the_in_memory_totals(written_run):
-    tree, snaps, x0, y0 = written_run
+    tree, snaps = written_run
     summary = tree["summary"].to_dataset()
     assert set(SUMMARY_VARIABLES) <= set(summary.data_vars) | set(summary.coords)
     start = 0
     exported = RHO * H[0] * INITIAL[0].area
     for k, snap in enumerate(snaps):
-        _, f = expected_floes(snap, x0, y0)
+        _, f = expected_floes(snap)
         m, u, v, w, x, y, inertia = f["mass"], snap["u"], snap["v"], snap["omega"], snap["x"], snap["y"], f["inertia"]
         want = {
             "time": snap["t"], "iteration": snap["iteration"], "floe_count": snap["id"].size, "record_start": start,
@@ -136,10 +136,11 @@ def test_summary_variables_are_the_in_memory_totals(written_run):
 
 
 def test_plugin_summary_scalars_are_what_the_plugins_reported(written_run):
-    tree, snaps, _, _ = written_run
+    tree, snaps = written_run
     summary = tree["summary"].to_dataset()
     names = set(snaps[0]["plugins"])
-    assert names and names <= set(summary.data_vars)
+    assert names and set(summary.data_vars) | set(summary.coords) == (set(SUMMARY_VARIABLES) | names
+                                                                     | {"substeps_mean", "substeps_max"})
     for k, snap in enumerate(snaps):
         for name, value in snap["plugins"].items():
             assert float(summary[name][k]) == value or (math.isinf(value) and math.isinf(float(summary[name][k]))), \
@@ -148,10 +149,10 @@ def test_plugin_summary_scalars_are_what_the_plugins_reported(written_run):
 
 
 def test_floe_records_are_the_in_memory_floes(written_run):
-    tree, snaps, x0, y0 = written_run
+    tree, snaps = written_run
     for k, snap in enumerate(snaps):
         rec = floesim.floes_at(tree, k)
-        polys, f = expected_floes(snap, x0, y0)
+        polys, f = expected_floes(snap)
         assert np.array_equal(rec.floe_id, snap["id"])
         assert np.all(rec.time == snap["t"])
         for name in ("x", "y", "alpha", "u", "v", "omega"):
@@ -159,7 +160,11 @@ def test_floe_records_are_the_in_memory_floes(written_run):
         for name, want in f.items():
             assert np.allclose(rec[name], want, rtol=1e-12, atol=0), (name, k)
         assert set(FLOE_VARIABLES) <= set(rec.data_vars) | set(rec.coords)
-        assert np.array_equal(rec.stress, snap["stress"])
+        for name in ("stress", "stress_accumulated"):  # the plugin fields of this run
+            assert np.array_equal(rec[name], snap[name]), (name, k)
+        checked = set(FLOE_VARIABLES) | {"stress", "stress_accumulated", "node_count", "node_x", "node_y",
+                                         "geometry_container"}
+        assert set(rec.data_vars) | set(rec.coords) == checked
         # Closed counter-clockwise rings of the world polygons.
         counts = np.asarray(rec.node_count)
         assert np.array_equal(counts, [len(p.exterior.coords) for p in polys])
