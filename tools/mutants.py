@@ -17,6 +17,7 @@ GRID = "tests/test_exact_grid.py"
 INTEGRATORS = "tests/test_exact_integrators.py"
 FORCING = "tests/test_exact_forcing.py"
 MERGES = "tests/test_exact_merges.py"
+QUADRATURE = "tests/test_exact_quadrature.py"
 WELDING = ["tests/test_welding.py::test_two_overlapping_spinning_floes_weld_conserving_everything",
            "tests/test_welding.py::test_welding_across_a_periodic_side_conserves_mass_and_momentum", MERGES]
 RIDGING = ["tests/test_ridging.py::test_rafting_moves_the_overlap_onto_the_winner",
@@ -126,6 +127,15 @@ MUTANTS = [
     Mutant("tilt-sign", "drag", "plugins/drag.py",
            "state.force_x -= state.mass * f * vo", "state.force_x += state.mass * f * vo", [FORCING, "tests/test_drag.py"],
            note="sea-surface tilt m f z x u_ocn with the sign PHYSICS.md once had"),
+    Mutant("gauss-weight-1pct", "drag", "plugins/quadrature.py",
+           "w = 0.5 * (x1 * y2 - x2 * y1) / (k * k) / 3.0", "w = 0.5 * (x1 * y2 - x2 * y1) / (k * k) / 3.03",
+           [QUADRATURE], note="deterministic quadrature weights off by 1 % (drag integrals scale with them)"),
+    Mutant("gauss-interior-point", "drag", "plugins/quadrature.py",
+           "b1 = (4.0 * b1a + b1b + b1c) / 6.0", "b1 = (4.04 * b1a + b1b + b1c) / 6.04", [QUADRATURE],
+           note="3-point rule's interior point moved (no longer exact for quadratics)"),
+    Mutant("monte-carlo-no-inflation", "drag", "plugins/quadrature.py",
+           "inflate = np.sqrt(points / (points - 1)) if points > 1 else 1.0", "inflate = 1.0", [QUADRATURE],
+           note="centred Monte-Carlo sample not rescaled: second moment (drag torque) biased by (P-1)/P"),
     # ---------------------------------------------------------------- integrators
     Mutant("ab2-weight", "integrators", "plugins/integrators.py",
            "a = 1.0 + 0.5 * ratio", "a = 1.0 + 0.505 * ratio", [INTEGRATORS],
