@@ -83,3 +83,27 @@ def test_a_velocity_change_made_between_steps_is_integrated(integrator):
     # The kick moves the floe by Δt × kick more in this step, for every scheme.
     assert sim.state.x[0] - reference.state.x[0] == pytest.approx(kick[0] * DT + (x_kicked - x_ref), rel=1e-9)
     assert sim.state.v[0] - reference.state.v[0] == pytest.approx(kick[1], rel=1e-9)
+
+
+@pytest.mark.parametrize("integrator", ["ab2", "verlet", "symplectic_euler"])
+def test_constant_force_and_torque_driven_directly(integrator):
+    """The integrator alone, given a constant force and torque each step: the same closed forms for
+    the centroid (x and y) and for the angle (α with the angular acceleration T / I)."""
+    sim = pushed_floe(integrator, (0.03, -0.01))
+    s = sim.state
+    s.omega[0] = 2e-5
+    step = next(p for p in sim.plugins if p.key == "integrator")
+    force, torque = np.array([4.0e4, -2.5e4]), 3.0e9
+    acc = np.append(force / s.mass[0], torque / s.inertia[0])
+    start = np.array([s.x[0], s.y[0], s.alpha[0]])
+    speed0 = np.array([s.u[0], s.v[0], s.omega[0]])
+    for n in range(1, 31):
+        s.force_x[:], s.force_y[:], s.torque[:] = force[0], force[1], torque
+        step.floesim_integrate(state=s, clock=sim.clock)
+        t = n * DT
+        exact = start + speed0 * t + acc * t * t / 2
+        offset = {"ab2": -acc * DT * DT / 2, "verlet": 0.0 * acc, "symplectic_euler": acc * t * DT / 2}[integrator]
+        got = np.array([s.x[0], s.y[0], s.alpha[0]])
+        assert np.allclose(got[:2], (exact + offset)[:2], rtol=0, atol=1e-7), (n, got - exact - offset)
+        assert got[2] == pytest.approx((exact + offset)[2], rel=1e-10), n
+        assert np.allclose([s.u[0], s.v[0], s.omega[0]], speed0 + acc * t, rtol=1e-12, atol=1e-15), n
