@@ -265,3 +265,22 @@ def test_a_floe_wholly_inside_another_is_pushed_out_along_the_centre_line(offset
     assert s.force_x[0] == pytest.approx(F * n[0], rel=1e-9, abs=1e-9 * F)
     assert s.force_y[0] == pytest.approx(F * n[1], rel=1e-9, abs=1e-9 * F)
     assert s.force_x[1] == -s.force_x[0] and s.force_y[1] == -s.force_y[0]
+
+
+def test_dashpot_against_a_moving_wall_sees_the_wall_velocity():
+    """A floe at rest touching the north wall as it moves in at w: closing speed w, so
+    F_n = K A + 2 ζ sqrt(K c m) w with K = E h / sqrt(A), c the contact's chord (the floe's side)."""
+    h, side, depth, w, zeta = 1.2, 800.0, 6.0, 0.3, 0.4
+    cfg = floesim.compose(["floes.count=0", *QUIET[:4], "domain.x0=-5000", "domain.x1=5000", "domain.y0=-5000",
+                           f"domain.y1={side / 2 - depth}", *WALLS, "domain.north.type=moving",
+                           f"domain.north.velocity={w}", f"collision.E={E}", "collision.friction=none",
+                           f"collision.damping={zeta}"])
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(0.0, 0.0, side)], h)
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    s = forces_of(sim)
+    K = E * h / side
+    m = RHO * h * side * side
+    fn = K * depth * side + 2 * zeta * math.sqrt(K * side * m) * w
+    assert s.force_y[0] == pytest.approx(-fn, rel=1e-9)
+    assert abs(s.force_x[0]) < 1e-9 * fn
