@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-import shapely
 
 import floesim
 from conftest import square

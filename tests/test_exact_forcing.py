@@ -125,7 +125,8 @@ def test_tilt_force_is_plus_m_f_z_cross_ocean_velocity():
     """With the ice at rest (U = 0, no drag, no Coriolis) only the tilt acts: m f (−v_o, u_o)."""
     f, uo, vo = 1.2e-4, 0.25, -0.15
     cfg = floesim.compose(["floes.count=0", *BIG, "ocean=uniform", f"ocean.u={uo}", f"ocean.v={vo}", "atmos=none",
-                           f"drag.coriolis_parameter={f}", "drag.sea_surface_tilt=true", "drag.ocean_drag_coefficient=0"])
+                           f"drag.coriolis_parameter={f}", "drag.sea_surface_tilt=true",
+                           "drag.ocean_drag_coefficient=0"])
     state = floesim.FloeState(cfg.ice.density)
     state.add([FLOE], H)
     sim = floesim.Simulation(cfg, state=state, output=False)

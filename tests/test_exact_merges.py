@@ -7,7 +7,6 @@ must carry it exactly.
 """
 
 import numpy as np
-import pytest
 
 import floesim
 from conftest import square
