@@ -321,8 +321,10 @@ MUTANTS = [
            note="grid thickness scaled by 1.01"),
     Mutant("grid-stress-xy-transposed", "grid", "plugins/eulerian_grid.py",
            '("stress_xy", (0, 1))', '("stress_xy", (1, 0))', [GRID],
-           equivalent="floe stress tensors are symmetric wherever they are made (eq. 9 writes sigma_xy and sigma_yx "
-                      "as the same number; merges average symmetric tensors), so sigma_xy and sigma_yx are equal",
+           equivalent="the contact stress is symmetric bit for bit: eq. 9 adds the same number to sigma_xy and "
+                      "sigma_yx (collision._add_region); a floe made after the force phase gets zeros, its parent's "
+                      "copy or its parents' mass-weighted mean (the same operations on both components), so the "
+                      "(0, 1) and (1, 0) components are equal",
            note="grid stress_xy read from the (1, 0) component"),
     Mutant("grid-mass-per-area", "grid", "plugins/eulerian_grid.py",
            '"mass": (mass / self.cell_area, "kg m-2"', '"mass": (mass / (1.01 * self.cell_area), "kg m-2"', [GRID],
