@@ -61,12 +61,13 @@ def written_run(tmp_path_factory):
         "ocean.v=0.1", "atmos=uniform", "atmos.u=5", "atmos.v=-3", "domain.x0=-5000", f"domain.x1={EAST}",
         "domain.y0=-5000", "domain.y1=5000", "domain.east.type=open", "domain.west.type=wall", "domain.north.type=wall",
         "domain.south.type=wall", "output.every=1", "output.buffer=4",
-        "grid=none", f"output.path={path}"])
+        "grid.nx=3", "grid.ny=2", f"output.path={path}"])
     state = floesim.FloeState(cfg.ice.density)
     state.add(INITIAL, H, u=U, v=V, omega=OMEGA)
     sim = floesim.Simulation(cfg, state=state)
     snaps = []
     original = sim.write_output
+    grid = next(p for p in sim.plugins if p.key == "grid")
 
     def spy():
         s = sim.state
@@ -76,7 +77,7 @@ def written_run(tmp_path_factory):
         snaps.append({"t": sim.clock.time, "iteration": sim.clock.iteration, "id": s.id.copy(),
                       **{k: getattr(s, k).copy() for k in ("x", "y", "alpha", "u", "v", "omega")},
                       "stress": s.fields["stress"].copy(), "stress_accumulated": s.fields["stress_accumulated"].copy(),
-                      "plugins": plugin_scalars})
+                      "plugins": plugin_scalars, "grid": {k: v for k, (v, _) in grid.fields(s).items()}})
         original()
 
     sim.write_output = spy
@@ -176,3 +177,17 @@ def test_floe_records_are_the_in_memory_floes(written_run):
             written = shapely.Polygon(ring)
             assert written.symmetric_difference(p).area < 1e-9 * p.area
             assert abs(written.area - p.area) < 1e-10 * p.area
+
+
+def test_grid_group_is_the_in_memory_grid_fields(written_run):
+    """/grid holds each field of every output time as (time, y, x), with the cell centres as coordinates."""
+    tree, snaps = written_run
+    g = tree["grid"].to_dataset()
+    assert np.allclose(g.x, [-5000 + 10000 / 6 * (2 * k + 1) for k in range(3)], rtol=1e-14)
+    assert np.allclose(g.y, [-5000 + 10000 / 4 * (2 * k + 1) for k in range(2)], rtol=1e-14)
+    assert set(g.data_vars) == set(snaps[0]["grid"])
+    assert np.array_equal(g.time, [snap["t"] for snap in snaps])
+    for k, snap in enumerate(snaps):
+        for name, values in snap["grid"].items():
+            assert g[name].dims == ("time", "y", "x")
+            assert np.array_equal(g[name][k], values, equal_nan=True), (name, k)
