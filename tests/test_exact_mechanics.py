@@ -136,19 +136,21 @@ def changed(first, last):
                for a, b in zip(first.records, last.records))
 
 
-@pytest.mark.parametrize("stepping", list(STEPPING))
-@pytest.mark.parametrize("case", [c for c in CASES if c != "row_sort"])
+# AB2 starts a floe made without parents (packing) with forward Euler (PHYSICS.md: not AB2 with a
+# zero previous tendency), so its contacts in that first step break momentum by (r/2) h F: ab2 x
+# packing is not exact by design (docs/mechanics.md) and is left out.
+EXACT = [(case, stepping) for case in CASES if case != "row_sort" for stepping in STEPPING
+         if not (case == "packing" and stepping.startswith("ab2"))]
+
+
+@pytest.mark.parametrize("case, stepping", EXACT)
 def test_momentum_exact_through_every_process(case, stepping):
     sim, first, last = build(case, stepping)
     # Ground-off corners of 1 100 m2 start to spin up after step 5 (their rotational contact
     # frequency exceeds the translational one the stable bound uses): stop before.
     sim.run(4 if case == "corner_grinding" else 6, progress=False)
     assert changed(first, last), f"{case}: the process changed nothing; the case tests nothing"
-    # AB2 starts a floe made without parents with forward Euler (PHYSICS.md), which is exact only
-    # while that floe has no contact in its first step; packing places floes touching others at
-    # round-off (see the integrators' module docstring).
-    tolerance = 1e-9 if case == "packing" and stepping.startswith("ab2") else 1e-12
-    assert_integration_exact(first, last, stepping, tolerance)
+    assert_integration_exact(first, last, stepping)
 
 
 @pytest.mark.parametrize("stepping", list(STEPPING))

@@ -18,7 +18,7 @@ INTEGRATORS = "tests/test_exact_integrators.py"
 FORCING = "tests/test_exact_forcing.py"
 MERGES = "tests/test_exact_merges.py"
 QUADRATURE = "tests/test_exact_quadrature.py"
-WELDING = ["tests/test_welding.py::test_two_overlapping_spinning_floes_weld_conserving_everything",
+WELDING = ["tests/test_welding.py::test_two_overlapping_spinning_floes_weld_as_a_perfectly_inelastic_pair",
            "tests/test_welding.py::test_welding_across_a_periodic_side_conserves_mass_and_momentum", MERGES]
 RIDGING = ["tests/test_ridging.py::test_rafting_moves_the_overlap_onto_the_winner",
            "tests/test_ridging.py::test_thin_floe_loses_to_thick_and_a_split_loser_becomes_two_floes", MERGES]
