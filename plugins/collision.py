@@ -16,7 +16,11 @@ per region k:
   points out of the gap and the square rebounds with its energy;
 * normal force on i ``K A_k n``, ``K = E h_i h_j / (h_i r_j + h_j r_i)``,
   ``r = sqrt(area)``; against a wall or coast (infinite stiffness)
-  ``K = E h_i / r_i``;
+  ``K = E h_i / r_i``.  At the force evaluation just after a contact begins
+  (or just before it ends) the force is weighted so that the impulse the
+  integrator applies is that of a force starting (stopping) between
+  evaluations (``_onset_weight``): an elastic collision then returns its
+  kinetic energy to fourth order in the step rather than to ``(ω Δt)²/4``;
 * tangential force from the rigid-body relative velocity at the region
   centroid ``R``: ``v_t = [(U_j + ω_j ẑ×(R−X_j)) − (U_i + ω_i ẑ×(R−X_i))]·t``;
   ``friction: spring`` (the default) is an incremental tangential spring
@@ -156,10 +160,41 @@ def _launch_pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _onset_weight(area, chord, closing, dt_before, dt_after):
+    """Weight (0, 1] of a contact's elastic force at a force evaluation within one step of the
+    contact's onset or release (1 otherwise): the impulse the integrator applies from it then
+    equals that of a force that begins (ends) between two evaluations.
+
+    The integrators apply each evaluation's force over the half-steps on either side
+    (velocity Verlet's two half kicks; leapfrog), weight ``W = (dt_before + dt_after) / 2``,
+    and the trapezoid rule is exact for the force ``K c d`` of a depth ``d`` growing linearly
+    in time.  A contact that begins a time ``s < dt_before`` before this evaluation (closing,
+    ``d = s · closing``) had no force at the previous one, so the step before it gets the
+    trapezoid's ``dt_before F / 2`` where the force delivered ``s F / 2``: the weight
+    ``1 − (dt_before − s) / (2 W)`` removes the excess.  Release is its mirror image
+    (opening, ``s = d / |closing|`` before the depth reaches 0, within ``dt_after``).  Without
+    it the energy after an elastic collision is off by up to ``(ω dt)² / 4`` of the
+    kinetic energy (``ω`` the contact's frequency), with a sign set by where in the step the
+    contact begins and ends; with it the error is fourth order in ``dt``.  ``s`` is estimated
+    as ``area / (chord · |closing|)``, exact for an edge contact (area ``c d``); a corner
+    contact (area ``c d / 2``, force ``∝ d²``, whose onset error is third order anyway)
+    gets a slightly smaller weight than it needs.
+    """
+    speed = abs(closing)
+    h_kink = dt_before if closing > 0.0 else dt_after
+    if speed == 0.0 or not h_kink > 0.0:
+        return 1.0
+    s = area / (chord * speed)
+    if s >= h_kink:
+        return 1.0
+    return 1.0 - (h_kink - s) / (dt_before + dt_after)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, root_area, inv_mass, inertia, obstacle_u, obstacle_v,
-                   E, G, mu, dt, friction, tangential, safety, damping, bound_only,
+                   E, G, mu, dt, dt_before, friction, tangential, safety, damping, bound_only,
                    region_f, region_n, region_dt, region_torque):
     """Contact force of every overlap region; writes only per-region arrays.
 
@@ -168,6 +203,10 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
     correctly rounded numbers: the kernel is bound by its divisions and roots).
 
     ``damping``: the normal dashpot's fraction ζ of critical damping (0: elastic).
+
+    ``dt``: the (sub-)step that starts at this evaluation, ``dt_before`` the one that ended
+    at it (s); a contact within one step of its onset or release has its elastic force
+    weighted by :func:`_onset_weight`.
 
     ``friction``: 0 paper, 1 spring, 2 none, 3 capped.  ``tangential`` (m) is
     the spring displacement per region (in: previous, out: updated).  Writes
@@ -243,10 +282,11 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
         region_dt[r] = safety * damp_dt / math.sqrt(stiff)
         if bound_only:
             continue
+        closing = (vjx - vix) * nx + (vjy - viy) * ny
+        fn *= _onset_weight(area[r], c, closing, dt_before, dt)
         if damping > 0.0:
             # Closing speed at R times 2 ζ sqrt(k m_eff), k = K c the contact's stiffness; the
             # contact pushes, never pulls (floes separate when the total normal force reaches 0).
-            closing = (vjx - vix) * nx + (vjy - viy) * ny
             fn += 2.0 * damping * math.sqrt(K * c / inv_m) * closing
             if fn < 0.0:
                 fn = 0.0
@@ -291,14 +331,14 @@ _REGION_PARALLEL_MIN = 1024  # regions below which they run serially
 def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                           pair_i, pair_j, shift_x, shift_y, n_floes,
                           x, y, u, v, omega, h, root_area, inv_mass, inertia, obstacle_u, obstacle_v,
-                          E, G, mu, dt, friction, tangential, safety, damping, bound_only,
+                          E, G, mu, dt, dt_before, friction, tangential, safety, damping, bound_only,
                           region_f, region_n, region_dt, region_torque):
     n = pair.shape[0]
     for c in numba.prange(n_chunks):
         _region_forces(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, n), pair, area, cx, cy, chord, pair_gx,
                        pair_gy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, u, v, omega, h, root_area, inv_mass,
-                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, friction, tangential, safety, damping, bound_only,
-                       region_f, region_n, region_dt, region_torque)
+                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, dt_before, friction, tangential, safety, damping,
+                       bound_only, region_f, region_n, region_dt, region_torque)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -653,7 +693,8 @@ def _touching_pairs(pair, n_pairs):
 class Collision(Plugin):
     """Contact forces between floes, against walls and against coasts."""
 
-    _step_min_dt = math.inf  # class default for checkpoints written before the attribute existed
+    _step_min_dt = math.inf  # class defaults for checkpoints written before the attributes existed
+    _previous_dt = None
 
     @dataclass
     class Params:
@@ -704,6 +745,7 @@ class Collision(Plugin):
         self._no_obstacles = None
         self.min_contact_dt = math.inf
         self._step_min_dt = math.inf  # smallest contact bound of the latest step's force evaluations
+        self._previous_dt = None  # s, the (sub-)step that ended at the latest force evaluation
 
     @floesim.hookimpl
     def floesim_state_fields(self):
@@ -836,7 +878,7 @@ class Collision(Plugin):
         return regions, pairs, ovel, approaching
 
     def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x=None, force_y=None, torque=None,
-                stress=None, bound_only=False):
+                stress=None, bound_only=False, dt_before=None):
         """Run the contact kernels; return per-region (force, normal, stable dt) and per-pair
         (area gradient x, y; total area).
 
@@ -860,7 +902,8 @@ class Collision(Plugin):
         args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
                 state.x, state.y, state.u, state.v, state.omega, state.h, np.sqrt(state.area), 1.0 / state.mass,
                 state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
-                self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
+                self.params.E, self.G, self.params.mu, dt, dt if dt_before is None else dt_before,
+                FRICTIONS.index(self.params.friction),
                 tangential, self.params.stable_dt_safety, self.params.damping, bound_only,
                 region_f, region_n, region_dt, region_torque)
         n_chunks = parallel_chunks(nreg, _REGION_CHUNK, _REGION_PARALLEL_MIN)
@@ -889,8 +932,11 @@ class Collision(Plugin):
         self._cached_contacts = None
         pair_i, pair_j = pairs[0], pairs[1]
         tangential = self._spring_history(state, regions, *pairs)
+        dt_before = clock.dt if self._previous_dt is None else self._previous_dt
+        self._previous_dt = clock.dt
         region_f, region_n, region_dt, pair_grad = self._forces(state, clock.dt, regions, pairs, ovel, tangential,
-                                                                state.force_x, state.force_y, state.torque, stress)
+                                                                state.force_x, state.force_y, state.torque, stress,
+                                                                dt_before=dt_before)
         if self.params.friction == "spring":
             self._store_spring(tangential)
         self.contacts = {"regions": regions, "pair_i": pair_i, "pair_j": pair_j, "shift_x": pairs[2],

@@ -157,7 +157,7 @@ def test_contact_force_kernels_thread_independent():
             tangential = np.full(nreg, 0.01)  # spring displacements (m), updated in place
             region = [np.zeros((nreg, 4)), np.zeros((nreg, 2)), np.zeros(nreg), np.zeros((nreg, 2))]
             args = (pair, area, cx, cy, chord, gx, gy, pair_i, pair_j, shift_x, shift_y, n, x, y, u, v, omega, h,
-                    np.sqrt(floe_area), 1.0 / mass, inertia, np.zeros(2), np.zeros(2), 5e7, 1.9e7, 0.25, 1.0, 1, tangential, 0.3,
+                    np.sqrt(floe_area), 1.0 / mass, inertia, np.zeros(2), np.zeros(2), 5e7, 1.9e7, 0.25, 1.0, 1.0, 1, tangential, 0.3,
                     0.2, False, *region)  # damping 0.2: the dashpot too
             floe = [np.ones(n), np.ones(n), np.ones(n), np.ones((n, 2, 2))]
             if parallel:
