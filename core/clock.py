@@ -39,20 +39,50 @@ class Clock:
         self.dt, self.start_time = float(d["dt"]), float(d["start_time"])
 
 
+@dataclass(frozen=True)
+class StableBound:
+    """A stable time step bound and what sets it (a plugin's ``floesim_stable_dt`` answer).
+
+    ``dt`` (s) the bound; ``floe_ids`` the ids of the floes that set it (the two
+    floes of the limiting contact, or one floe and a wall); ``cause`` what sets it,
+    a phrase without the ids (``"collision: the contact of two floes"``);
+    ``remedy`` the setting that would relax it (``"lower collision.E (softer
+    contacts)"``).  The core names them when ``run.substeps=auto`` cannot meet
+    the bound.
+    """
+
+    dt: float
+    floe_ids: tuple = ()
+    cause: str = ""
+    remedy: str = ""
+
+    @classmethod
+    def of(cls, answer) -> "StableBound | None":
+        """A plugin's answer (a ``StableBound``, a number of seconds or None) as a ``StableBound``."""
+        if answer is None or isinstance(answer, StableBound):
+            return answer
+        return cls(float(answer))
+
+
+NO_BOUND = StableBound(math.inf)
+
+
 class Substeps:
     """How many equal force/integration sub-steps each step ``clock.dt`` takes.
 
     ``run.substeps`` an integer: that many, always.  ``"auto"``: per step, the
     fewest ``n`` with ``dt / n`` at or below the smallest stable bound the
-    plugins report (:meth:`Simulation.stable_dt`, from the contacts and the
-    drag of the latest force evaluation), so ``run.dt`` is the largest step
+    plugins report (:meth:`Simulation.stable_bound`: the contacts of the
+    state and those that can form within the step, and drag), so ``run.dt`` is the largest step
     taken and steps, schedules and output times stay on the ``run.dt`` grid.
     The bound is that of the state at the step's start; contacts deepen
     within the step (a floe pushed flat against a moving wall: its chord
     grows and its bound shrinks by 5-10 % within a 2.5 s step of the
     compression scene), so ``headroom`` (< 1) scales the bound the sub-steps
     must meet.
-    More than ``max_substeps`` stops the run (no silent cap).  Counts are
+    More than ``max_substeps`` stops the run (no silent cap) with an
+    :class:`~floesim.errors.InstabilityError` naming the step, the bound, the
+    floes that set it and what to change.  Counts are
     kept for ``/summary`` (per output interval) and the end-of-run line.
     """
 
@@ -70,20 +100,28 @@ class Substeps:
         self.interval_total = 0
         self.interval_largest = 0
 
-    def choose(self, clock: Clock, stable_dt) -> int:
-        """Sub-steps for the step starting at ``clock``; ``stable_dt()`` gives the bound (s)."""
+    def choose(self, clock: Clock, stable_bound) -> int:
+        """Sub-steps for the step starting at ``clock``; ``stable_bound()`` gives the bound
+        (a :class:`StableBound`, or a number of seconds)."""
         n = self.fixed
         if self.auto:
-            bound = self.headroom * stable_dt()
+            limit = StableBound.of(stable_bound()) or NO_BOUND
+            bound = self.headroom * limit.dt
+            # (A NaN bound comes from a non-finite floe, which the instability guard names after the step.)
+            if bound <= 0:
+                raise self._stop(clock, limit, f"the stable bound is {limit.dt:g} s{_set_by(limit)}, not a positive "
+                                                f"time: check the mass, thickness and velocity of the floes named")
             if bound < clock.dt:
                 n = math.ceil(clock.dt / bound * (1.0 - 1e-12))
                 if n > self.max_substeps:
-                    from .errors import InstabilityError
-
-                    raise InstabilityError(
-                        f"step {clock.iteration + 1} (t = {clock.time:g} s): run.substeps=auto needs {n} sub-steps "
-                        f"(stable bound {bound:.3g} s, run.dt {clock.dt:g} s), more than run.max_substeps = "
-                        f"{self.max_substeps}", step=clock.iteration + 1, time=clock.time)
+                    largest_dt = self.max_substeps * bound
+                    remedy = f", or {limit.remedy}" if limit.remedy else ""
+                    raise self._stop(clock, limit, (
+                        f"run.substeps=auto needs {n} sub-steps of run.dt = {clock.dt:g} s, more than "
+                        f"run.max_substeps = {self.max_substeps}: the stable bound is {limit.dt:.3g} s"
+                        f"{_set_by(limit)}, and run.substeps_headroom = {self.headroom:g} keeps each sub-step "
+                        f"within {bound:.3g} s; raise run.max_substeps to {n} or more, lower run.dt to "
+                        f"{largest_dt:.3g} s or less{remedy}"))
         self.steps += 1
         self.total += n
         self.largest = max(self.largest, n)
@@ -91,6 +129,15 @@ class Substeps:
         self.interval_total += n
         self.interval_largest = max(self.interval_largest, n)
         return n
+
+    @staticmethod
+    def _stop(clock: Clock, limit: StableBound, what: str):
+        """The run-stopping error of the step starting at ``clock`` (naming the bound's floes)."""
+        from .errors import InstabilityError
+
+        step = clock.iteration + 1
+        return InstabilityError(f"step {step} (t = {clock.time:g} s): {what}", step=step, time=clock.time,
+                                floe_ids=[int(i) for i in limit.floe_ids])
 
     def summary(self) -> dict:
         """``/summary`` scalars for the interval since the previous record (then reset)."""
@@ -109,6 +156,17 @@ class Substeps:
             return []
         return [f"substeps auto: {self.total} sub-steps over {self.steps} steps "
                 f"(mean {self.total / self.steps:.2f}, max {self.largest})"]
+
+
+def _set_by(limit: StableBound) -> str:
+    """`` set by <cause> (floes 12, 40)``, as much of it as ``limit`` says."""
+    ids = [str(int(i)) for i in limit.floe_ids]
+    floes = f"floe{'s' if len(ids) > 1 else ''} {', '.join(ids)}" if ids else ""
+    if limit.cause and floes:
+        return f" set by {limit.cause} ({floes})"
+    if limit.cause or floes:
+        return f" set by {limit.cause or floes}"
+    return ""
 
 
 class IterationInterval:

@@ -67,11 +67,15 @@ def floesim_add_forces(state, clock):
 
 @hookspec
 def floesim_stable_dt(state):
-    """Return the largest stable time step (s) this plugin's forces allow for
-    the current state, or ``None`` if it imposes no bound.
+    """Return the largest stable time step this plugin's forces allow for
+    the current state: a :class:`~floesim.clock.StableBound` (``dt`` in s,
+    the ``floe_ids`` that set it, its ``cause`` and a ``remedy``), a number
+    of seconds, or ``None`` if it imposes no bound.
 
     The core takes the smallest answer of all plugins and compares it
-    with ``run.dt``.
+    with ``run.dt``; ``run.substeps=auto`` splits the step to it, and a
+    step that would need more than ``run.max_substeps`` stops the run with
+    a message naming the bound's floes, cause and remedy.
     """
 
 

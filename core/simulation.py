@@ -24,10 +24,10 @@ import pluggy
 from omegaconf import DictConfig, OmegaConf
 
 from . import __version__, hookspecs
-from .clock import Clock, IterationInterval, Substeps
+from .clock import NO_BOUND, Clock, IterationInterval, StableBound, Substeps
 from .config import CoreConfig, check_core, pipeline_entries
 from .domain import Domain
-from .errors import ConfigError, FloesimError, InstabilityError
+from .errors import ConfigError, InstabilityError
 from .floe_field import initial_floes, load_coast
 from .output import OutputWriter
 from .plugin import build_plugin
@@ -148,8 +148,14 @@ class Simulation:
 
     def stable_dt(self) -> float:
         """Smallest stable time step (s) the plugins report for the current state (inf if none)."""
-        bounds = [b for b in self.pm.hook.floesim_stable_dt(state=self.state) if b is not None]
-        return min(bounds, default=math.inf)
+        return self.stable_bound().dt
+
+    def stable_bound(self) -> StableBound:
+        """The smallest stable bound the plugins report for the current state, with the floes and
+        the cause that set it (a :class:`~floesim.clock.StableBound`; ``dt`` inf if none)."""
+        bounds = [StableBound.of(b) for b in self.pm.hook.floesim_stable_dt(state=self.state)]
+        # (NaN after any number: a non-finite floe is the instability guard's to name, after the step.)
+        return min((b for b in bounds if b is not None), key=lambda b: (b.dt != b.dt, b.dt), default=NO_BOUND)
 
     def _check_stable_dt(self) -> None:
         if self.substeps.auto:
@@ -184,7 +190,7 @@ class Simulation:
         ending = Clock(time=clock.time + clock.dt, iteration=clock.iteration + 1, dt=clock.dt)
         due = frozenset(p.key for p in self.plugins if self.schedules[p.key](ending))
         callers = self._due_callers(due)
-        substeps = self.substeps.choose(clock, self.stable_dt)
+        substeps = self.substeps.choose(clock, self.stable_bound)
         sub = clock if substeps == 1 else Clock(time=clock.time, iteration=clock.iteration, dt=clock.dt / substeps)
         for k in range(substeps):
             sub.time = clock.time + k * sub.dt
@@ -238,8 +244,14 @@ class Simulation:
             raise InstabilityError(
                 f"unstable at step {self.clock.iteration} (t = {self.clock.time:g} s): {ids.size} floe(s) "
                 f"non-finite, with non-positive thickness/area/mass, or faster than run.max_speed = {vmax:g} m/s "
-                f"[{detail}]; reduce run.dt or check forcing", step=self.clock.iteration, time=self.clock.time,
+                f"[{detail}]; {self._instability_remedy()}", step=self.clock.iteration, time=self.clock.time,
                 floe_ids=ids)
+
+    def _instability_remedy(self) -> str:
+        if self.substeps.auto:
+            return ("the sub-steps met the stable bound of each step's start: lower run.substeps_headroom "
+                    f"(now {self.substeps.headroom:g}) or collision.stable_dt_safety, or check the forcing")
+        return "lower run.dt or use run.substeps=auto, or check the forcing"
 
     def _internal_error(self, err: Exception, step: int) -> InstabilityError:
         """An exception a plugin or kernel raised mid-step, as a run error naming the step and
@@ -270,8 +282,9 @@ class Simulation:
         ``steps`` more steps; the last step is always recorded and the output is flushed
         even on error.
 
-        An exception that is not a floesim error (a kernel meeting a NaN, a plugin bug)
-        stops the run as an :class:`InstabilityError` naming the step and floes.
+        An exception other than an :class:`InstabilityError` or a :class:`ConfigError` (a
+        kernel meeting a NaN, a plugin bug, a process making an invalid floe) stops the run
+        as an :class:`InstabilityError` naming the step and floes.
         """
         if steps is None:
             steps = self.core.run.steps - self.clock.iteration
@@ -295,9 +308,9 @@ class Simulation:
             for k in range(steps):
                 try:
                     self.step()
-                except FloesimError:
+                except (InstabilityError, ConfigError):
                     raise
-                except Exception as err:
+                except Exception as err:  # a FloeError too: a process made an invalid floe mid-run
                     raise self._internal_error(err, first + k) from err
                 if self.writer is not None:
                     self.writer.flush_if_due()

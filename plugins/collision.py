@@ -93,6 +93,7 @@ import numpy as np
 
 import floesim
 from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
+from floesim.clock import StableBound
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
 from floesim.parallel import parallel_chunks
@@ -105,6 +106,8 @@ log = logging.getLogger("floesim.collision")
 FRICTIONS = ("paper", "spring", "none", "capped")
 ACTIONS = ("warn", "error")
 STRESS = "stress"
+_NO_LIMIT = StableBound(math.inf)
+_REMEDY = "lower collision.E (the contact bound scales as 1/sqrt(E))"
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -567,9 +570,11 @@ def _same_floats(a, b):
 def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area, mass,
                            E, safety):
     """Smallest ``safety / sqrt(K chord (1/m_i + 1/m_j))`` over the floe pairs not ``skip``ped that
-    close (centre-line approach speed plus the rim speeds of spin > 0), ``chord = 2 min(r_max)``;
-    inf if none (see :meth:`Collision._approach_bound`)."""
+    close (centre-line approach speed plus the rim speeds of spin > 0), ``chord = 2 min(r_max)``,
+    and the pair that has it (the first such); ``(inf, -1)`` if none (see
+    :meth:`Collision._approach_bound`)."""
     bound = np.inf
+    best = -1
     for k in range(pair_i.shape[0]):
         if skip[k]:
             continue
@@ -590,21 +595,32 @@ def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, o
         b = safety / math.sqrt(K * chord * inv_mass)
         if b < bound:
             bound = b
-    return bound
+            best = k
+    return bound, best
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area,
                            mass, E, safety):
-    """:func:`_approach_bound_kernel` on chunks of ``_PAIR_CHUNK`` pairs, then the smallest."""
+    """:func:`_approach_bound_kernel` on chunks of ``_PAIR_CHUNK`` pairs, then the smallest (the
+    first of equal ones, as the serial kernel)."""
     n = pair_i.shape[0]
     best = np.empty(n_chunks)
+    where = np.empty(n_chunks, dtype=np.int64)
     for c in numba.prange(n_chunks):
         lo = c * _PAIR_CHUNK
         hi = min(lo + _PAIR_CHUNK, n)
-        best[c] = _approach_bound_kernel(pair_i[lo:hi], pair_j[lo:hi], shift_x[lo:hi], shift_y[lo:hi], skip[lo:hi],
-                                         x, y, u, v, omega, rmax, h, area, mass, E, safety)
-    return best.min()
+        b, k = _approach_bound_kernel(pair_i[lo:hi], pair_j[lo:hi], shift_x[lo:hi], shift_y[lo:hi], skip[lo:hi],
+                                      x, y, u, v, omega, rmax, h, area, mass, E, safety)
+        best[c] = b
+        where[c] = lo + k if k >= 0 else -1
+    bound = np.inf
+    first = -1
+    for c in range(n_chunks):
+        if best[c] < bound:
+            bound = best[c]
+            first = where[c]
+    return bound, first
 
 
 def _approach_bound_of(pair_i, pair_j, shift_x, shift_y, skip, *args):
@@ -693,7 +709,9 @@ def _touching_pairs(pair, n_pairs):
 class Collision(Plugin):
     """Contact forces between floes, against walls and against coasts."""
 
-    _step_min_dt = math.inf  # class defaults for checkpoints written before the attributes existed
+    _step_limit = None  # class defaults for checkpoints written before the attributes existed
+    _auto_substeps = False
+    _headroom = 0.9
     _previous_dt = None
 
     @dataclass
@@ -744,7 +762,7 @@ class Collision(Plugin):
         self._cached_contacts = None
         self._no_obstacles = None
         self.min_contact_dt = math.inf
-        self._step_min_dt = math.inf  # smallest contact bound of the latest step's force evaluations
+        self._step_limit = _NO_LIMIT  # smallest contact bound of the latest step's force evaluations
         self._previous_dt = None  # s, the (sub-)step that ended at the latest force evaluation
 
     @floesim.hookimpl
@@ -755,6 +773,8 @@ class Collision(Plugin):
     def floesim_initialize(self, simulation):
         self.domain = simulation.domain
         self.clock = simulation.clock
+        self._auto_substeps = simulation.substeps.auto
+        self._headroom = simulation.substeps.headroom
         coast = simulation.coast
         self.coast_x, self.coast_y, self.coast_offsets = coast
         n_coast = len(self.coast_offsets) - 1
@@ -946,10 +966,11 @@ class Collision(Plugin):
         self._last_counted_step = step
         self.force_steps += new_step
         self._check_pathological(state, regions, pair_i, pair_j, state.n, clock, pair_grad)
-        self.min_contact_dt = float(region_dt.min()) if regions.n_regions else math.inf
-        if new_step:
-            self._step_min_dt = math.inf
-        self._step_min_dt = min(self._step_min_dt, self.min_contact_dt)
+        limit = self._contact_limit(state, regions, pairs, region_dt, " in the previous step") \
+            if regions.n_regions else _NO_LIMIT
+        self.min_contact_dt = limit.dt
+        if new_step or self._step_limit is None or limit.dt < self._step_limit.dt:
+            self._step_limit = limit
         if clock.dt > self.min_contact_dt:
             self._unstable_dt(state, clock, regions, pair_i, pair_j, region_dt, step != self._last_unstable_step)
             self._last_unstable_step = step
@@ -1031,8 +1052,9 @@ class Collision(Plugin):
             message = (f"step {clock.iteration + 1}: {count} contact(s) overlap more than "
                        f"{self.params.pathological_fraction:g} of the smaller floe (floes {ids[:10]})")
             if self.params.on_pathological == "error":
-                raise InstabilityError(message + "; collision.on_pathological=error", step=clock.iteration + 1,
-                                       time=clock.time, floe_ids=ids)
+                raise InstabilityError(message + "; stopped by collision.on_pathological=error "
+                                       "(collision.on_pathological=warn counts them and goes on)",
+                                       step=clock.iteration + 1, time=clock.time, floe_ids=ids)
             self._pathological_log.warn(clock.iteration + 1, "%s", message)
 
     def _unstable_dt(self, state, clock, regions, pair_i, pair_j, region_dt, new_step):
@@ -1041,8 +1063,14 @@ class Collision(Plugin):
         i = pair_i[regions.pair[r]]
         j = pair_j[regions.pair[r]]
         who = f"floes {state.id[i]} and {state.id[j]}" if j < state.n else f"floe {state.id[i]} and a boundary"
+        if self._auto_substeps:
+            # The sub-step met the bound of the step's start; the contact stiffened within the step.
+            remedy = (f"run.substeps=auto met the bound of the step's start; lower run.substeps_headroom "
+                      f"(now {self._headroom:g}) to leave more room for contacts that stiffen within a step")
+        else:
+            remedy = "lower run.dt or use run.substeps=auto"
         message = (f"step {clock.iteration + 1}: time step {clock.dt:g} s exceeds the contact-stable bound "
-                   f"{region_dt[r]:.3g} s ({who}); lower run.dt or use run.substeps=auto")
+                   f"{region_dt[r]:.3g} s ({who}); {remedy}")
         if self.params.on_unstable_dt == "error":
             raise InstabilityError(message, step=clock.iteration + 1, time=clock.time,
                                    floe_ids=[int(state.id[i])] + ([int(state.id[j])] if j < state.n else []))
@@ -1052,7 +1080,8 @@ class Collision(Plugin):
     @floesim.hookimpl
     def floesim_stable_dt(self, state):
         """Stable step ``C sqrt(m_eff / (K c_k))`` over the contacts of the current
-        state; ``None`` when no floes touch.
+        state, as a :class:`~floesim.clock.StableBound` naming the two floes (or the
+        floe and the boundary) that set it; ``None`` when no floes touch.
 
         The contacts are found for the state as it is now (not as it was at
         the last force evaluation), so a contact about to form is seen before
@@ -1068,11 +1097,24 @@ class Collision(Plugin):
         # A contact that rocks (a floe's long edge almost flat on a wall) changes its chord, hence its
         # bound, by 10-30 % from one sub-step to the next: the smallest bound of the step just taken
         # stands for the next one too.
-        bound = min(self._approach_bound(state, regions, pairs, approaching, grow), self._step_min_dt)
-        if regions.n_regions == 0:
-            return None if bound == math.inf else bound
-        region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
-        return min(float(region_dt.min()), bound)
+        limits = [self._approach_bound(state, regions, pairs, approaching, grow), self._step_limit or _NO_LIMIT]
+        if regions.n_regions:
+            region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
+            limits.append(self._contact_limit(state, regions, pairs, region_dt))
+        best = min(limits, key=lambda b: b.dt)
+        return None if best.dt == math.inf else best
+
+    def _contact_limit(self, state, regions, pairs, region_dt, when=""):
+        """The smallest of the regions' stable steps ``region_dt`` as a ``StableBound`` naming its floes."""
+        r = int(np.argmin(region_dt))
+        i, j = int(pairs[0][regions.pair[r]]), int(pairs[1][regions.pair[r]])
+        n = state.n
+        if j < n:
+            ids, what = (int(state.id[i]), int(state.id[j])), "the contact of two floes"
+        else:
+            boundary = "a wall" if j - n < len(self._walls()[0]) else "the coast"
+            ids, what = (int(state.id[i]),), f"a floe's contact with {boundary}"
+        return StableBound(float(region_dt[r]), ids, f"collision: {what}{when}", _REMEDY)
 
     def _approach_growth(self, state):
         """Largest rim displacement ``(|U| + |ω| r_max) clock.dt`` of each floe within the next step (m)."""
@@ -1080,7 +1122,7 @@ class Collision(Plugin):
         return _rim_travel(state.u, state.v, state.omega, state.rmax, float(self.clock.dt))
 
     def _approach_bound(self, state, regions, pairs, approaching, grow):
-        """Bound for contacts that may form within the next step ``clock.dt``.
+        """Bound (a ``StableBound``) for contacts that may form within the next step ``clock.dt``.
 
         Pairs not in contact now that close (centre-line approach plus spin
         rim speeds positive) and whose bounding circles, each grown by the
@@ -1103,10 +1145,15 @@ class Collision(Plugin):
         args = (state.x, state.y, state.u, state.v, state.omega, state.rmax, state.h, state.area, state.mass,
                 E, safety)
         floe_pairs = np.flatnonzero(pairs[1] < n) if pairs[1].size and pairs[1][-1] >= n else slice(None)
-        bound = min(_approach_bound_of(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
-                    _approach_bound_of(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
+        candidates = tuple(a[floe_pairs] for a in pairs)
+        limit = _NO_LIMIT
+        for found, skip in ((approaching, np.zeros(approaching[0].size, dtype=np.bool_)),
+                            (candidates, touching[floe_pairs])):
+            bound, k = _approach_bound_of(*found, skip, *args)
+            if bound < limit.dt:
+                limit = StableBound(float(bound), (int(state.id[found[0][k]]), int(state.id[found[1][k]])),
+                                    "collision: two floes that may touch within the step", _REMEDY)
         r = state.rmax + grow
-        n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
         walls = fi[oj - n < len(self._walls()[0])] if fi.size else fi
         if walls.size:
@@ -1114,8 +1161,12 @@ class Collision(Plugin):
         if walls.size:
             K = E * state.h[walls] / np.sqrt(state.area[walls])
             inv_mass = 1 / state.mass[walls]
-            bound = min(bound, float((safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)).min()))
-        return bound
+            wall_dt = safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)
+            k = int(np.argmin(wall_dt))
+            if wall_dt[k] < limit.dt:
+                limit = StableBound(float(wall_dt[k]), (int(state.id[walls[k]]),),
+                                    "collision: a floe that may touch a wall within the step", _REMEDY)
+        return limit
 
     def _fingerprint(self, state, grow):
         return (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1,

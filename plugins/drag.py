@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 import floesim
+from floesim.clock import StableBound
 from floesim.errors import ConfigError
 from floesim.geometry import to_world
 from floesim.parallel import parallel_chunks
@@ -291,6 +292,7 @@ class DragPlugin(Plugin):
         if self.params.sea_surface_tilt and self.ocean is None:
             raise ConfigError(f"{self.key}.sea_surface_tilt: needs an ocean field (ocean=none)")
         self.rng = simulation.rng_for(self.key)
+        self.clock = simulation.clock
         turn = math.radians(self.params.turning_angle)
         self.cos_turn, self.sin_turn = math.cos(turn), math.sin(turn)
 
@@ -394,10 +396,18 @@ class DragPlugin(Plugin):
     def floesim_stable_dt(self, state):
         """AB2 bound for explicit quadratic drag, ``dt * lambda < 1`` with the
         linearized decay rate ``lambda = 2 rho_ocn Cd |du| / (rho_ice h)``, using
-        each floe's current speed (rigid-body rim speed included) as ``|du|``."""
+        each floe's current speed (rigid-body rim speed included) as ``|du|``; a
+        :class:`~floesim.clock.StableBound` naming the floe when it is below ``run.dt``."""
         p = self.params
         if self.ocean is None or state.n == 0:
             return None
-        top = _max_decay_rate(state.u, state.v, state.omega, state.rmax, state.h,
-                              float(2 * p.ocean_density * p.ocean_drag_coefficient), float(state.ice_density))
-        return 1.0 / top if top > 0 else None
+        coef = float(2 * p.ocean_density * p.ocean_drag_coefficient)
+        top = _max_decay_rate(state.u, state.v, state.omega, state.rmax, state.h, coef, float(state.ice_density))
+        if not top > 0:
+            return None
+        ids = ()
+        if 1.0 / top < self.clock.dt:  # the floe is named only when the bound splits the step (a rare, O(N) pass)
+            rate = coef * (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) / (state.ice_density * state.h)
+            ids = (int(state.id[int(np.argmax(rate))]),)
+        return StableBound(1.0 / top, ids, f"{self.key}: the fastest floe for its thickness (quadratic ocean drag)",
+                           f"lower {self.key}.ocean_drag_coefficient, or check that floe's speed and thickness")

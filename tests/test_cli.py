@@ -197,3 +197,26 @@ def test_cli_multirun_job_that_stops_does_not_end_the_sweep(tmp_path):
     stable = floesim.open_output(tmp_path / "sweep" / "1" / "floesim.zarr")["summary"]
     assert stable.iteration.values[-1] == 20
     assert floesim.open_output(tmp_path / "sweep" / "0" / "floesim.zarr")["summary"].sizes["time"] >= 1
+
+
+def test_too_many_substeps_exits_3_naming_step_floes_and_remedy(tmp_path):
+    """scene=compression with run.max_substeps=1: the first step whose contacts need two sub-steps
+    stops the run with exit 3, naming the step, the floes that set the bound and what to change;
+    the store keeps every record before it."""
+    store = tmp_path / "c.zarr"
+    out = run(["scene=compression", "run.max_substeps=1", "run.steps=60", "output.every=10",
+               f"output.path={store}"], tmp_path)
+    assert out.returncode == 3, out.stderr
+    assert "Traceback" not in out.stderr and "internal error" not in out.stderr, out.stderr
+    m = re.search(r"floesim: error: step (\d+) \(t = (\S+) s\): run.substeps=auto needs (\d+) sub-steps .*"
+                  r"more than run.max_substeps = 1: the stable bound is \S+ s set by collision: [^(]*"
+                  r"\(floes? ([\d, ]+)\).*raise run.max_substeps to \3 or more, lower run.dt to \S+ s or less, "
+                  r"or lower collision.E", out.stderr)
+    assert m, out.stderr
+    step, t, ids = int(m.group(1)), float(m.group(2)), [int(i) for i in m.group(4).split(", ")]
+    assert 1 <= step <= 60 and t == (step - 1) * 2.5 and int(m.group(3)) >= 2
+    tree = floesim.open_output(store)
+    assert tree.attrs["final_iteration"] == step - 1
+    assert tree["summary"].iteration.values.tolist() == list(range(0, step, 10))
+    floes = tree["floes"].to_dataset()
+    assert set(ids) <= set(floes.floe_id.values.tolist())

@@ -2,6 +2,8 @@
 contact-stable bound validated against the measured instability onset."""
 
 import math
+import sys
+import types
 
 import numpy as np
 import pytest
@@ -170,3 +172,115 @@ def test_measured_instability_onset_matches_the_stable_bound(offset):
     grid = predicted * np.geomspace(0.4, 3.0, 23)
     measured = onset("verlet", [], polygons, grid, u=[0.5, -0.5])
     assert predicted / 1.5 <= measured <= 1.5 * predicted, (measured, predicted)
+
+
+# ------------------------------------------------ stops on the stepping path
+from floesim.clock import Clock, StableBound, Substeps  # noqa: E402
+
+
+def test_too_many_substeps_names_step_bound_floes_and_remedy():
+    """n = ceil(10 s / (0.9 x 1 s)) = 12 sub-steps > 3: stop at the step being taken (8), naming
+    the floes of the bound and what to change (run.dt <= 3 x 0.9 x 1 s = 2.7 s)."""
+    subs = Substeps("auto", max_substeps=3, headroom=0.9)
+    clock = Clock(time=70.0, iteration=7, dt=10.0)
+    bound = StableBound(1.0, (12, 40), "collision: the contact of two floes", "lower collision.E")
+    with pytest.raises(floesim.InstabilityError) as info:
+        subs.choose(clock, lambda: bound)
+    err = info.value
+    assert (err.step, err.time, err.floe_ids) == (8, 70.0, [12, 40])
+    text = str(err)
+    for part in ("step 8 (t = 70 s)", "needs 12 sub-steps", "run.max_substeps = 3", "stable bound is 1 s",
+                 "set by collision: the contact of two floes (floes 12, 40)", "within 0.9 s",
+                 "raise run.max_substeps to 12 or more", "lower run.dt to 2.7 s or less", "or lower collision.E"):
+        assert part in text, (part, text)
+    assert subs.steps == 0  # the step was not taken
+    # A plugin answering a bare number: the same stop, without floes.
+    with pytest.raises(floesim.InstabilityError, match=r"stable bound is 1 s, and") as info:
+        subs.choose(clock, lambda: 1.0)
+    assert info.value.floe_ids == []
+    with pytest.raises(floesim.InstabilityError, match=r"stable bound is 0 s set by floe 5, not a positive time"):
+        subs.choose(clock, lambda: StableBound(0.0, (5,)))
+    # NaN comes from a non-finite floe: one sub-step, and the instability guard names it after the step.
+    assert subs.choose(clock, lambda: math.nan) == 1
+    assert subs.choose(clock, lambda: StableBound(20.0)) == 1 and subs.choose(clock, lambda: None) == 1
+
+
+def test_contact_bound_names_the_floes_that_set_it():
+    """The collision plugin's bound is the smallest of the touching contacts, the pairs that may
+    touch within the step and the walls, each naming its floes."""
+    touching = sim_of([square(-499, 0, 1000), square(499, 0, 1000), square(5000, 0, 200)], [*NO_ENV, *BIG, *WALLS])
+    limit = touching.stable_bound()
+    assert limit.floe_ids == (0, 1) and "contact of two floes" in limit.cause and "collision.E" in limit.remedy
+    assert limit.dt == touching.stable_dt() and 0 < limit.dt < math.inf
+    closing = sim_of([square(-510, 0, 1000), square(510, 0, 1000)], [*NO_ENV, *BIG, *WALLS, "run.dt=100"],
+                     u=[0.2, -0.2])
+    limit = closing.stable_bound()
+    assert limit.floe_ids == (0, 1) and "may touch within the step" in limit.cause
+    wall = sim_of([square(0, 0, 1000)], [*NO_ENV, "domain.x0=-2000", "domain.x1=499", *WALLS])
+    limit = wall.stable_bound()
+    assert limit.floe_ids == (0,) and "contact with a wall" in limit.cause
+
+
+def test_drag_bound_names_the_floe_that_sets_it():
+    """Quadratic drag: 1 / lambda, lambda = 2 rho_o Cd |U| / (rho_i h); a 1 cm floe at 5 m/s has
+    lambda = 2 x 1027 x 3e-3 x 5 / (920 x 0.01) = 3.35 /s, the 1 m floe beside it 100 times less."""
+    sim = sim_of([square(-3000, 0, 1000), square(3000, 0, 1000)], ["collision=none", "atmos=none", "ocean=uniform",
+                                                                   "ocean.u=0", "ocean.v=0", *BIG, "run.dt=10"],
+                 h=[1.0, 0.01], u=[5.0, 5.0])
+    limit = sim.stable_bound()
+    rate = 2 * 1027.0 * 3e-3 * 5.0 / (920.0 * 0.01)
+    assert limit.floe_ids == (1,) and math.isclose(limit.dt, 1 / rate, rel_tol=1e-12)
+    assert "drag" in limit.cause and "ocean_drag_coefficient" in limit.remedy
+
+
+@pytest.mark.parametrize("substeps, remedy", [("auto", "lower run.substeps_headroom (now 0.9)"),
+                                              ("1", "lower run.dt or use run.substeps=auto")])
+def test_bound_exceeded_message_fits_the_substep_setting(substeps, remedy):
+    """collision.on_unstable_dt=error: under run.substeps=auto the message does not tell the user
+    to turn on what is already on."""
+    sim = sim_of([square(-499, 0, 1000), square(499, 0, 1000)],
+                 [*NO_ENV, *BIG, *WALLS, f"run.substeps={substeps}", "collision.on_unstable_dt=error"])
+    too_long = Clock(dt=50 * sim.stable_dt())  # a (sub-)step far above the bound, as a stiffening contact makes it
+    with pytest.raises(floesim.InstabilityError, match="exceeds the contact-stable bound") as info:
+        collision_of(sim).floesim_add_forces(state=sim.state, clock=too_long)
+    assert remedy in str(info.value) and info.value.floe_ids == [0, 1]
+    if substeps == "auto":
+        assert "use run.substeps=auto" not in str(info.value)
+
+
+@pytest.mark.parametrize("substeps, remedy", [("auto", "lower run.substeps_headroom (now 0.9)"),
+                                              ("1", "lower run.dt or use run.substeps=auto")])
+def test_instability_guard_message_fits_the_substep_setting(substeps, remedy):
+    sim = sim_of([square(0, 0, 1000), square(5000, 0, 1000)], [*NO_ENV, *BIG, f"run.substeps={substeps}"],
+                 u=[0.0, 50.0])
+    with pytest.raises(floesim.InstabilityError, match="faster than run.max_speed") as info:
+        sim.step()
+    assert remedy in str(info.value) and info.value.floe_ids == [1] and info.value.step == 1
+    if substeps == "auto":
+        assert "use run.substeps=auto" not in str(info.value)
+
+
+class _InvalidFloe(floesim.Plugin):
+    """A process that makes an invalid floe (a bug) at step 2."""
+
+    @floesim.hookimpl
+    def floesim_process(self, state, clock):
+        if clock.iteration == 2:
+            state.add([square(0, 0, 100)], -1.0)
+
+
+_plugins = types.ModuleType("stepping_plugins")
+_plugins.InvalidFloe = _InvalidFloe
+sys.modules["stepping_plugins"] = _plugins
+
+
+def test_invalid_floe_made_mid_run_is_a_run_error(tmp_path):
+    """A FloeError raised inside a step is the run stopping (exit 3, store kept), not an input error."""
+    cfg = floesim.compose(["floes.count=5", "output.every=1", f"output.path={tmp_path / 'o.zarr'}",
+                           "pipeline=[drag,collision,integrator,boundaries,bad]",
+                           "+bad={_target_: stepping_plugins.InvalidFloe}"])
+    sim = floesim.Simulation(cfg)
+    with pytest.raises(floesim.InstabilityError, match=r"internal error at step 2 .*FloeError: .*thickness") as info:
+        sim.run(5, progress=False)
+    assert info.value.step == 2 and isinstance(info.value.__cause__, floesim.FloeError)
+    assert floesim.open_output(tmp_path / "o.zarr")["summary"].iteration.values.tolist() == [0, 1]

@@ -272,7 +272,7 @@ def test_per_pair_contact_kernels_thread_independent():
                 assert pair2.tobytes() == outi[keep, 0].tobytes() and npts.tobytes() == outi[keep, 1].tobytes()
     finally:
         numba.set_num_threads(default)
-    assert found and bad.any() and 0 < bound < np.inf
+    assert found and bad.any() and 0 < bound[0] < np.inf and bound[1] >= 0  # (bound, the pair that sets it)
 
 
 def test_carry_values_is_the_exact_join():
