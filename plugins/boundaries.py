@@ -49,8 +49,9 @@ class DomainBoundaries(Plugin):
         if d.x1 <= d.x0 or d.y1 <= d.y0:
             # A run-time event, not a bad config: the store keeps everything up to here.
             raise InstabilityError(f"domain: moving walls met at step {clock.iteration} (t = {clock.time:g} s; "
-                                   f"x0 = {d.x0:g}, x1 = {d.x1:g}, y0 = {d.y0:g}, y1 = {d.y1:g} m)",
-                                   step=clock.iteration, time=clock.time, floe_ids=[])
+                                   f"x0 = {d.x0:g}, x1 = {d.x1:g}, y0 = {d.y0:g}, y1 = {d.y1:g} m); a run with "
+                                   f"moving sides ends before they meet: fewer run.steps or a slower "
+                                   f"domain.<side>.velocity", step=clock.iteration, time=clock.time, floe_ids=[])
         if d.periodic_x:
             state.x[:] = d.x0 + np.mod(state.x - d.x0, d.width)
         if d.periodic_y:
