@@ -284,3 +284,51 @@ def test_invalid_floe_made_mid_run_is_a_run_error(tmp_path):
         sim.run(5, progress=False)
     assert info.value.step == 2 and isinstance(info.value.__cause__, floesim.FloeError)
     assert floesim.open_output(tmp_path / "o.zarr")["summary"].iteration.values.tolist() == [0, 1]
+
+
+# ---------------------------------------------------- contact onset energy
+HEAD_ON = ["floes.count=0", "drag=none", "ocean=none", "atmos=none", "collision.mu=0", "run.progress=false"]
+
+
+def head_on_energy_ratio(phase, overrides=(), L=4000.0, speed=0.2):
+    """Kinetic energy after / before a frictionless head-on collision of two L squares (h 1 m,
+    ±speed) with the default scene's stepping (velocity Verlet, run.substeps=auto, its run.dt).
+
+    The initial gap is 4 sub-steps of closing plus ``phase`` of one, so the contact begins at that
+    fraction of a sub-step (the sub-step: run.dt / run.substeps, run.dt where auto takes one)."""
+    cfg = floesim.compose(["scene=default", *HEAD_ON, *overrides])
+    substeps = 1 if cfg.run.substeps == "auto" else int(cfg.run.substeps)
+    h = cfg.run.dt / substeps
+    gap = 2 * speed * h * (4 + phase)
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(-(L + gap) / 2, 0, L), square((L + gap) / 2, 0, L)], 1.0, u=[speed, -speed])
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    ke0 = state.kinetic_energy()
+    T = head_on_half_period(L=L)
+    sim.run(int((gap / (2 * speed) + T) / cfg.run.dt) + 4, progress=False)
+    assert state.x[1] - state.x[0] > L and state.u[0] < 0  # apart again, rebounded
+    return state.kinetic_energy() / ke0
+
+
+PHASES = np.arange(6) / 6
+
+
+def test_head_on_elastic_collision_returns_its_energy_for_any_onset_phase():
+    """Default stepping (run.dt = 3 s: one sub-step, ω dt = 0.175): the energy after the bounce is
+    the energy before to 1e-3 wherever in the step the contact begins (measured: |ΔE/E| <= 8.0e-5;
+    without the onset weight of the contact force up to 1.6e-3 at these phases, within the bound
+    (ω dt)²/4 = 7.6e-3 of velocity Verlet's onset and release error)."""
+    cfg = floesim.compose(["scene=default"])
+    assert (cfg.run.dt, cfg.run.substeps, cfg.integrator.plugin) == (3.0, "auto", "verlet")
+    errors = [head_on_energy_ratio(p) - 1 for p in PHASES]
+    assert max(map(abs, errors)) < 1e-3, errors
+
+
+def test_head_on_energy_error_converges_at_least_at_second_order():
+    """Worst onset phase of six, for run.substeps = 1, 2, 4 (sub-steps 3, 1.5, 0.75 s): each
+    halving divides the energy error by more than 10 (measured 16.3 and 17.6, errors 8.0e-5,
+    4.9e-6, 2.8e-7: fourth order, the onset weight makes the trapezoid impulse of a contact's
+    first and last evaluation exact for a linearly growing overlap; second order would be 4;
+    without the weight the errors are 1.6e-3, 5.4e-4, 2.2e-4, ratios 3.0 and 2.4)."""
+    worst = [max(abs(head_on_energy_ratio(p, [f"run.substeps={n}"]) - 1) for p in PHASES) for n in (1, 2, 4)]
+    assert worst[0] / worst[1] > 10 and worst[1] / worst[2] > 10, worst
