@@ -11,11 +11,25 @@ Four measures, for ``ab2``, ``symplectic_euler`` and ``verlet``:
   no drag, given random velocities; relative change of kinetic + elastic
   energy per simulated day (over 6 h), dt = 4 s and 1 s;
 * angular momentum: relative change of total angular momentum after an
-  oblique collision with (spring) friction at dt = T/30.
+  oblique collision with (spring) friction at dt = T/30;
+* contact onset: kinetic energy after / before a frictionless collision of
+  two 4 km squares (h 1 m, ±0.2 m/s) with the default scene's stepping
+  (velocity Verlet, ``run.substeps=auto``), head-on and offset by half a side
+  (the floes spin off with 78 % of the energy in rotation), over eight onset
+  phases (the initial gap shifted by eighths of the closing in one
+  ``run.dt``), at ``run.dt`` 3 s (the default scene's) and 4.6 s (the
+  contact's sub-step then at 0.9 of its bound), for each
+  ``run.substeps_headroom`` in 0.225, 0.45, 0.9 (the default); then the worst
+  phase's error for ``run.substeps`` 1 … 16 and its order of convergence.
+  The offset case's error is taken from its converged value (``run.substeps``
+  64): the contact force between two rotating floes is not exactly
+  conservative (a loss of 2.6e-3 of the energy at E = 5e7 Pa, scaling as the
+  penetration, 1/sqrt(E)), which no step size changes.
 
-    python benchmarks/bench_integrators.py
+    python benchmarks/bench_integrators.py            # everything, writes the results file
+    python benchmarks/bench_integrators.py --onset    # the contact-onset tables only (prints, writes nothing)
 
-Prints a markdown table and writes benchmarks/results/integrators.json.
+Prints markdown tables and writes benchmarks/results/integrators.json.
 """
 
 from __future__ import annotations
@@ -122,7 +136,98 @@ def oblique_angular_momentum(integrator):
     return abs(state.angular_momentum() - L0) / abs(L0)
 
 
+ONSET_SIDE, ONSET_SPEED = 4000.0, 0.2  # m, m/s (each floe)
+ONSET_OFFSET = {"head_on": 0.0, "offset": 2000.0}  # m, lateral offset of the second floe
+ONSET_PHASES = np.arange(8) / 8
+ONSET_DTS = (3.0, 4.6)  # s: the default scene's run.dt; one whose contact sub-step is 0.9 of the bound
+HEADROOMS = (0.225, 0.45, 0.9)  # 0.9: the default
+CONVERGENCE_SUBSTEPS = (1, 2, 4, 8, 16)
+
+
+def onset_collision(offset, phase, overrides=(), dt=3.0, phase_of=None):
+    """Kinetic energy after / before, and the largest |ω| after, of a frictionless collision of two
+    ONSET_SIDE squares closing at 2 ONSET_SPEED, the second offset by ``offset`` (m) across the
+    line of approach; the default scene's stepping with ``overrides``.  The initial gap is 4 steps
+    of closing plus ``phase`` of ``phase_of`` (s, default ``dt``) of closing; the run ends once the
+    contact has ended."""
+    L, speed = ONSET_SIDE, ONSET_SPEED
+    cfg = floesim.compose(["scene=default", "floes.count=0", "drag=none", "ocean=none", "atmos=none",
+                           "collision.mu=0", "run.progress=false", f"run.dt={dt}", *overrides])
+    gap = 2 * speed * (4 * dt + phase * (phase_of or dt))
+    state = floesim.FloeState(cfg.ice.density)
+    state.add([square(-(L + gap) / 2, 0, L), square((L + gap) / 2, offset, L)], 1.0, u=[speed, -speed])
+    sim = floesim.Simulation(cfg, state=state, output=False)
+    col = sim.plugins[[p.key for p in sim.plugins].index("collision")]
+    ke0 = state.kinetic_energy()
+    touched = False
+    for _ in range(int(2000 / dt)):
+        sim.step()
+        touching = col.contacts is not None and col.contacts["regions"].n_regions > 0
+        if touched and not touching:
+            break
+        touched |= touching
+    else:
+        raise RuntimeError("the contact did not end within 2000 s")
+    return state.kinetic_energy() / ke0, float(np.abs(state.omega).max()), sim.substeps.largest
+
+
+def onset_tables():
+    """The contact-onset sweep (see the module docstring), as a dict for the results file."""
+    reference = {case: onset_collision(off, 0.0, ["run.substeps=64"])[0] for case, off in ONSET_OFFSET.items()}
+    sweep = []
+    for case, offset in ONSET_OFFSET.items():
+        for dt in ONSET_DTS:
+            for headroom in HEADROOMS:
+                runs = [onset_collision(offset, p, [f"run.substeps_headroom={headroom}"], dt=dt) for p in ONSET_PHASES]
+                errors = [r[0] - reference[case] for r in runs]
+                sweep.append({"case": case, "run_dt_s": dt, "headroom": headroom,
+                              "substeps_max": max(r[2] for r in runs), "omega_after": runs[0][1],
+                              "energy_ratio": [r[0] for r in runs], "energy_error": errors,
+                              "max_abs_error": max(map(abs, errors))})
+    convergence = []
+    for case, offset in ONSET_OFFSET.items():
+        previous = None
+        for n in CONVERGENCE_SUBSTEPS:
+            h = 3.0 / n
+            errors = [onset_collision(offset, p, [f"run.substeps={n}"], phase_of=h)[0] - reference[case]
+                      for p in ONSET_PHASES]
+            worst = max(map(abs, errors))
+            order = None if previous is None or worst == 0 else float(np.log2(previous / worst))
+            convergence.append({"case": case, "substep_s": h, "omega_dt": h * contact_frequency(), "worst_abs_error": worst,
+                                "order": order})
+            previous = worst
+    return {"converged_energy_ratio": reference, "phases": ONSET_PHASES.tolist(), "sweep": sweep,
+            "convergence": convergence}
+
+
+def contact_frequency(L=ONSET_SIDE, h=1.0, E=5e7, rho=920.0):
+    """ω of the head-on edge contact: stiffness K L, K = E h / (2 L), reduced mass rho h L² / 2 (rad/s)."""
+    return float(np.sqrt((E * h / (2 * L) * L) / (rho * h * L * L / 2)))
+
+
+def print_onset(onset):
+    ref = onset["converged_energy_ratio"]
+    print(f"\ncontact onset: energy after / before minus its converged value ({ref['head_on'] - 1:+.1e} head-on, "
+          f"{ref['offset'] - 1:+.2e} offset: the model's, at run.substeps=64), by onset phase (eighths of the "
+          f"closing in one run.dt):\n")
+    phases = " | ".join(f"{p:g}" for p in onset["phases"])
+    print(f"| case | run.dt (s) | headroom | sub-steps (max) | {phases} | max abs |")
+    print("|---" * (5 + len(onset["phases"])) + "|")
+    for r in onset["sweep"]:
+        cells = " | ".join(f"{e:+.1e}" for e in r["energy_error"])
+        print(f"| {r['case']} | {r['run_dt_s']:g} | {r['headroom']:g}{' (default)' if r['headroom'] == 0.9 else ''} | "
+              f"{r['substeps_max']} | {cells} | {r['max_abs_error']:.1e} |")
+    print("\nconvergence: worst of the eight onset phases (of the sub-step) for run.substeps = 1 ... 16 at run.dt = 3 s:\n")
+    print("| case | sub-step (s) | ω h | worst abs error | order |\n|---|---|---|---|---|")
+    for r in onset["convergence"]:
+        order = "" if r["order"] is None else f"{r['order']:.2f}"
+        print(f"| {r['case']} | {r['substep_s']:g} | {r['omega_dt']:.3f} | {r['worst_abs_error']:.2e} | {order} |")
+
+
 def main():
+    if "--onset" in sys.argv[1:]:
+        print_onset(onset_tables())
+        return
     machine = machine_description()
     print(machine_line(machine))
     T = contact_half_period()
@@ -167,9 +272,11 @@ def main():
         print(f"| {r['dt_s']:g} | " + " | ".join(cell(r[f"{i}_energy_drift_per_day"], "+.2%") for i in INTEGRATORS) + " |")
     print("\noblique collision with spring friction, dt = T/30: |dL/L| = "
           + ", ".join(f"{i} {angular[i]:.2e}" for i in INTEGRATORS))
+    onset = onset_tables()
+    print_onset(onset)
     write_json(str(RESULTS), {"benchmark": "integrators", "contact_energy": rows, "drift": drift,
-                              "packed_box_energy_drift_per_day": packed, "oblique_angular_momentum": angular},
-               machine)
+                              "packed_box_energy_drift_per_day": packed, "oblique_angular_momentum": angular,
+                              "contact_onset": onset}, machine)
 
 
 if __name__ == "__main__":
