@@ -101,8 +101,7 @@ def packed_box_energy_drift(integrator, dt, hours=6.0):
     col = sim.plugins[[p.key for p in sim.plugins].index("collision")]
 
     def energy():
-        sim.pm.hook.floesim_add_forces  # contacts of the current state
-        regions, pairs, _ = col._find_contacts(sim.state)
+        regions, pairs = col._find_contacts(sim.state)[:2]
         # Elastic energy of an overlap region: K A^2 / (2 c) (the work of F = K A over depth A / c).
         i, j = pairs[0][regions.pair], pairs[1][regions.pair]
         s = sim.state
