@@ -11,7 +11,7 @@ Python API::
 
 __version__ = "0.1.0"
 
-from .clock import Clock, IterationInterval, TimeInterval, schedule_from  # noqa: E402
+from .clock import Clock, IterationInterval, StableBound, TimeInterval, schedule_from  # noqa: E402
 from .config import compose  # noqa: E402
 from .errors import ConfigError, FloeError, FloesimError, InstabilityError  # noqa: E402
 from .fracture_criterion import FractureCriterion  # noqa: E402
@@ -33,7 +33,7 @@ def __getattr__(name):
 
 
 __all__ = [
-    "Clock", "IterationInterval", "TimeInterval", "schedule_from", "compose", "ConfigError", "FloeError",
+    "Clock", "IterationInterval", "StableBound", "TimeInterval", "schedule_from", "compose", "ConfigError", "FloeError",
     "FloesimError", "InstabilityError", "hookimpl", "open_output", "ancestors", "floes_at", "floe_polygons", "Plugin",
     "available_plugins", "Simulation", "FieldSpec", "FloeState", "Rings", "analysis", "FractureCriterion",
 ]
