@@ -1,5 +1,6 @@
-"""Time stepping: velocity Verlet, variable-step AB2, run.substeps=auto, and the
-contact-stable bound validated against the measured instability onset."""
+"""Time stepping: velocity Verlet, variable-step AB2, run.substeps=auto, the contact-stable
+bound validated against the measured instability onset, the messages of the stops on the
+stepping path, and the energy of an elastic collision wherever in a step the contact begins."""
 
 import math
 import sys
@@ -10,6 +11,7 @@ import pytest
 
 import floesim
 from conftest import square
+from floesim.clock import Clock, StableBound, Substeps
 from floesim.plugins.integrators import _ab2_step
 
 WALLS = [f"domain.{s}.type=wall" for s in ("north", "south", "east", "west")]
@@ -175,9 +177,6 @@ def test_measured_instability_onset_matches_the_stable_bound(offset):
 
 
 # ------------------------------------------------ stops on the stepping path
-from floesim.clock import Clock, StableBound, Substeps  # noqa: E402
-
-
 def test_too_many_substeps_names_step_bound_floes_and_remedy():
     """n = ceil(10 s / (0.9 x 1 s)) = 12 sub-steps > 3: stop at the step being taken (8), naming
     the floes of the bound and what to change (run.dt <= 3 x 0.9 x 1 s = 2.7 s)."""
