@@ -16,7 +16,11 @@ per region k:
   points out of the gap and the square rebounds with its energy;
 * normal force on i ``K A_k n``, ``K = E h_i h_j / (h_i r_j + h_j r_i)``,
   ``r = sqrt(area)``; against a wall or coast (infinite stiffness)
-  ``K = E h_i / r_i``;
+  ``K = E h_i / r_i``.  At the force evaluation just after a contact begins
+  (or just before it ends) the force is weighted so that the impulse the
+  integrator applies is that of a force starting (stopping) between
+  evaluations (``_onset_weight``): an elastic collision then returns its
+  kinetic energy to fourth order in the step rather than to ``(ω Δt)²/4``;
 * tangential force from the rigid-body relative velocity at the region
   centroid ``R``: ``v_t = [(U_j + ω_j ẑ×(R−X_j)) − (U_i + ω_i ẑ×(R−X_i))]·t``;
   ``friction: spring`` (the default) is an incremental tangential spring
@@ -89,6 +93,7 @@ import numpy as np
 
 import floesim
 from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
+from floesim.clock import StableBound
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
 from floesim.parallel import parallel_chunks
@@ -101,6 +106,8 @@ log = logging.getLogger("floesim.collision")
 FRICTIONS = ("paper", "spring", "none", "capped")
 ACTIONS = ("warn", "error")
 STRESS = "stress"
+_NO_LIMIT = StableBound(math.inf)
+_REMEDY = "lower collision.E (the contact bound scales as 1/sqrt(E))"
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -156,10 +163,41 @@ def _launch_pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _onset_weight(area, chord, closing, dt_before, dt_after):
+    """Weight (0, 1] of a contact's elastic force at a force evaluation within one step of the
+    contact's onset or release (1 otherwise): the impulse the integrator applies from it then
+    equals that of a force that begins (ends) between two evaluations.
+
+    The integrators apply each evaluation's force over the half-steps on either side
+    (velocity Verlet's two half kicks; leapfrog), weight ``W = (dt_before + dt_after) / 2``,
+    and the trapezoid rule is exact for the force ``K c d`` of a depth ``d`` growing linearly
+    in time.  A contact that begins a time ``s < dt_before`` before this evaluation (closing,
+    ``d = s · closing``) had no force at the previous one, so the step before it gets the
+    trapezoid's ``dt_before F / 2`` where the force delivered ``s F / 2``: the weight
+    ``1 − (dt_before − s) / (2 W)`` removes the excess.  Release is its mirror image
+    (opening, ``s = d / |closing|`` before the depth reaches 0, within ``dt_after``).  Without
+    it the energy after an elastic collision is off by up to ``(ω dt)² / 4`` of the
+    kinetic energy (``ω`` the contact's frequency), with a sign set by where in the step the
+    contact begins and ends; with it the error is fourth order in ``dt``.  ``s`` is estimated
+    as ``area / (chord · |closing|)``, exact for an edge contact (area ``c d``); a corner
+    contact (area ``c d / 2``, force ``∝ d²``, whose onset error is third order anyway)
+    gets a slightly smaller weight than it needs.
+    """
+    speed = abs(closing)
+    h_kink = dt_before if closing > 0.0 else dt_after
+    if speed == 0.0 or not h_kink > 0.0:
+        return 1.0
+    s = area / (chord * speed)
+    if s >= h_kink:
+        return 1.0
+    return 1.0 - (h_kink - s) / (dt_before + dt_after)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
                    pair_i, pair_j, shift_x, shift_y, n_floes,
                    x, y, u, v, omega, h, root_area, inv_mass, inertia, obstacle_u, obstacle_v,
-                   E, G, mu, dt, friction, tangential, safety, damping, bound_only,
+                   E, G, mu, dt, dt_before, friction, tangential, safety, damping, bound_only,
                    region_f, region_n, region_dt, region_torque):
     """Contact force of every overlap region; writes only per-region arrays.
 
@@ -168,6 +206,10 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
     correctly rounded numbers: the kernel is bound by its divisions and roots).
 
     ``damping``: the normal dashpot's fraction ζ of critical damping (0: elastic).
+
+    ``dt``: the (sub-)step that starts at this evaluation, ``dt_before`` the one that ended
+    at it (s); a contact within one step of its onset or release has its elastic force
+    weighted by :func:`_onset_weight`.
 
     ``friction``: 0 paper, 1 spring, 2 none, 3 capped.  ``tangential`` (m) is
     the spring displacement per region (in: previous, out: updated).  Writes
@@ -243,10 +285,11 @@ def _region_forces(lo, hi, pair, area, cx, cy, chord, pair_gx, pair_gy,
         region_dt[r] = safety * damp_dt / math.sqrt(stiff)
         if bound_only:
             continue
+        closing = (vjx - vix) * nx + (vjy - viy) * ny
+        fn *= _onset_weight(area[r], c, closing, dt_before, dt)
         if damping > 0.0:
             # Closing speed at R times 2 ζ sqrt(k m_eff), k = K c the contact's stiffness; the
             # contact pushes, never pulls (floes separate when the total normal force reaches 0).
-            closing = (vjx - vix) * nx + (vjy - viy) * ny
             fn += 2.0 * damping * math.sqrt(K * c / inv_m) * closing
             if fn < 0.0:
                 fn = 0.0
@@ -291,14 +334,14 @@ _REGION_PARALLEL_MIN = 1024  # regions below which they run serially
 def _region_forces_chunks(n_chunks, pair, area, cx, cy, chord, pair_gx, pair_gy,
                           pair_i, pair_j, shift_x, shift_y, n_floes,
                           x, y, u, v, omega, h, root_area, inv_mass, inertia, obstacle_u, obstacle_v,
-                          E, G, mu, dt, friction, tangential, safety, damping, bound_only,
+                          E, G, mu, dt, dt_before, friction, tangential, safety, damping, bound_only,
                           region_f, region_n, region_dt, region_torque):
     n = pair.shape[0]
     for c in numba.prange(n_chunks):
         _region_forces(c * _REGION_CHUNK, min((c + 1) * _REGION_CHUNK, n), pair, area, cx, cy, chord, pair_gx,
                        pair_gy, pair_i, pair_j, shift_x, shift_y, n_floes, x, y, u, v, omega, h, root_area, inv_mass,
-                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, friction, tangential, safety, damping, bound_only,
-                       region_f, region_n, region_dt, region_torque)
+                       inertia, obstacle_u, obstacle_v, E, G, mu, dt, dt_before, friction, tangential, safety, damping,
+                       bound_only, region_f, region_n, region_dt, region_torque)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -527,9 +570,11 @@ def _same_floats(a, b):
 def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area, mass,
                            E, safety):
     """Smallest ``safety / sqrt(K chord (1/m_i + 1/m_j))`` over the floe pairs not ``skip``ped that
-    close (centre-line approach speed plus the rim speeds of spin > 0), ``chord = 2 min(r_max)``;
-    inf if none (see :meth:`Collision._approach_bound`)."""
+    close (centre-line approach speed plus the rim speeds of spin > 0), ``chord = 2 min(r_max)``,
+    and the pair that has it (the first such); ``(inf, -1)`` if none (see
+    :meth:`Collision._approach_bound`)."""
     bound = np.inf
+    best = -1
     for k in range(pair_i.shape[0]):
         if skip[k]:
             continue
@@ -550,21 +595,32 @@ def _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, o
         b = safety / math.sqrt(K * chord * inv_mass)
         if b < bound:
             bound = b
-    return bound
+            best = k
+    return bound, best
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, x, y, u, v, omega, rmax, h, area,
                            mass, E, safety):
-    """:func:`_approach_bound_kernel` on chunks of ``_PAIR_CHUNK`` pairs, then the smallest."""
+    """:func:`_approach_bound_kernel` on chunks of ``_PAIR_CHUNK`` pairs, then the smallest (the
+    first of equal ones, as the serial kernel)."""
     n = pair_i.shape[0]
     best = np.empty(n_chunks)
+    where = np.empty(n_chunks, dtype=np.int64)
     for c in numba.prange(n_chunks):
         lo = c * _PAIR_CHUNK
         hi = min(lo + _PAIR_CHUNK, n)
-        best[c] = _approach_bound_kernel(pair_i[lo:hi], pair_j[lo:hi], shift_x[lo:hi], shift_y[lo:hi], skip[lo:hi],
-                                         x, y, u, v, omega, rmax, h, area, mass, E, safety)
-    return best.min()
+        b, k = _approach_bound_kernel(pair_i[lo:hi], pair_j[lo:hi], shift_x[lo:hi], shift_y[lo:hi], skip[lo:hi],
+                                      x, y, u, v, omega, rmax, h, area, mass, E, safety)
+        best[c] = b
+        where[c] = lo + k if k >= 0 else -1
+    bound = np.inf
+    first = -1
+    for c in range(n_chunks):
+        if best[c] < bound:
+            bound = best[c]
+            first = where[c]
+    return bound, first
 
 
 def _approach_bound_of(pair_i, pair_j, shift_x, shift_y, skip, *args):
@@ -653,7 +709,10 @@ def _touching_pairs(pair, n_pairs):
 class Collision(Plugin):
     """Contact forces between floes, against walls and against coasts."""
 
-    _step_min_dt = math.inf  # class default for checkpoints written before the attribute existed
+    _step_limit = None  # class defaults for checkpoints written before the attributes existed
+    _auto_substeps = False
+    _headroom = 0.9
+    _previous_dt = None
 
     @dataclass
     class Params:
@@ -703,7 +762,8 @@ class Collision(Plugin):
         self._cached_contacts = None
         self._no_obstacles = None
         self.min_contact_dt = math.inf
-        self._step_min_dt = math.inf  # smallest contact bound of the latest step's force evaluations
+        self._step_limit = _NO_LIMIT  # smallest contact bound of the latest step's force evaluations
+        self._previous_dt = None  # s, the (sub-)step that ended at the latest force evaluation
 
     @floesim.hookimpl
     def floesim_state_fields(self):
@@ -713,6 +773,8 @@ class Collision(Plugin):
     def floesim_initialize(self, simulation):
         self.domain = simulation.domain
         self.clock = simulation.clock
+        self._auto_substeps = simulation.substeps.auto
+        self._headroom = simulation.substeps.headroom
         coast = simulation.coast
         self.coast_x, self.coast_y, self.coast_offsets = coast
         n_coast = len(self.coast_offsets) - 1
@@ -836,7 +898,7 @@ class Collision(Plugin):
         return regions, pairs, ovel, approaching
 
     def _forces(self, state, dt, regions, pairs, ovel, tangential, force_x=None, force_y=None, torque=None,
-                stress=None, bound_only=False):
+                stress=None, bound_only=False, dt_before=None):
         """Run the contact kernels; return per-region (force, normal, stable dt) and per-pair
         (area gradient x, y; total area).
 
@@ -860,7 +922,8 @@ class Collision(Plugin):
         args = (regions.pair, regions.area, regions.cx, regions.cy, regions.chord, pair_gx, pair_gy, *pairs, state.n,
                 state.x, state.y, state.u, state.v, state.omega, state.h, np.sqrt(state.area), 1.0 / state.mass,
                 state.inertia, ovel[:, 0].copy(), ovel[:, 1].copy(),
-                self.params.E, self.G, self.params.mu, dt, FRICTIONS.index(self.params.friction),
+                self.params.E, self.G, self.params.mu, dt, dt if dt_before is None else dt_before,
+                FRICTIONS.index(self.params.friction),
                 tangential, self.params.stable_dt_safety, self.params.damping, bound_only,
                 region_f, region_n, region_dt, region_torque)
         n_chunks = parallel_chunks(nreg, _REGION_CHUNK, _REGION_PARALLEL_MIN)
@@ -889,8 +952,11 @@ class Collision(Plugin):
         self._cached_contacts = None
         pair_i, pair_j = pairs[0], pairs[1]
         tangential = self._spring_history(state, regions, *pairs)
+        dt_before = clock.dt if self._previous_dt is None else self._previous_dt
+        self._previous_dt = clock.dt
         region_f, region_n, region_dt, pair_grad = self._forces(state, clock.dt, regions, pairs, ovel, tangential,
-                                                                state.force_x, state.force_y, state.torque, stress)
+                                                                state.force_x, state.force_y, state.torque, stress,
+                                                                dt_before=dt_before)
         if self.params.friction == "spring":
             self._store_spring(tangential)
         self.contacts = {"regions": regions, "pair_i": pair_i, "pair_j": pair_j, "shift_x": pairs[2],
@@ -900,10 +966,11 @@ class Collision(Plugin):
         self._last_counted_step = step
         self.force_steps += new_step
         self._check_pathological(state, regions, pair_i, pair_j, state.n, clock, pair_grad)
-        self.min_contact_dt = float(region_dt.min()) if regions.n_regions else math.inf
-        if new_step:
-            self._step_min_dt = math.inf
-        self._step_min_dt = min(self._step_min_dt, self.min_contact_dt)
+        limit = self._contact_limit(state, regions, pairs, region_dt, " in the previous step") \
+            if regions.n_regions else _NO_LIMIT
+        self.min_contact_dt = limit.dt
+        if new_step or self._step_limit is None or limit.dt < self._step_limit.dt:
+            self._step_limit = limit
         if clock.dt > self.min_contact_dt:
             self._unstable_dt(state, clock, regions, pair_i, pair_j, region_dt, step != self._last_unstable_step)
             self._last_unstable_step = step
@@ -985,8 +1052,9 @@ class Collision(Plugin):
             message = (f"step {clock.iteration + 1}: {count} contact(s) overlap more than "
                        f"{self.params.pathological_fraction:g} of the smaller floe (floes {ids[:10]})")
             if self.params.on_pathological == "error":
-                raise InstabilityError(message + "; collision.on_pathological=error", step=clock.iteration + 1,
-                                       time=clock.time, floe_ids=ids)
+                raise InstabilityError(message + "; stopped by collision.on_pathological=error "
+                                       "(collision.on_pathological=warn counts them and goes on)",
+                                       step=clock.iteration + 1, time=clock.time, floe_ids=ids)
             self._pathological_log.warn(clock.iteration + 1, "%s", message)
 
     def _unstable_dt(self, state, clock, regions, pair_i, pair_j, region_dt, new_step):
@@ -995,8 +1063,14 @@ class Collision(Plugin):
         i = pair_i[regions.pair[r]]
         j = pair_j[regions.pair[r]]
         who = f"floes {state.id[i]} and {state.id[j]}" if j < state.n else f"floe {state.id[i]} and a boundary"
+        if self._auto_substeps:
+            # The sub-step met the bound of the step's start; the contact stiffened within the step.
+            remedy = (f"run.substeps=auto met the bound of the step's start; lower run.substeps_headroom "
+                      f"(now {self._headroom:g}) to leave more room for contacts that stiffen within a step")
+        else:
+            remedy = "lower run.dt or use run.substeps=auto"
         message = (f"step {clock.iteration + 1}: time step {clock.dt:g} s exceeds the contact-stable bound "
-                   f"{region_dt[r]:.3g} s ({who}); lower run.dt or use run.substeps=auto")
+                   f"{region_dt[r]:.3g} s ({who}); {remedy}")
         if self.params.on_unstable_dt == "error":
             raise InstabilityError(message, step=clock.iteration + 1, time=clock.time,
                                    floe_ids=[int(state.id[i])] + ([int(state.id[j])] if j < state.n else []))
@@ -1006,7 +1080,8 @@ class Collision(Plugin):
     @floesim.hookimpl
     def floesim_stable_dt(self, state):
         """Stable step ``C sqrt(m_eff / (K c_k))`` over the contacts of the current
-        state; ``None`` when no floes touch.
+        state, as a :class:`~floesim.clock.StableBound` naming the two floes (or the
+        floe and the boundary) that set it; ``None`` when no floes touch.
 
         The contacts are found for the state as it is now (not as it was at
         the last force evaluation), so a contact about to form is seen before
@@ -1022,11 +1097,24 @@ class Collision(Plugin):
         # A contact that rocks (a floe's long edge almost flat on a wall) changes its chord, hence its
         # bound, by 10-30 % from one sub-step to the next: the smallest bound of the step just taken
         # stands for the next one too.
-        bound = min(self._approach_bound(state, regions, pairs, approaching, grow), self._step_min_dt)
-        if regions.n_regions == 0:
-            return None if bound == math.inf else bound
-        region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
-        return min(float(region_dt.min()), bound)
+        limits = [self._approach_bound(state, regions, pairs, approaching, grow), self._step_limit or _NO_LIMIT]
+        if regions.n_regions:
+            region_dt = self._forces(state, 0.0, regions, pairs, ovel, None, bound_only=True)[2]
+            limits.append(self._contact_limit(state, regions, pairs, region_dt))
+        best = min(limits, key=lambda b: b.dt)
+        return None if best.dt == math.inf else best
+
+    def _contact_limit(self, state, regions, pairs, region_dt, when=""):
+        """The smallest of the regions' stable steps ``region_dt`` as a ``StableBound`` naming its floes."""
+        r = int(np.argmin(region_dt))
+        i, j = int(pairs[0][regions.pair[r]]), int(pairs[1][regions.pair[r]])
+        n = state.n
+        if j < n:
+            ids, what = (int(state.id[i]), int(state.id[j])), "the contact of two floes"
+        else:
+            boundary = "a wall" if j - n < len(self._walls()[0]) else "the coast"
+            ids, what = (int(state.id[i]),), f"a floe's contact with {boundary}"
+        return StableBound(float(region_dt[r]), ids, f"collision: {what}{when}", _REMEDY)
 
     def _approach_growth(self, state):
         """Largest rim displacement ``(|U| + |ω| r_max) clock.dt`` of each floe within the next step (m)."""
@@ -1034,7 +1122,7 @@ class Collision(Plugin):
         return _rim_travel(state.u, state.v, state.omega, state.rmax, float(self.clock.dt))
 
     def _approach_bound(self, state, regions, pairs, approaching, grow):
-        """Bound for contacts that may form within the next step ``clock.dt``.
+        """Bound (a ``StableBound``) for contacts that may form within the next step ``clock.dt``.
 
         Pairs not in contact now that close (centre-line approach plus spin
         rim speeds positive) and whose bounding circles, each grown by the
@@ -1057,10 +1145,15 @@ class Collision(Plugin):
         args = (state.x, state.y, state.u, state.v, state.omega, state.rmax, state.h, state.area, state.mass,
                 E, safety)
         floe_pairs = np.flatnonzero(pairs[1] < n) if pairs[1].size and pairs[1][-1] >= n else slice(None)
-        bound = min(_approach_bound_of(*approaching, np.zeros(approaching[0].size, dtype=np.bool_), *args),
-                    _approach_bound_of(*(a[floe_pairs] for a in pairs), touching[floe_pairs], *args))
+        candidates = tuple(a[floe_pairs] for a in pairs)
+        limit = _NO_LIMIT
+        for found, skip in ((approaching, np.zeros(approaching[0].size, dtype=np.bool_)),
+                            (candidates, touching[floe_pairs])):
+            bound, k = _approach_bound_of(*found, skip, *args)
+            if bound < limit.dt:
+                limit = StableBound(float(bound), (int(state.id[found[0][k]]), int(state.id[found[1][k]])),
+                                    "collision: two floes that may touch within the step", _REMEDY)
         r = state.rmax + grow
-        n = state.n
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
         walls = fi[oj - n < len(self._walls()[0])] if fi.size else fi
         if walls.size:
@@ -1068,8 +1161,12 @@ class Collision(Plugin):
         if walls.size:
             K = E * state.h[walls] / np.sqrt(state.area[walls])
             inv_mass = 1 / state.mass[walls]
-            bound = min(bound, float((safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)).min()))
-        return bound
+            wall_dt = safety / np.sqrt(K * 2 * state.rmax[walls] * inv_mass)
+            k = int(np.argmin(wall_dt))
+            if wall_dt[k] < limit.dt:
+                limit = StableBound(float(wall_dt[k]), (int(state.id[walls[k]]),),
+                                    "collision: a floe that may touch a wall within the step", _REMEDY)
+        return limit
 
     def _fingerprint(self, state, grow):
         return (state.n, state.topology_version, self.domain.y0, self.domain.y1, self.domain.x0, self.domain.x1,
