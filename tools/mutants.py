@@ -169,7 +169,7 @@ MUTANTS = [
            note="a piece does not inherit its parent's velocity offset"),
     Mutant("processes-not-settled", "integrators", "plugins/integrators.py",
            "        _shift_velocities(-1.0, state.u, state.v, state.omega, state.fields[self.offset_field])",
-           "        pass", ["tests/test_exact_mechanics.py::test_rafting_pair_keeps_its_momentum"], jit=True,
+           "        pass", ["tests/test_exact_mechanics.py::test_momentum_exact_through_every_process"], jit=True,
            note="processes are handed the predicted velocities, not the settled ones"),
     Mutant("symplectic-euler-spin-1pct", "integrators", "plugins/integrators.py",
            "omega[i] += dt * torque[i] / inertia[i]", "omega[i] += dt * torque[i] / (1.01 * inertia[i])", [INTEGRATORS],
