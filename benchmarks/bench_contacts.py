@@ -179,7 +179,7 @@ def measure(sim, steps, ocean):
 
     def stable_only():
         collision._cached_contacts = None  # as at the start of a step: the floes have moved
-        collision.floesim_stable_dt(state=state)
+        collision.floesim_stable_dt(state=state, clock=sim.clock)
         collision._cached_contacts = None
 
     def forces_only():

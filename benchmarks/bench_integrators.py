@@ -161,7 +161,7 @@ def onset_collision(offset, phase, overrides=(), dt=3.0, phase_of=None):
     touched = False
     for _ in range(int(2000 / dt)):
         sim.step()
-        touching = col.contacts is not None and col.contacts["regions"].n_regions > 0
+        touching = col.contacts.any
         if touched and not touching:
             break
         touched |= touching

@@ -68,9 +68,9 @@ def floesim_add_forces(state, clock):
 
 
 @hookspec
-def floesim_stable_dt(state):
+def floesim_stable_dt(state, clock):
     """Return the largest stable time step this plugin's forces allow for
-    the current state: a :class:`~floesim.clock.StableBound` (``dt`` in s,
+    the current state, for a step of ``clock.dt`` (s) from ``clock.time``: a :class:`~floesim.clock.StableBound` (``dt`` in s,
     the ``floe_ids`` that set it, its ``cause`` and a ``remedy``), a number
     of seconds, or ``None`` if it imposes no bound.
 

@@ -46,6 +46,18 @@ class Plugin:
     class Params:
         pass
 
+    # Contracts with the other processes (see floesim.products): product types made, Need items,
+    # per-floe fields read and written.
+    provides: tuple = ()
+    needs: tuple = ()
+    reads: tuple = ()
+    writes: tuple = ()
+
+    # Checkpoints: the attributes state_dict() saves (None: every attribute but params and key)
+    # and the version of that layout; a checkpoint of another version is refused.
+    saved: tuple | None = None
+    state_version: int = 1
+
     def __init__(self, params, *, key: str):
         self.params = params
         self.key = key
@@ -53,6 +65,29 @@ class Plugin:
     @property
     def name(self) -> str:
         return self.key
+
+    def make_products(self, simulation) -> dict:
+        """``{product type: object}`` for each type in ``provides``; called once before
+        ``floesim_initialize`` (see :mod:`floesim.products`)."""
+        return {}
+
+    def state_dict(self) -> dict:
+        """What a checkpoint must hold to continue this process bit-for-bit: the attributes
+        named in ``saved`` (plain data, arrays, random generators), by default every attribute
+        but ``params`` and ``key``.  Products handed over and anything rebuilt by
+        ``floesim_initialize`` need not be saved."""
+        names = self.saved if self.saved is not None else [k for k in vars(self) if k not in ("params", "key")]
+        return {name: getattr(self, name) for name in names if hasattr(self, name)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` (after ``floesim_initialize`` of a fresh instance)."""
+        if self.saved is not None:
+            unknown = set(state) - set(self.saved)
+            if unknown:
+                raise ConfigError(f"{self.key}: the checkpoint holds {sorted(unknown)}, which this process "
+                                  f"does not save (state_version {self.state_version})")
+        for name, value in state.items():
+            setattr(self, name, value)
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.key!r}>"

@@ -8,6 +8,7 @@ that are due.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -30,8 +31,11 @@ from .config import CoreConfig, check_core, pipeline_entries
 from .domain import Domain
 from .errors import ConfigError, InstabilityError
 from .floe_field import initial_floes, load_coast
+from .forcing import Forcing
+from .obstacles import Obstacles
 from .output import OutputWriter
 from .plugin import build_plugin
+from .products import ProductBoard, check_fields
 from .spatial_order import morton_order
 from .state import FloeState
 
@@ -104,6 +108,8 @@ class Simulation:
             for spec in specs or ():
                 self.state.declare(spec)
         self.coast = load_coast(self.core.coast.source)
+        self.obstacles = Obstacles(self.domain, self.coast)
+        self.forcing = Forcing(cfg, self.domain)
         # The floes come from the ``floes`` config (not given, not restored): start-up checks apply.
         self.floes_from_config = state is None
         if state is None:
@@ -120,7 +126,9 @@ class Simulation:
         try:
             if output and _writer is None:
                 self.writer.write_coast(*self.coast)
-            # Plugins check the whole configuration here (a process needing another raises ConfigError).
+            # The processes' contracts: products handed over, floe fields present (ConfigError otherwise).
+            self.products = ProductBoard.build(self)
+            check_fields(self.plugins, self.state)
             self.pm.hook.floesim_initialize(simulation=self)
             self._check_stable_dt()
         except BaseException:
@@ -160,12 +168,6 @@ class Simulation:
             schedule = self.schedules[key]
             if not (isinstance(schedule, IterationInterval) and schedule.n == 1):
                 raise ConfigError(f"{key}.every: an integrator runs every step (every: 1), got {schedule!r}")
-        owners = {}
-        for p in self.plugins:
-            for name in getattr(p, "owns", ()):
-                if name in owners:
-                    raise ConfigError(f"{p.key}: writes {name!r}, already owned by {owners[name]}")
-                owners[name] = p.key
 
     def stable_dt(self) -> float:
         """Smallest stable time step (s) the plugins report for the current state (inf if none)."""
@@ -174,7 +176,7 @@ class Simulation:
     def stable_bound(self) -> StableBound:
         """The smallest stable bound the plugins report for the current state, with the floes and
         the cause that set it (a :class:`~floesim.clock.StableBound`; ``dt`` inf if none)."""
-        bounds = [StableBound.of(b) for b in self.pm.hook.floesim_stable_dt(state=self.state)]
+        bounds = [StableBound.of(b) for b in self.pm.hook.floesim_stable_dt(state=self.state, clock=self.clock)]
         # (NaN after any number: a non-finite floe is the instability guard's to name, after the step.)
         return min((b for b in bounds if b is not None), key=lambda b: (b.dt != b.dt, b.dt), default=NO_BOUND)
 
@@ -400,13 +402,16 @@ class Simulation:
     def checkpoint(self, path) -> None:
         """Write everything needed to continue this run bit-for-bit to ``path``.
 
-        The floe state (AB2 history and plugin fields included), clock,
-        domain (moving walls), schedules, every plugin's own data (its
-        random generator, quadrature points, spring displacements, ring
-        buffers …) and the store's position (flushed first) go into one
-        pickle, so shared references survive.  A small header (format,
-        floesim version, step) is pickled before it, so :meth:`restore` can
-        refuse a checkpoint of another version before unpickling its objects.
+        What is saved is explicit: the floe state (AB2 history and plugin
+        fields included), the clock, the domain's walls, the schedules, the
+        sub-step counters, each process's :meth:`~floesim.Plugin.state_dict`
+        (its random generator, counters, spring displacements, ring buffers …;
+        under its class name and ``state_version``) and the store's position
+        (flushed first).  A process's other attributes are rebuilt by its
+        ``floesim_initialize`` on restore, so they are free to change between
+        versions.  A small header (format, floesim version, step) is pickled
+        before the payload, so :meth:`restore` can refuse a checkpoint of
+        another format before reading it.
         The file is written beside ``path`` and renamed over it, so a run
         killed mid-checkpoint leaves the previous checkpoint intact; the
         checkpoint it replaces is kept as ``<path>.prev`` (so a run restored from
@@ -417,9 +422,11 @@ class Simulation:
                   "step": self.clock.iteration, "time": self.clock.time}
         payload = {
             "config": OmegaConf.to_yaml(self.config, resolve=True),
-            "state": self.state, "clock": self.clock, "domain": self.domain,
-            "schedules": self.schedules,
-            "plugins": {p.key: p.__dict__ for p in self.plugins},
+            "state": self.state, "clock": self.clock.state_dict(), "domain": dataclasses.asdict(self.domain),
+            "schedules": {key: schedule.state_dict() for key, schedule in self.schedules.items()},
+            "substeps": dict(vars(self.substeps)),
+            "plugins": {p.key: {"class": _class_name(p), "version": getattr(p, "state_version", 1),
+                                "state": _plugin_state(p, self._shared_objects())} for p in self.plugins},
             "output": None if self.writer is None else {**self.writer.position(),
                                                          "last_record_iteration": self._last_record_iteration},
         }
@@ -436,6 +443,13 @@ class Simulation:
             tmp.unlink(missing_ok=True)  # a SIGKILL leaves it; the previous checkpoint is intact either way
             raise
         self.last_checkpoint = (path, self.clock.iteration)
+
+    def _shared_objects(self) -> set:
+        """ids of the objects the simulation builds and the processes share (never a process's
+        own checkpoint state)."""
+        objects = [self, self.state, self.clock, self.domain, self.obstacles, self.forcing,
+                   *self.products.objects()]
+        return {id(obj) for obj in objects}
 
     @classmethod
     def restore(cls, path, *, overrides=None, output: bool = True, output_path=None,
@@ -479,12 +493,7 @@ class Simulation:
                                   f"name one for the restored run (output_path=...)")
         try:
             sim = cls(cfg, state=payload["state"], output=False, _writer=writer)
-            sim.clock, sim.domain = payload["clock"], payload["domain"]
-            sim.schedules = payload["schedules"]
-            for plugin in sim.plugins:
-                if plugin.key not in payload["plugins"]:
-                    raise ConfigError(f"{path}: the checkpoint has no data for process {plugin.key!r}")
-                plugin.__dict__.update(payload["plugins"][plugin.key])
+            sim._load_state(payload, path)
         except BaseException:
             if writer is not None:
                 writer.discard()  # a failed resume leaves no copy of the store behind
@@ -496,6 +505,32 @@ class Simulation:
         log.debug("restored %s at step %d (t = %g s)", path, header["step"], header["time"])
         return sim
 
+    def _load_state(self, payload, path) -> None:
+        """Put a checkpoint's state into this freshly built simulation (objects updated in place,
+        so the references the processes took at start stay valid)."""
+        self.clock.load_state_dict(payload["clock"])
+        for name, value in payload["domain"].items():
+            setattr(self.domain, name, value)
+        for key, schedule in self.schedules.items():
+            schedule.load_state_dict(payload["schedules"][key])
+        vars(self.substeps).update(payload["substeps"])
+        saved = payload["plugins"]
+        for plugin in self.plugins:
+            entry = saved.get(plugin.key)
+            if entry is None:
+                raise ConfigError(f"{path}: the checkpoint has no data for process {plugin.key!r}")
+            if entry["class"] != _class_name(plugin):
+                raise ConfigError(f"{path}: process {plugin.key!r} was {entry['class']} in the checkpoint, "
+                                  f"now {_class_name(plugin)}")
+            version = getattr(plugin, "state_version", 1)
+            if entry["version"] != version:
+                raise ConfigError(f"{path}: process {plugin.key!r} saved state version {entry['version']}, "
+                                  f"this {_class_name(plugin)} reads version {version}")
+            if hasattr(plugin, "load_state_dict"):
+                plugin.load_state_dict(entry["state"])
+            else:
+                vars(plugin).update(entry["state"])
+
     def close(self) -> None:
         """Finalize the plugins (they may add store attributes), then flush and close the store."""
         try:
@@ -506,10 +541,24 @@ class Simulation:
                 self.writer.close()
 
 
-CHECKPOINT_FORMAT = "floesim checkpoint 1"
+CHECKPOINT_FORMAT = "floesim checkpoint 2"
 # Keys a resumed run may change: how long it runs and where and how it writes, not the model.
 RESUME_KEYS = ("run.steps", "run.progress", "run.verbose", "run.threads", "run.checkpoint_every", "run.checkpoint_wall",
                "run.checkpoint_path", "output.path", "output.buffer", "output.flush_seconds")
+
+
+def _class_name(plugin) -> str:
+    return f"{type(plugin).__module__}.{type(plugin).__qualname__}"
+
+
+def _plugin_state(plugin, shared) -> dict:
+    """A process's checkpoint state: its ``state_dict()``, or (a class without one) its attributes,
+    less the objects the simulation rebuilds and hands over (``shared``: products, forcing,
+    domain, state, clock), which a restored process takes anew in ``floesim_initialize``."""
+    state = plugin.state_dict() if hasattr(plugin, "state_dict") else dict(vars(plugin))
+    if getattr(plugin, "saved", None) is None:
+        state = {name: value for name, value in state.items() if id(value) not in shared}
+    return state
 
 
 def _keep_previous(path: Path) -> None:

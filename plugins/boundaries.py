@@ -26,6 +26,8 @@ SIDES = ("north", "south", "east", "west")
 class DomainBoundaries(Plugin):
     """Periodic wrap and open-side removal with mass accounting."""
 
+    saved = ("exported_by_side",)  # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+
     @dataclass
     class Params:
         pass

@@ -98,6 +98,7 @@ from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
 from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
+from floesim.products import Contacts
 from floesim.row_match import carry_values
 from floesim.shape_cache import ShapeCache
 from floesim.state import FieldSpec
@@ -709,10 +710,12 @@ def _touching_pairs(pair, n_pairs):
 class Collision(Plugin):
     """Contact forces between floes, against walls and against coasts."""
 
-    _step_limit = None  # class defaults for checkpoints written before the attributes existed
-    _auto_substeps = False
-    _headroom = 0.9
-    _previous_dt = None
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("_spring", "pathological_count", "deep_count", "unstable_dt_steps", "force_steps",
+             "_last_counted_step", "_last_unstable_step", "min_contact_dt", "_step_limit", "_previous_dt")
+
+    provides = (Contacts,)
+    writes = (STRESS,)
 
     @dataclass
     class Params:
@@ -758,7 +761,7 @@ class Collision(Plugin):
         self._unstable_log = RateLimitedLog(log)
         self._pathological_log = RateLimitedLog(log)
         self._deep_log = RateLimitedLog(log)
-        self.contacts = None
+        self.contacts = None  # the Contacts product (made with the obstacles, see make_products)
         self._cached_contacts = None
         self._no_obstacles = None
         self.min_contact_dt = math.inf
@@ -769,25 +772,17 @@ class Collision(Plugin):
     def floesim_state_fields(self):
         return [FieldSpec(STRESS, "Pa", "floe stress tensor from contacts this step (eq. 9)", shape=(2, 2))]
 
+    def make_products(self, simulation):
+        """The :class:`~floesim.products.Contacts` this process updates at each force evaluation."""
+        self.obstacles = simulation.obstacles.with_wall_depth(self.params.wall_thickness)
+        self.contacts = Contacts(self.obstacles)
+        return {Contacts: self.contacts}
+
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
         self.domain = simulation.domain
-        self.clock = simulation.clock
         self._auto_substeps = simulation.substeps.auto
         self._headroom = simulation.substeps.headroom
-        coast = simulation.coast
-        self.coast_x, self.coast_y, self.coast_offsets = coast
-        n_coast = len(self.coast_offsets) - 1
-        self.coast_convex = np.zeros(0, dtype=bool)
-        if n_coast:
-            from floesim.geometry import bounding_radius, polygon_properties
-
-            _, cxs, cys, _ = polygon_properties(self.coast_x, self.coast_y, self.coast_offsets)
-            counts = np.diff(self.coast_offsets)
-            self.coast_cx, self.coast_cy = cxs, cys
-            self.coast_r = bounding_radius(self.coast_x - np.repeat(cxs, counts),
-                                           self.coast_y - np.repeat(cys, counts), self.coast_offsets)
-            self.coast_convex = polygon_is_convex(self.coast_x, self.coast_y, self.coast_offsets)
         self.ice_density = simulation.state.ice_density
         floes = simulation.core.floes
         if getattr(simulation, "floes_from_config", False) and not floes.allow_overlap:
@@ -855,36 +850,18 @@ class Collision(Plugin):
 
     def _obstacle_names(self):
         """Names of the obstacles in :meth:`_obstacle_pairs` order: the walls, then the coast polygons."""
-        slabs, _ = self._walls()
-        return [f"the {side} wall" for side, _ in slabs] + [
-            f"coast polygon {k}" for k in range(len(self.coast_offsets) - 1)]
+        return self.obstacles.names()
 
     # ------------------------------------------------------------ obstacles
-    def _walls(self):
-        """Slab polygons beyond each wall or moving side, with their velocities."""
-        d = self.domain
-        depth = self.params.wall_thickness or max(d.width, d.height)
-        X0, X1, Y0, Y1 = d.x0 - depth, d.x1 + depth, d.y0 - depth, d.y1 + depth
-        slabs, vel = [], []
-        for side, box, velocity in (
-            ("north", (X0, d.y1, X1, Y1), (0.0, -d.north_velocity)),
-            ("south", (X0, Y0, X1, d.y0), (0.0, d.south_velocity)),
-            ("east", (d.x1, Y0, X1, Y1), (-d.east_velocity, 0.0)),
-            ("west", (X0, Y0, d.x0, Y1), (d.west_velocity, 0.0)),
-        ):
-            if getattr(d, side) in ("wall", "moving"):
-                slabs.append((side, box))
-                vel.append(velocity)
-        return slabs, vel
-
     def _obstacle_pairs(self, state, n_floes, r=None):
         """Floe–obstacle candidates: (floe, obstacle index), obstacle polygons and velocities
         (``r``: bounding radii to use, default ``state.rmax``)."""
         if self._no_obstacles is not None:
             return self._no_obstacles  # (side types and coasts do not change during a run)
         d = self.domain
-        slabs, vel = self._walls()
-        n_coast = len(self.coast_offsets) - 1
+        obstacles = self.obstacles
+        slabs, vel = obstacles.walls()
+        n_coast = obstacles.n_coast
         if not slabs and not n_coast:
             # No obstacles (a periodic or open domain without coast): the same empty answer every step.
             if self._no_obstacles is None:
@@ -910,17 +887,17 @@ class Collision(Plugin):
         cvel = np.zeros((n_coast, 2))
         if n_coast:
             f, o, csx, csy = candidate_obstacle_pairs(
-                x, y, r, self.coast_cx, self.coast_cy, self.coast_r,
+                x, y, r, obstacles.coast_cx, obstacles.coast_cy, obstacles.coast_r,
                 domain=(d.x0, d.x1, d.y0, d.y1), periodic_x=d.periodic_x, periodic_y=d.periodic_y)
             fi.append(f)
             oj.append(o + n_slabs)
             sx.append(csx)
             sy.append(csy)
-            ox.append(self.coast_x)
-            oy.append(self.coast_y)
-            counts.extend(np.diff(self.coast_offsets))
+            ox.append(obstacles.coast_x)
+            oy.append(obstacles.coast_y)
+            counts.extend(np.diff(obstacles.coast_offsets))
         velocities = np.concatenate([np.asarray(vel, dtype=float).reshape(-1, 2), cvel])
-        convex = np.concatenate([np.ones(n_slabs, dtype=bool), self.coast_convex])
+        convex = np.concatenate([np.ones(n_slabs, dtype=bool), obstacles.coast_convex])
         if not fi:
             empty = np.zeros(0, dtype=np.int64)
             return empty, empty, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(1, np.int64), \
@@ -1015,7 +992,7 @@ class Collision(Plugin):
         stress = state.fields[STRESS]
         stress[:] = 0.0
         if state.n == 0:
-            self.contacts = None
+            self.contacts.clear()
             return
         regions, pairs, ovel, _ = self._contacts_for(state)
         self._cached_contacts = None
@@ -1028,8 +1005,8 @@ class Collision(Plugin):
                                                                 dt_before=dt_before)
         if self.params.friction == "spring":
             self._store_spring(tangential)
-        self.contacts = {"regions": regions, "pair_i": pair_i, "pair_j": pair_j, "shift_x": pairs[2],
-                         "shift_y": pairs[3], "force": region_f, "normal": region_n}
+        self.contacts.update(regions, pair_i, pair_j, pairs[2], pairs[3], region_f, region_n)
+        self.contacts.cell_size = self._shapes.cell_size
         step = clock.iteration + 1
         new_step = step != self._last_counted_step
         self._last_counted_step = step
@@ -1147,7 +1124,7 @@ class Collision(Plugin):
                                 self.force_steps)
 
     @floesim.hookimpl
-    def floesim_stable_dt(self, state):
+    def floesim_stable_dt(self, state, clock):
         """Stable step ``C sqrt(m_eff / (K c_k))`` over the contacts of the current
         state, as a :class:`~floesim.clock.StableBound` naming the two floes (or the
         floe and the boundary) that set it; ``None`` when no floes touch.
@@ -1161,7 +1138,7 @@ class Collision(Plugin):
         """
         if state.n == 0:
             return None
-        grow = self._approach_growth(state)
+        grow = self._approach_growth(state, clock.dt)
         regions, pairs, ovel, approaching = self._contacts_for(state, grow)
         # A contact that rocks (a floe's long edge almost flat on a wall) changes its chord, hence its
         # bound, by 10-30 % from one sub-step to the next: the smallest bound of the step just taken
@@ -1181,14 +1158,14 @@ class Collision(Plugin):
         if j < n:
             ids, what = (int(state.id[i]), int(state.id[j])), "the contact of two floes"
         else:
-            boundary = "a wall" if j - n < len(self._walls()[0]) else "the coast"
+            boundary = "a wall" if j - n < self.obstacles.n_walls else "the coast"
             ids, what = (int(state.id[i]),), f"a floe's contact with {boundary}"
         return StableBound(float(region_dt[r]), ids, f"collision: {what}{when}", _REMEDY)
 
-    def _approach_growth(self, state):
-        """Largest rim displacement ``(|U| + |ω| r_max) clock.dt`` of each floe within the next step (m)."""
+    def _approach_growth(self, state, dt):
+        """Largest rim displacement ``(|U| + |ω| r_max) dt`` of each floe within the next step ``dt`` (s), in m."""
         # A non-finite velocity is the instability guard's to report, after this step.
-        return _rim_travel(state.u, state.v, state.omega, state.rmax, float(self.clock.dt))
+        return _rim_travel(state.u, state.v, state.omega, state.rmax, float(dt))
 
     def _approach_bound(self, state, regions, pairs, approaching, grow):
         """Bound (a ``StableBound``) for contacts that may form within the next step ``clock.dt``.
@@ -1224,7 +1201,7 @@ class Collision(Plugin):
                                     "collision: two floes that may touch within the step", _REMEDY)
         r = state.rmax + grow
         fi, oj = self._obstacle_pairs(state, n, r=r)[:2]
-        walls = fi[oj - n < len(self._walls()[0])] if fi.size else fi
+        walls = fi[oj - n < self.obstacles.n_walls] if fi.size else fi
         if walls.size:
             walls = np.setdiff1d(walls, pairs[0][touching & (pairs[1] >= n)])
         if walls.size:

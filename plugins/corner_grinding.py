@@ -57,7 +57,6 @@ numbers come from the plugin's own stream (``simulation.rng_for(key)``).
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 from typing import Optional
 
@@ -66,16 +65,11 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.clock import IterationInterval
 from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties, to_world
 from floesim.plugin import Plugin
+from floesim.products import Contacts, Need
 from floesim.ragged import offsets_from_counts, take_slices
-
-# The collision plugin each grinding plugin reads, kept outside the instance
-# __dict__ so that a checkpoint (which pickles plugin __dict__s) does not
-# replace the live collision plugin by a stale copy on restore.
-_COLLISION = weakref.WeakKeyDictionary()
 
 EXAMINE = ("proportional", "fixed")
 ANGLE_NORMS = {"paper": 0.0, "180": 180.0}  # degrees; 0: the paper's 360 - 180/N
@@ -183,6 +177,14 @@ def cut_corners(px, py, offsets, broken, leg):
 class CornerGrinding(Plugin):
     """Sharp corners of floes in contact break off as new floes (paper 4.1.3)."""
 
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("rng", "calls", "count", "examined", "last_call_mass", "mass_moved")
+
+    needs = (Need(Contacts, before=True, every_step=True, why="it grinds the corners in this step's contacts"),)
+
+    def need_remedy(self, product):
+        return f"turn collision on (collision=default) before it in pipeline, or set {self.key}=none"
+
     @dataclass
     class Params:
         leg_fraction: float = 0.2  # leg of the broken triangle as a fraction of l = min(l1, l2) (paper: 1/5)
@@ -219,35 +221,25 @@ class CornerGrinding(Plugin):
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
-        keys = [p.key for p in simulation.plugins]
-        collision = next((p for p in simulation.plugins if p.key == "collision"), None)
-        if collision is None or not hasattr(collision, "contacts"):
-            raise ConfigError(f"{self.key}: corner grinding needs the contacts of the collision process; "
-                              f"turn it on (collision=default) and keep it in the pipeline, or set {self.key}=none")
-        schedule = simulation.schedules["collision"]
-        if not (isinstance(schedule, IterationInterval) and schedule.n == 1):
-            raise ConfigError(f"{self.key}: needs collision on every step (collision.every: 1), got {schedule!r}")
-        if keys.index("collision") > keys.index(self.key):
-            raise ConfigError(f"pipeline: {self.key} must come after collision (it reads that step's contacts)")
-        _COLLISION[self] = collision
+        self.contacts = simulation.products.get(self, Contacts)
         self.rng = simulation.rng_for(self.key)
 
     # ----------------------------------------------------------- contacts
     @floesim.hookimpl
     def floesim_add_forces(self, state, clock):
         """Copy this step's contacts (adds no force): ids, shape keys, body-frame contact points."""
-        contacts = _COLLISION[self].contacts
+        contacts = self.contacts
         self._snapshot = None
-        if contacts is None or contacts["regions"].n_regions == 0:
+        if not contacts.any:
             return
-        reg = contacts["regions"]
+        reg = contacts.regions
         p = reg.pair
-        i, j = contacts["pair_i"][p], contacts["pair_j"][p]
+        i, j = contacts.pair_i[p], contacts.pair_j[p]
         # Region coordinates are those of floe i; floe j's copy there is shifted by (shift_x, shift_y).
         on_j = j < state.n
         rows = np.concatenate((i, j[on_j]))
-        px = np.concatenate((reg.cx, reg.cx[on_j] - contacts["shift_x"][p][on_j]))
-        py = np.concatenate((reg.cy, reg.cy[on_j] - contacts["shift_y"][p][on_j]))
+        px = np.concatenate((reg.cx, reg.cx[on_j] - contacts.shift_x[p][on_j]))
+        py = np.concatenate((reg.cy, reg.cy[on_j] - contacts.shift_y[p][on_j]))
         area = np.concatenate((reg.area, reg.area[on_j]))
         dx, dy = px - state.x[rows], py - state.y[rows]
         ca, sa = np.cos(state.alpha[rows]), np.sin(state.alpha[rows])

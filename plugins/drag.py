@@ -34,7 +34,7 @@ from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
 from floesim.ragged import gather_index, offsets_from_counts, take_slices
 
-from .forcing_fields import _NO_GRID, POINTS, UNIFORM, build_field, field_fill
+from floesim.forcing import _NO_GRID, POINTS, UNIFORM, field_fill
 from .quadrature import gauss_points, monte_carlo_points
 
 QUADRATURES = ("gauss", "monte_carlo")
@@ -82,7 +82,7 @@ def _field_drag(lo, hi, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
     """Drag on floes ``lo:hi`` with fields evaluated at the points.
 
     Per floe: its points in the world frame, the fields there
-    (``forcing_fields.field_fill``, into scratch buffers), then the stresses.
+    (``floesim.forcing.field_fill``, into scratch buffers), then the stresses.
     """
     most = 0
     for i in range(lo, hi):
@@ -259,6 +259,9 @@ def _max_decay_rate(u, v, omega, rmax, h, coef, ice_density):
 class DragPlugin(Plugin):
     """Quadratic ocean and wind drag with rigid-body ice velocity; Coriolis and tilt."""
 
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("rng", "_q", "_q_keys", "_cache_version", "points_built")
+
     @dataclass
     class Params:
         ocean_density: float = 1027.0  # kg/m³
@@ -286,13 +289,11 @@ class DragPlugin(Plugin):
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
-        cfg = simulation.config
-        self.ocean = build_field(cfg.get("ocean"), "ocean", simulation.domain)
-        self.atmos = build_field(cfg.get("atmos"), "atmos", simulation.domain)
+        self.ocean = simulation.forcing.ocean
+        self.atmos = simulation.forcing.atmos
         if self.params.sea_surface_tilt and self.ocean is None:
             raise ConfigError(f"{self.key}.sea_surface_tilt: needs an ocean field (ocean=none)")
         self.rng = simulation.rng_for(self.key)
-        self.clock = simulation.clock
         turn = math.radians(self.params.turning_angle)
         self.cos_turn, self.sin_turn = math.cos(turn), math.sin(turn)
 
@@ -393,7 +394,7 @@ class DragPlugin(Plugin):
                 state.force_y += state.mass * f * uo
 
     @floesim.hookimpl
-    def floesim_stable_dt(self, state):
+    def floesim_stable_dt(self, state, clock):
         """AB2 bound for explicit quadratic drag, ``dt * lambda < 1`` with the
         linearized decay rate ``lambda = 2 rho_ocn Cd |du| / (rho_ice h)``, using
         each floe's current speed (rigid-body rim speed included) as ``|du|``; a
@@ -406,7 +407,7 @@ class DragPlugin(Plugin):
         if not top > 0:
             return None
         ids = ()
-        if 1.0 / top < self.clock.dt:  # the floe is named only when the bound splits the step (a rare, O(N) pass)
+        if 1.0 / top < clock.dt:  # the floe is named only when the bound splits the step (a rare, O(N) pass)
             rate = coef * (np.hypot(state.u, state.v) + np.abs(state.omega) * state.rmax) / (state.ice_density * state.h)
             ids = (int(state.id[int(np.argmax(rate))]),)
         return StableBound(1.0 / top, ids, f"{self.key}: the fastest floe for its thickness (quadratic ocean drag)",

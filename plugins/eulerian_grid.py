@@ -46,6 +46,7 @@ import shapely
 import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
+from floesim.products import CellGrid
 from floesim.rasterize import cell_boxes, cell_sums, polygon_cell_overlaps, union_coverage
 
 
@@ -56,6 +57,10 @@ COVERAGE_PRECISION = None
 
 class EulerianGrid(Plugin):
     """Concentration, thickness, velocity and stress on a coarse grid."""
+
+    saved = ()  # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+
+    provides = (CellGrid,)
 
     @dataclass
     class Params:
@@ -69,6 +74,10 @@ class EulerianGrid(Plugin):
             raise ConfigError(f"nx, ny: must be >= 1, got {params.nx} x {params.ny}")
         if params.concentration not in ("union", "sum"):
             raise ConfigError(f"concentration: must be 'union' or 'sum', got {params.concentration!r}")
+
+    def make_products(self, simulation):
+        """The cell layout (:class:`~floesim.products.CellGrid`) other processes share."""
+        return {CellGrid: CellGrid(self.params.nx, self.params.ny)}
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):

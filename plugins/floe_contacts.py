@@ -2,9 +2,10 @@
 
 Two sources, one result ``(i, j, shift_x, shift_y, overlap_area)``:
 
-* **The collision plugin's contacts** (:func:`link_collision`,
+* **The contacts product** (:class:`~floesim.products.Contacts`, handed over
+  by the engine for the need :data:`CONTACTS_THIS_STEP`;
   :func:`capture_contacts`, :func:`contact_pairs`), when
-  collision runs every step before the process in the pipeline.  Collision
+  the contact process runs every step before the process in the pipeline.  Collision
   computes every overlap region in the force phase of each step, before
   integration; the process runs in the process phase of the same step, after
   the integrator moved the floes by one step and boundaries wrapped them.
@@ -25,22 +26,20 @@ Two sources, one result ``(i, j, shift_x, shift_y, overlap_area)``:
 
 from __future__ import annotations
 
-import weakref
-
 import numba
 import numpy as np
 
 import floesim
 from floesim.broad_phase import candidate_pairs
-from floesim.clock import IterationInterval
 from floesim.overlap import overlap_regions, polygon_is_convex
 from floesim.plugin import Plugin
+from floesim.products import Contacts, Need
 
 from .shapes import world_rings
 
-# The collision plugin each process reads, kept outside the process's __dict__ so a
-# checkpoint (which pickles plugin __dict__s) never replaces the live plugin by a copy.
-_COLLISION = weakref.WeakKeyDictionary()
+# The contacts of this step's force phase, if the contact process makes them before the
+# caller on every step; otherwise the caller searches by itself.
+CONTACTS_THIS_STEP = Need(Contacts, before=True, every_step=True, optional=True)
 
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
 
@@ -85,21 +84,25 @@ class PairProcess(Plugin):
     """Base of the processes that act on pairs of touching floes (welding, ridging).
 
     Call :meth:`link_contacts` from ``floesim_initialize``; the force-phase hook
-    copies collision's contacts on due steps, and :meth:`take_pairs` in
+    copies the contacts on due steps, and :meth:`take_pairs` in
     ``floesim_process`` returns this step's pairs (see :func:`contact_pairs`).
     """
 
+    saved = ("rng",)  # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+
+    needs = (CONTACTS_THIS_STEP,)
+
     def link_contacts(self, simulation) -> None:
-        """Domain, own random stream, and the link to collision's contacts."""
+        """Domain, own random stream, and the contacts handed over (or None: own search)."""
         self.domain = simulation.domain
         self.rng = simulation.rng_for(self.key)
         self._contacts = None
-        link_collision(self, simulation)
+        self._source = simulation.products.get(self, Contacts)
 
     @floesim.hookimpl
     def floesim_add_forces(self, state, clock):
-        """Copy this step's contacts from collision (adds no force)."""
-        self._contacts = capture_contacts(self, state)
+        """Copy this step's contacts (adds no force)."""
+        self._contacts = capture_contacts(self._source, state)
 
     def take_pairs(self, state):
         """``(i, j, shift_x, shift_y, overlap_area), from_collision`` of this step (once)."""
@@ -108,41 +111,22 @@ class PairProcess(Plugin):
         return pairs
 
 
-def link_collision(owner, simulation):
-    """In ``owner.floesim_initialize``: read collision's contacts if collision runs every step
-    before ``owner`` in the pipeline.  Returns whether it does (else :func:`contact_pairs`
-    falls back to the owner's own search)."""
-    keys = [p.key for p in simulation.plugins]
-    collision = next((p for p in simulation.plugins if p.key == "collision"), None)
-    schedule = simulation.schedules.get("collision")
-    usable = (collision is not None and hasattr(collision, "contacts")
-              and isinstance(schedule, IterationInterval) and schedule.n == 1
-              and keys.index("collision") < keys.index(owner.key))
-    if usable:
-        _COLLISION[owner] = collision
-    else:
-        _COLLISION.pop(owner, None)
-    return usable
-
-
-def capture_contacts(owner, state):
-    """In ``owner.floesim_add_forces`` (its due steps, after collision's): this step's
-    floe–floe contacts as floe ids, shape keys, centroids, shifts and overlap areas;
-    ``None`` when ``owner`` is not linked to collision."""
-    collision = _COLLISION.get(owner)
-    if collision is None:
+def capture_contacts(contacts, state):
+    """In a consumer's ``floesim_add_forces`` (its due steps, after the contact process's):
+    the floe–floe contacts of :class:`~floesim.products.Contacts` ``contacts`` as floe ids,
+    shape keys, centroids, shifts and overlap areas; ``None`` when there is no such product."""
+    if contacts is None:
         return None
-    contacts = collision.contacts
-    if contacts is None or contacts["regions"].n_regions == 0:
+    if not contacts.any:
         return {"id_i": _EMPTY_INT}
-    reg = contacts["regions"]
-    pi, pj = contacts["pair_i"], contacts["pair_j"]
+    reg = contacts.regions
+    pi, pj = contacts.pair_i, contacts.pair_j
     area = np.bincount(reg.pair, weights=reg.area, minlength=pi.size)
     keep = (pj < state.n) & (area > 0)  # floe–floe pairs (obstacles are numbered from n)
     i, j = pi[keep], pj[keep]
     return {"id_i": state.id[i], "id_j": state.id[j], "key_i": state.shape_key[i], "key_j": state.shape_key[j],
             "x_i": state.x[i], "y_i": state.y[i], "x_j": state.x[j], "y_j": state.y[j],
-            "shift_x": contacts["shift_x"][keep], "shift_y": contacts["shift_y"][keep], "area": area[keep]}
+            "shift_x": contacts.shift_x[keep], "shift_y": contacts.shift_y[keep], "area": area[keep]}
 
 
 def contact_pairs(snapshot, state, domain):

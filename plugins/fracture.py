@@ -66,6 +66,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.fracture_criterion import FractureCriterion
 from floesim.plugin import Plugin
+from floesim.products import Contacts, FloeSizeLimit, Need
 
 from . import neighbour_overlap
 from .fracture_criteria import CRITERIA, Hibler, MohrCoulomb
@@ -118,6 +119,10 @@ def build_criterion(spec, params, key="fracture") -> FractureCriterion:
 class Fracture(Plugin):
     """Split floes whose principal stresses fail the criterion into Voronoi pieces."""
 
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("rng", "_recent", "calls", "count", "last_call", "mass_fractured", "overlap_relieved",
+             "pieces_made", "relief_com_shift", "relief_com_shift_max", "relief_spin_removed", "unrelieved")
+
     @dataclass
     class Params:
         criterion: Any = "hibler"  # hibler | mohr_coulomb | {_target_: module.Class, ...}
@@ -162,21 +167,31 @@ class Fracture(Plugin):
         self.relief_spin_removed = 0.0  # kg m²/s
         self._recent = deque(maxlen=max(p.child_wait, 1))
 
+    # Contacts: the obstacles a fractured floe's pieces must not be pushed into (none without them);
+    # FloeSizeLimit: the default of min_area (pieces below it would be dissolved anyway).
+    needs = (Need(Contacts, optional=True), Need(FloeSizeLimit, optional=True))
+
+    @property
+    def reads(self):
+        return (STRESS_FIELDS[self.params.stress],)
+
+    @property
+    def parts(self):
+        return (self.criterion,)
+
+    def field_remedy(self, field):
+        owner = "stress_history" if self.params.stress == "accumulated" else "collision"
+        return f" ({self.key}.stress: {self.params.stress} stress needs the {owner} process)"
+
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
-        field = STRESS_FIELDS[self.params.stress]
-        if field not in simulation.state.fields:
-            owner = "stress_history" if self.params.stress == "accumulated" else "collision"
-            raise ConfigError(f"{self.key}.stress: {self.params.stress} stress needs the {owner} process "
-                              f"(state field {field!r} missing)")
-        self.field = field
+        self.field = STRESS_FIELDS[self.params.stress]
         self.min_area = self.params.min_area
         if self.min_area is None:
-            small = simulation.config.get("small_floes")
-            self.min_area = float(small.get("min_area", 0.0)) if small is not None and \
-                small.get("plugin", "none") != "none" else 0.0
+            limit = simulation.products.get(self, FloeSizeLimit)
+            self.min_area = 0.0 if limit is None else limit.min_area
         self.rng = simulation.rng_for(self.key)
-        neighbour_overlap.register(self, simulation)
+        self.contacts = simulation.products.get(self, Contacts)
         self.criterion.setup(simulation)
 
     def eligible(self, state) -> np.ndarray:
@@ -237,11 +252,10 @@ class Fracture(Plugin):
         (:func:`.neighbour_overlap.clip_to_neighbours`), ~30 µs per failed
         floe, and a floe without overlap costs nothing beyond the broad phase.
         """
-        collision = neighbour_overlap.collision_of(self)
-        if collision is None:
+        if self.contacts is None:
             return
         before = row_polygons(state, rows)
-        after, had_overlap = neighbour_overlap.clip_to_neighbours(collision, state, rows, before, return_cut=True)
+        after, had_overlap = neighbour_overlap.clip_to_neighbours(self.contacts, state, rows, before, return_cut=True)
         changed = np.flatnonzero(had_overlap)  # (the others come back as they were)
         area = state.area[rows].copy()
         area[changed] = shapely.area(after[changed])

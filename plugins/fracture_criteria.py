@@ -13,6 +13,7 @@ import shapely
 
 from floesim.errors import ConfigError
 from floesim.fracture_criterion import FractureCriterion
+from floesim.products import CellGrid, Need
 from floesim.rasterize import cell_boxes, union_coverage
 from floesim.sub_resolution import regrid_totals
 
@@ -112,6 +113,8 @@ class Hibler(FractureCriterion):
       cells of the others only.
     """
 
+    needs = (Need(CellGrid, optional=True),)  # concentration: local uses the grid process's cells
+
     def __init__(self, P_star=2.25e5, C=20.0, e=2.0, concentration=None, concentration_cell=None,
                  thickness="mean"):
         if thickness not in THICKNESS:
@@ -143,10 +146,8 @@ class Hibler(FractureCriterion):
         if self.concentration == "local":
             d = simulation.domain
             if self.concentration_cell is None:
-                from .eulerian_grid import EulerianGrid
-
-                grids = [p for p in simulation.plugins if isinstance(p, EulerianGrid)]
-                cells = (grids[0].params.nx, grids[0].params.ny) if grids else None
+                grid = simulation.products.get(self, CellGrid)
+                cells = (grid.nx, grid.ny) if grid is not None else None
             else:
                 cells = None
             if cells is None:

@@ -144,7 +144,10 @@ def settled_velocities(state):
 class _Integrator(Plugin):
     """What every integrator shares: it owns the kinematic fields and has no parameters."""
 
-    owns = ("x", "y", "alpha", "u", "v", "omega")
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("previous_dt", "processes_ran")
+
+    writes = ("x", "y", "alpha", "u", "v", "omega")
 
     @dataclass
     class Params:

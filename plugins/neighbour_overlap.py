@@ -8,10 +8,11 @@ overlap the obstacles the collision process sees — other floes (periodic
 images included), wall slabs and coasts — and can cut those overlaps out of
 a shape.
 
-The obstacles are those of the collision plugin the caller registered with
-:func:`register` (kept outside the caller's ``__dict__``, so a checkpoint
-does not pickle a copy of it).  Without a collision process overlaps exert
-no force and every function here reports none.
+The obstacles are those of the :class:`~floesim.products.Contacts` product
+the caller was handed (the contact process's walls and coasts; a caller
+declares ``Need(Contacts, optional=True)``).  Without a contact process
+overlaps exert no force: every function here is handed ``None`` and reports
+none.
 
 How (all on the polygons *now*, not on the contacts of the last force
 phase, so a contact formed during the step's integration is seen):
@@ -31,8 +32,6 @@ their collection).  Shapes without an event are not touched at all.
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 import shapely
 
@@ -40,26 +39,13 @@ from floesim.broad_phase import candidate_pairs
 from floesim.geometry import polygon_properties
 from floesim.overlap import _shapely_polygons, overlap_regions
 from floesim.overlay_trace import overlay_rings
-from floesim.ragged import offsets_from_counts, replace_slices, take_slices
+from floesim.ragged import replace_slices, take_slices
 
 from .shapes import rings_of, world_rings
-
-_COLLISION = weakref.WeakKeyDictionary()
 
 # A traced cut is accepted if its area matches the exact overlap kernel's to this fraction
 # of the shape's area (a tracer slip removes a whole region or more; round-off is ~1e-12).
 TRACE_AREA_TOL = 1e-6
-
-
-def register(plugin, simulation) -> None:
-    """Remember the collision plugin of ``simulation`` (if any) for ``plugin``."""
-    collision = next((p for p in simulation.plugins if p.key == "collision"), None)
-    if collision is not None and hasattr(collision, "_walls"):
-        _COLLISION[plugin] = collision
-
-
-def collision_of(plugin):
-    return _COLLISION.get(plugin)
 
 
 class Events:
@@ -84,24 +70,6 @@ class Events:
                 self.py[index] + np.repeat(self.shift_y[events], counts), off)
 
 
-def _obstacle_rings(collision):
-    """Flat CCW rings ``(x, y, offsets)`` of collision's wall slabs, then its coasts."""
-    slabs, _ = collision._walls()
-    xs, ys, counts = [], [], []
-    for _, (x0, y0, x1, y1) in slabs:
-        xs.append(np.array([x0, x1, x1, x0], dtype=float))
-        ys.append(np.array([y0, y0, y1, y1], dtype=float))
-        counts.append(4)
-    coast = collision.coast_offsets
-    if len(coast) > 1:
-        xs.append(np.asarray(collision.coast_x, dtype=float))
-        ys.append(np.asarray(collision.coast_y, dtype=float))
-        counts.extend(np.diff(coast))
-    if not counts:
-        return np.zeros(0), np.zeros(0), np.zeros(1, dtype=np.int64)
-    return np.concatenate(xs), np.concatenate(ys), offsets_from_counts(counts)
-
-
 def _reach(state, rows, x, y, offsets):
     """Radius about each row's centroid that holds its candidate ring (m)."""
     index = np.repeat(np.arange(len(rows)), np.diff(offsets))
@@ -111,18 +79,17 @@ def _reach(state, rows, x, y, offsets):
     return reach
 
 
-def contact_events(collision, state, rows, x, y, offsets) -> Events:
+def contact_events(contacts, state, rows, x, y, offsets) -> Events:
     """Neighbours (floes at their periodic images, wall slabs, coasts) that overlap the
     candidate shapes — flat world-frame CCW rings ``x, y, offsets``, ring ``k`` standing
     in for floe ``rows[k]`` (rows may repeat) — with the exact overlap areas (one
     overlap-kernel call, on the candidate floes' polygons only)."""
     rows = np.asarray(rows, dtype=np.int64)
     m = rows.size
-    d = collision.domain
+    d = contacts.obstacles.domain
     r = state.rmax.copy()
     np.maximum.at(r, rows, _reach(state, rows, x, y, offsets))
-    # collision's broad-phase cell size, if it has one (it affects speed only)
-    cell = getattr(getattr(collision, "_shapes", None), "cell_size", None)
+    cell = contacts.cell_size  # the contact process's broad-phase cell size (speed only)
     pi, pj, sx, sy = candidate_pairs(state.x, state.y, r, domain=(d.x0, d.x1, d.y0, d.y1),
                                      periodic_x=d.periodic_x, periodic_y=d.periodic_y, cell_size=cell)
     # A pair (i, j, s): floe j moved by s is near floe i (and i moved by -s near j).
@@ -141,7 +108,7 @@ def contact_events(collision, state, rows, x, y, offsets) -> Events:
     floes, k_other = np.unique(b[entry], return_inverse=True)
     k_sx, k_sy = shift_x[entry], shift_y[entry]
     fx, fy, foff = world_rings(state, floes)
-    ox, oy, ooff = _obstacle_rings(collision)
+    ox, oy, ooff = contacts.obstacles.rings()
     nb_x, nb_y = np.concatenate((fx, ox)), np.concatenate((fy, oy))
     nb_off = np.concatenate((foff, foff[-1] + ooff[1:]))
     n_nb = nb_off.size - 1
@@ -158,17 +125,17 @@ def contact_events(collision, state, rows, x, y, offsets) -> Events:
     return Events(k_slot[hit], k_other[hit], k_sx[hit], k_sy[hit], area[hit], nb_x, nb_y, nb_off)
 
 
-def overlap_areas(collision, state, rows, shapes):
+def overlap_areas(contacts, state, rows, shapes):
     """Summed pairwise overlap area (m²) of each candidate shape ``shapes[k]`` (world
     frame, shapely, standing in for floe ``rows[k]``) with that floe's neighbours — the
-    sum over contacts, as the forces add up.  Zeros without a collision process."""
-    if collision is None or len(rows) == 0:
+    sum over contacts, as the forces add up.  Zeros without a contact process (``contacts`` None)."""
+    if contacts is None or len(rows) == 0:
         return np.zeros(len(rows))
-    ev = contact_events(collision, state, rows, *rings_of(np.asarray(shapes, dtype=object)))
+    ev = contact_events(contacts, state, rows, *rings_of(np.asarray(shapes, dtype=object)))
     return np.bincount(ev.slot, weights=ev.area, minlength=len(rows))
 
 
-def clip_to_neighbours(collision, state, rows, shapes, return_cut=False):
+def clip_to_neighbours(contacts, state, rows, shapes, return_cut=False):
     """``shapes[k]`` minus every neighbour of floe ``rows[k]`` (world frame, shapely).
 
     Shapes with no overlap are returned as they are (the same objects);
@@ -176,10 +143,10 @@ def clip_to_neighbours(collision, state, rows, shapes, return_cut=False):
     shapes = np.asarray(shapes, dtype=object)
     out = shapes.copy()
     cut = np.zeros(len(rows), dtype=bool)
-    if collision is None or len(rows) == 0:
+    if contacts is None or len(rows) == 0:
         return (out, cut) if return_cut else out
     x, y, off = rings_of(shapes)
-    ev = contact_events(collision, state, rows, x, y, off)
+    ev = contact_events(contacts, state, rows, x, y, off)
     cut[ev.slot] = True
     if ev.slot.size == 0:
         return (out, cut) if return_cut else out

@@ -57,10 +57,9 @@ from floesim.overlap import _shapely_polygons
 from floesim.plugin import Plugin
 from floesim.sub_resolution import regrid_totals
 
-from .forcing_fields import build_field
 from .scalar_forcing import build_scalar
 from .shapes import GRID_SIZE, floe_polygons, translated
-from .thermodynamics import stefan_thickness
+from .ice_growth import stefan_thickness
 
 VELOCITIES = ("ocean", "zero")
 
@@ -112,6 +111,9 @@ def cut_holes(polygons, max_rounds=32):
 class Packing(Plugin):
     """New floes in open water up to a target concentration; ``packing=default``."""
 
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("rng", "last_time", "floes_added", "mass_added")
+
     @dataclass
     class Params:
         target: Any = 0.9  # 1: scalar or ny x nx list of lists
@@ -160,7 +162,7 @@ class Packing(Plugin):
         self.domain = d
         self.rng = simulation.rng_for(self.key)
         self.air_temperature = build_scalar(self.params.T_air, f"{self.key}.T_air", d)
-        self.ocean = build_field(simulation.config.get("ocean"), "ocean", d) if self.params.velocity == "ocean" else None
+        self.ocean = simulation.forcing.ocean if self.params.velocity == "ocean" else None
         nx, ny = self.params.nx, self.params.ny
         self.grid = (d.x0, d.x1, d.y0, d.y1, nx, ny)
         gx = np.linspace(d.x0, d.x1, nx + 1)

@@ -90,6 +90,10 @@ class RidgingRafting(PairProcess):
     """Move overlapping ice onto the winning floe's thickness (mass and momentum exact, no energy gained);
     ``ridging=default``."""
 
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("rng", "com_shift", "com_shift_max", "events", "kinetic_energy_change", "moved_mass",
+             "refused_holes", "spin_removed")
+
     @dataclass
     class Params:
         P_ridge: float = 0.1  # 1: chance per call of a pair with a floe thicker than h_c

@@ -14,7 +14,7 @@ forms; :func:`build_scalar` turns it into a :class:`ScalarForcing`:
 ``{path: f.nc, variable: T_air}``   gridded: a NetCDF/Zarr file on a regular
                                     ``(time,) y, x`` grid, read and interpolated
                                     as gridded velocity forcing is
-                                    (:func:`floesim.plugins.forcing_fields.read_grid`);
+                                    (:func:`floesim.forcing.read_grid`);
                                     optional ``x_name``, ``y_name``, ``time_name``
 =================================  =============================================
 
@@ -31,7 +31,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from floesim.errors import ConfigError
 
-from .forcing_fields import bilinear, grid_at_time, read_grid
+from floesim.forcing import bilinear, grid_at_time, read_grid
 
 _EXPRESSION_NAMES = {
     "pi": math.pi, "e": math.e,

@@ -70,6 +70,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties, to_world
 from floesim.plugin import Plugin
+from floesim.products import Contacts, Need
 from floesim.ragged import offsets_from_counts, replace_slices, take_slices
 from floesim.simplify import douglas_peucker_rings, hausdorff_bound, restore_area
 
@@ -257,6 +258,11 @@ class Simplification(Plugin):
     """Douglas–Peucker simplification of floes with too many vertices: mass and momentum exact, centre of
     mass kept (or the shift reported), no kinetic energy gained."""
 
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("_settled", "area_change", "com_shift", "com_shift_max", "count", "declined", "mass_moved",
+             "max_hausdorff", "off_centre", "offset_declined", "over_bound", "refused", "spin_removed",
+             "vertices_removed")
+
     @dataclass
     class Params:
         max_vertices: int = 30  # floes with more vertices are simplified to this many (or fewer)
@@ -288,9 +294,11 @@ class Simplification(Plugin):
         self.com_shift_max = 0.0  # m
         self.spin_removed = 0.0  # kg m²/s, spin angular momentum given up (no energy gain)
 
+    needs = (Need(Contacts, optional=True),)  # the obstacles a simplified ring must not push into
+
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
-        neighbour_overlap.register(self, simulation)
+        self.contacts = simulation.products.get(self, Contacts)
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
@@ -365,10 +373,10 @@ class Simplification(Plugin):
         are updated in place for the rows switched; returns a bool per row and
         the centre-of-mass shift per row (m).
         """
-        collision = neighbour_overlap.collision_of(self)
+        contacts = self.contacts
         keep = np.ones(rows.size, dtype=bool)
         shift = np.zeros(rows.size)
-        if collision is None:
+        if contacts is None:
             return keep, shift
         slack = 1e-9 * state.area[rows]
         # The plain Douglas–Peucker rings of the area-restored rows, on the centroid and in place,
@@ -405,7 +413,7 @@ class Simplification(Plugin):
                                                                                         counts[with_plain]),
                                       plain_y[idx] - np.repeat(plain_dy[with_plain], counts[with_plain]), off)
         measured = neighbour_overlap.overlap_areas(
-            collision, state, np.concatenate((rows, rows, rows[alt], rows[with_plain])),
+            contacts, state, np.concatenate((rows, rows, rows[alt], rows[with_plain])),
             np.concatenate((row_polygons(state, rows), _shapely(rings), _shapely(centred_rings),
                             _shapely(in_place_rings))))
         now, after, centred_after, in_place_after = np.split(measured, np.cumsum([rows.size, rows.size, alt.size]))

@@ -37,12 +37,11 @@ import numpy as np
 import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
+from floesim.products import CellGrid, FloeSizeLimit, Need
 from floesim.ragged import take_slices
 from floesim.rasterize import polygon_cell_overlaps
 from floesim.sub_resolution import SubResolutionIce
 
-from .eulerian_grid import EulerianGrid
-from .forcing_fields import build_field
 
 ADVECTION = ("ocean", "none")
 
@@ -127,6 +126,16 @@ def upwind_step(mass, u_face, v_face, dt, dx, dy, sides):
 class SmallFloes(Plugin):
     """Remove floes below the minimum area into a gridded dissolved-ice field."""
 
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("last_time", "count", "exported", "mass_dissolved")
+
+    provides = (FloeSizeLimit,)
+    needs = (Need(CellGrid, optional=True),)  # the grid process's cells, when it runs
+
+    def make_products(self, simulation):
+        """:class:`~floesim.products.FloeSizeLimit`: ``min_area``."""
+        return {FloeSizeLimit: FloeSizeLimit(float(self.params.min_area))}
+
     @dataclass
     class Params:
         min_area: float = 2e6  # m²
@@ -151,12 +160,13 @@ class SmallFloes(Plugin):
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
         d = simulation.domain
-        grid_plugin = next((p for p in simulation.plugins if isinstance(p, EulerianGrid)), None)
+        cells = simulation.products.get(self, CellGrid)
         nx, ny = self.params.nx, self.params.ny
-        if grid_plugin is not None:
-            gx, gy = grid_plugin.params.nx, grid_plugin.params.ny
+        if cells is not None:
+            gx, gy = cells.nx, cells.ny
             if (nx not in (None, gx)) or (ny not in (None, gy)):
-                raise ConfigError(f"{self.key}.nx, ny: {nx} x {ny} differ from the {grid_plugin.key} plugin's "
+                grid_key = simulation.products.provider_of(CellGrid).key
+                raise ConfigError(f"{self.key}.nx, ny: {nx} x {ny} differ from the {grid_key} process's "
                                   f"{gx} x {gy}; dissolved mass shares its grid (leave them null)")
             nx, ny = gx, gy
         nx, ny = nx or 10, ny or 10
@@ -176,7 +186,7 @@ class SmallFloes(Plugin):
         yc = d.y0 + self.dy * (np.arange(ny) + 0.5)
         self.ocean = None
         if self.params.advect == "ocean":
-            self.ocean = build_field(simulation.config.get("ocean"), "ocean", d)
+            self.ocean = simulation.forcing.ocean
             if self.ocean is None:
                 raise ConfigError(f"{self.key}.advect: 'ocean' needs an ocean field (ocean=none); "
                                   f"use {self.key}.advect=none")
@@ -185,7 +195,7 @@ class SmallFloes(Plugin):
             self._xface = np.meshgrid(xf, yc)  # x faces: (ny, nx + 1)
             self._yface = np.meshgrid(xc, yf)  # y faces: (ny + 1, nx)
         self.last_time = simulation.clock.time
-        if simulation.writer is not None and grid_plugin is None:
+        if simulation.writer is not None and cells is None:
             simulation.writer.set_group_coords("grid", {
                 "x": (xc, {"units": "m", "axis": "X", "long_name": "cell centre x"}),
                 "y": (yc, {"units": "m", "axis": "Y", "long_name": "cell centre y"}),

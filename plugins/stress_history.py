@@ -34,6 +34,7 @@ log = logging.getLogger("floesim.stress_history")
 
 class _StressHistory(Plugin):
     active = True
+    saved = ()  # checkpoint state (state_dict): the history lives in the floe fields
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
@@ -89,6 +90,8 @@ class ExponentialStress(_StressHistory):
 
 class MovingAverageStress(_StressHistory):
     """Mean of the contact stress over the last ``window`` steps."""
+
+    saved = ("slot",)  # the ring buffer's next slot
 
     @dataclass
     class Params:

@@ -46,19 +46,20 @@ import shapely
 import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
+from floesim.products import AirTemperature
 
+from .ice_growth import stefan_thickness
 from .shapes import floe_polygons
 from .scalar_forcing import ConstantScalar, build_scalar
 
 
-def stefan_thickness(h, delta_t_air, dt, k, ice_density, latent_heat):
-    """Thickness (m) after ``dt`` (s) of Semtner zero-layer growth from ``h`` (m) under
-    ``delta_t_air = T_ocean − T_air`` (K, > 0): ``sqrt(h² + 2 k ΔT dt / (ρ L))``."""
-    return np.sqrt(h * h + 2.0 * k * delta_t_air * dt / (ice_density * latent_heat))
-
-
 class SemtnerThermodynamics(Plugin):
     """Zero-layer growth, flux melt, optional lateral melt; ``thermo=semtner``."""
+
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("last_time", "mass_change", "melted_floes")
+
+    provides = (AirTemperature,)
 
     @dataclass
     class Params:
@@ -81,10 +82,14 @@ class SemtnerThermodynamics(Plugin):
         self.mass_change = 0.0
         self.melted_floes = 0
 
+    def make_products(self, simulation):
+        """:class:`~floesim.products.AirTemperature`: where ``T_air < T_ocean``."""
+        self.air_temperature = build_scalar(self.params.T_air, f"{self.key}.T_air", simulation.domain)
+        return {AirTemperature: AirTemperature(self.freezing)}
+
     @floesim.hookimpl
     def floesim_initialize(self, simulation):
         p, d = self.params, simulation.domain
-        self.air_temperature = build_scalar(p.T_air, f"{self.key}.T_air", d)
         self.heat_flux = build_scalar(p.heat_flux, f"{self.key}.heat_flux", d)
         self.lateral_melt_rate = build_scalar(p.lateral_melt_rate, f"{self.key}.lateral_melt_rate", d)
         rate = self.lateral_melt_rate

@@ -89,8 +89,9 @@ import numpy as np
 import floesim
 from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties
+from floesim.products import AirTemperature, Need
 
-from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
+from .floe_contacts import CONTACTS_THIS_STEP, PairProcess, greedy_matching, overlap_areas_now
 from .merge_motion import Body, Merged, merged_motion
 from .shapes import traced_overlay
 
@@ -98,6 +99,19 @@ WHEN = ("freezing", "always")
 
 class Welding(PairProcess):
     """Fuse touching floes (mass and momentum exact, no energy gained); ``welding=default``."""
+
+    # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
+    saved = ("rng", "largest_area", "com_shift", "com_shift_max", "kinetic_energy_change", "refused_holes",
+             "refused_shift", "spin_removed", "welded_mass", "welds")
+
+    @property
+    def needs(self):
+        if self.params.when != "freezing":
+            return (CONTACTS_THIS_STEP,)
+        return (CONTACTS_THIS_STEP, Need(AirTemperature, why=f"{self.key}.when: 'freezing' welds only where it freezes"))
+
+    def need_remedy(self, product):
+        return f"turn on a thermodynamics process (thermo=semtner), or set {self.key}.when=always"
 
     @dataclass
     class Params:
@@ -146,13 +160,7 @@ class Welding(PairProcess):
         self.bin_box = (d.x0, d.x1, d.y0, d.y1)  # m, the initial domain the bins divide
         if simulation.state.n:
             self.largest_area = max(self.largest_area, float(simulation.state.area.max()))
-        self.thermo = None
-        if self.params.when == "freezing":
-            found = [p for p in simulation.plugins if callable(getattr(p, "freezing", None))]
-            if not found:
-                raise ConfigError(f"{self.key}.when: 'freezing' needs a thermodynamics process "
-                                  f"(thermo=semtner) to say where it freezes; or set {self.key}.when=always")
-            self.thermo = found[0]
+        self.air = simulation.products.get(self, AirTemperature) if self.params.when == "freezing" else None
 
     @floesim.hookimpl
     def floesim_process(self, state, clock):
@@ -163,8 +171,8 @@ class Welding(PairProcess):
         self.largest_area = max(self.largest_area, float(state.area.max()))
         total_area = float(state.area.sum())
         ok = self.within_limits(state, pi, pj, overlap, total_area)
-        if self.thermo is not None:
-            freezing = self.thermo.freezing(state.x, state.y, clock.time)
+        if self.air is not None:
+            freezing = self.air.freezing(state.x, state.y, clock.time)
             ok &= freezing[pi] & freezing[pj]
         chance = p.P_heat * overlap / np.minimum(state.area[pi], state.area[pj])
         ok &= self.rng.random(pi.size) < chance

@@ -124,7 +124,7 @@ def test_interlocking_concave_floes_give_several_regions():
     comb_b = shapely.affinity.translate(shapely.affinity.rotate(comb_a, 180, origin=(1500, 750)), -150, 0)
     sim = sim_of([comb_a, comb_b], NO_ENV)
     sim.plugins[0].floesim_add_forces(state=sim.state, clock=sim.clock)
-    regions = sim.plugins[0].contacts["regions"]
+    regions = sim.plugins[0].contacts.regions
     a, b = sim.state.polygons()
     inter = a.intersection(b)
     parts = [g for g in getattr(inter, "geoms", [inter]) if g.area > 0]
@@ -215,12 +215,12 @@ def test_spring_friction_sticks_then_slips():
     sim = sim_of([square(0, 0, 1000), square(895, 0, 800)], [*NO_ENV, "collision.friction=spring",
                                                                "collision.mu=0.5", "run.dt=0.5"], v=[0.0, 1e-4])
     sim.step()
-    fy1 = sim.plugins[0].contacts["force"][0, 1]
+    fy1 = sim.plugins[0].contacts.force[0, 1]
     sim.step()
-    fy2 = sim.plugins[0].contacts["force"][0, 1]
+    fy2 = sim.plugins[0].contacts.force[0, 1]
     # Floe 1 slides in +y along floe 0: the spring drags floe 0 along +y, growing while it sticks.
     assert 0 < fy1 < fy2
-    assert abs(sim.plugins[0].contacts["force"][0, 3]) < 0.5 * sim.plugins[0].contacts["force"][0, 2]
+    assert abs(sim.plugins[0].contacts.force[0, 3]) < 0.5 * sim.plugins[0].contacts.force[0, 2]
 
 
 def wall_bounces(integrator, dt, bounces=20):

@@ -142,7 +142,7 @@ def test_wedged_square_rebounds_at_the_mouth_and_keeps_its_energy():
     sim, ke0, deepest = wedge(2500)
     s = sim.state
     assert 0 < deepest < 1000.0, deepest  # stopped near the mouth, far from the back (4 km in)
-    assert s.u[0] < 0 and collision_of(sim).contacts["regions"].n_regions == 0  # out again
+    assert s.u[0] < 0 and collision_of(sim).contacts.regions.n_regions == 0  # out again
     assert abs(s.kinetic_energy() - ke0) / ke0 < 1e-3
     assert collision_of(sim).deep_count > 0  # penetration deeper than the contact is wide: flagged
 
@@ -161,7 +161,7 @@ def test_bound_exceedances_are_counted_in_summary_and_run_line(tmp_path, caplog)
     with caplog.at_level(logging.WARNING, logger="floesim.collision"):
         for _ in range(30):
             sim.step()
-            in_contact.append(col.contacts["regions"].n_regions > 0)
+            in_contact.append(col.contacts.regions.n_regions > 0)
         summary = sim.run(0, progress=False)
     exceeded = sum(in_contact)
     assert 2 <= exceeded < 30 and col.unstable_dt_steps == exceeded and col.force_steps == 30
@@ -218,8 +218,8 @@ def test_contact_force_and_torque_are_the_gradient_of_the_winkler_energy():
     s.force_x[:] = s.force_y[:] = s.torque[:] = 0.0
     collision_of(sim).floesim_add_forces(state=s, clock=sim.clock)
     contacts = collision_of(sim).contacts
-    assert contacts["regions"].n_regions == 1
-    K = contacts["force"][0, 2] / contacts["regions"].area[0]
+    assert contacts.regions.n_regions == 1
+    K = contacts.force[0, 2] / contacts.regions.area[0]
     p = [shapely.Polygon(q) for q in polygons]
     translate, rotate = shapely.affinity.translate, shapely.affinity.rotate
 
@@ -254,7 +254,7 @@ def head_on_restitution(damping, dt=0.02):
     s = sim.state
     s.u[:] = [0.5, -0.5]
     sim.run(int(round(40.0 / dt)), progress=False)
-    assert collision_of(sim).contacts["regions"].n_regions == 0  # apart again
+    assert collision_of(sim).contacts.regions.n_regions == 0  # apart again
     return (s.u[1] - s.u[0]) / 1.0, s
 
 

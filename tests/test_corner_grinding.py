@@ -188,15 +188,23 @@ def test_mass_budget_closes_in_a_run(tmp_path):
 
 
 def test_needs_collision(compose):
-    with pytest.raises(floesim.ConfigError, match="corner_grinding: corner grinding needs the contacts"):
+    """The engine checks the contract at start: a provider present, before it, every step."""
+    with pytest.raises(floesim.ConfigError, match="corner_grinding: needs Contacts, which no process in the "
+                                                  "pipeline provides .*turn collision on"):
         floesim.Simulation(compose(["corner_grinding=default", "collision=none", "floes.count=0"]), output=False)
+    order = "[drag,corner_grinding,collision,integrator,boundaries]"
+    with pytest.raises(floesim.ConfigError, match="corner_grinding: needs Contacts from collision, which must come "
+                                                  "before it in pipeline"):
+        floesim.Simulation(compose(["corner_grinding=default", f"pipeline={order}", "floes.count=0"]), output=False)
+    with pytest.raises(floesim.ConfigError, match=r"needs Contacts from collision on every step \(collision.every: 1"):
+        floesim.Simulation(compose(["corner_grinding=default", "collision.every=2", "floes.count=0"]), output=False)
     with pytest.raises(floesim.ConfigError, match="corner_grinding.leg_fraction"):
         floesim.Simulation(compose(["corner_grinding=default", "corner_grinding.leg_fraction=0.6", "floes.count=0"]),
                            output=False)
 
 
-def test_checkpoint_restore_reads_the_live_collision(tmp_path):
-    """After a restore the plugin must read the restored run's contacts, not a pickled copy."""
+def test_checkpoint_restore_reads_the_live_contacts(tmp_path):
+    """After a restore the plugin reads the restored run's contacts product, not a copy."""
     sim = _corner_sim(["corner_grinding.examine_scale=1e6", "corner_grinding.every=2", "run.dt=0.05"])
     sim.run(2)
     assert sim.state.n > 1
@@ -204,11 +212,10 @@ def test_checkpoint_restore_reads_the_live_collision(tmp_path):
     again = floesim.Simulation.restore(tmp_path / "c.pkl", output=False)
     plug = _plugin(again)
     live = next(p for p in again.plugins if p.key == "collision")
-    from floesim.plugins.corner_grinding import _COLLISION
-    assert _COLLISION[plug] is live
+    assert plug.contacts is live.contacts
     again.step()
     plug.floesim_add_forces(state=again.state, clock=again.clock)
-    assert len(plug._snapshot["id"]) >= live.contacts["regions"].n_regions > 0
+    assert len(plug._snapshot["id"]) >= live.contacts.regions.n_regions > 0
 
 
 def test_contact_points_lie_in_their_floes_across_periodic_sides():
@@ -222,7 +229,7 @@ def test_contact_points_lie_in_their_floes_across_periodic_sides():
     sim.pm.hook.floesim_add_forces(state=sim.state, clock=sim.clock)
     snap = _plugin(sim)._snapshot
     c = next(p for p in sim.plugins if p.key == "collision").contacts
-    assert np.any(c["shift_x"][c["regions"].pair] != 0)
+    assert np.any(c.shift_x[c.regions.pair] != 0)
     s = sim.state
     rows = s.row_of(snap["id"])
     assert set(rows.tolist()) == {0, 1}

@@ -126,7 +126,7 @@ def test_spring_friction_first_step_is_kt_vt_dt():
     R = inter.centroid
     K = plate_stiffness(H_I, SIDE_I ** 2, H_J, SIDE_J ** 2)
     chord = SIDE_J
-    assert collision_of(sim).contacts["regions"].chord[0] == pytest.approx(chord, rel=1e-12)
+    assert collision_of(sim).contacts.regions.chord[0] == pytest.approx(chord, rel=1e-12)
     # n = (−1, 0) on i (pushes i west), t = ẑ × n = (0, −1); v_t = (v_j(R) − v_i(R)) · t.
     vi_y = 0.0 + omega_i * (R.x - 0.0)
     vt = -(0.01 - vi_y)

@@ -30,7 +30,7 @@ def _as_dict(pairs):
 
 def test_collision_pairs_equal_own_search():
     sim, plugins = _packed()
-    snap = capture_contacts(plugins["welding"], sim.state)
+    snap = capture_contacts(plugins["collision"].contacts, sim.state)
     (pairs, from_collision) = contact_pairs(snap, sim.state, sim.domain)
     assert from_collision
     mine, own = _as_dict(pairs), _as_dict(overlapping_pairs(sim.state, sim.domain))
@@ -43,7 +43,7 @@ def test_collision_pairs_equal_own_search():
 def test_wrapped_floe_keeps_its_pairs_and_reshaped_floe_drops_them():
     sim, plugins = _packed()
     s = sim.state
-    snap = capture_contacts(plugins["ridging"], s)
+    snap = capture_contacts(plugins["collision"].contacts, s)
     (i0, j0, *_rest, area0), _ = contact_pairs(snap, s, sim.domain)
     d = sim.domain
     k = int(i0[0])
@@ -66,8 +66,7 @@ def test_welding_in_a_run_reads_collision_and_conserves():
                            "run.dt=2.0", "integrator=symplectic_euler"])
     sim = floesim.Simulation(cfg, output=False)
     weld = next(p for p in sim.plugins if p.key == "welding")
-    from floesim.plugins import floe_contacts
-    assert weld in floe_contacts._COLLISION
+    assert weld._source is next(p for p in sim.plugins if p.key == "collision").contacts
     rng = np.random.default_rng(3)
     sim.state.u[:] = rng.normal(0, 0.3, sim.state.n)
     sim.state.v[:] = rng.normal(0, 0.3, sim.state.n)

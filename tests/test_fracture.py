@@ -418,6 +418,6 @@ def test_neighbour_overlap_sees_periodic_images():
     s = sim.state
     for row in (0, 1):
         polys = row_polygons(s, [row])
-        assert neighbour_overlap.overlap_areas(collision, s, [row], polys)[0] == pytest.approx(2.4e5, rel=1e-9)
-        cut = neighbour_overlap.clip_to_neighbours(collision, s, [row], polys)
+        assert neighbour_overlap.overlap_areas(collision.contacts, s, [row], polys)[0] == pytest.approx(2.4e5, rel=1e-9)
+        cut = neighbour_overlap.clip_to_neighbours(collision.contacts, s, [row], polys)
         assert shapely.area(cut[0]) == pytest.approx(s.area[row] - 2.4e5, rel=1e-12)

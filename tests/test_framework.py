@@ -229,7 +229,7 @@ def test_checkpoint_restart_is_bit_for_bit(tmp_path, sort):
     assert np.array_equal(straight.state.fields["stress_accumulated"], resumed.state.fields["stress_accumulated"])
     assert straight.domain.y1 == resumed.domain.y1
     assert straight.plugins[-1].seen == resumed.plugins[-1].seen
-    assert straight.plugins[1].contacts["regions"].n_regions > 0  # the spring history mattered
+    assert straight.plugins[1].contacts.regions.n_regions > 0  # the spring history mattered
 
 
 def test_given_state_density_must_match_config():

@@ -41,7 +41,7 @@ def _crowded(extra=()):
 
 
 def _reference(s, collision, rows, shapes):
-    walls = [shapely.box(*box) for _, box in collision._walls()[0]]
+    walls = [shapely.box(*box) for _, box in collision.obstacles.walls()[0]]
     polys = row_polygons(s, np.arange(s.n))
     cut, overlap = [], []
     for r, shape in zip(rows, shapes):
@@ -59,23 +59,23 @@ def test_clip_and_overlap_match_geos_on_a_crowded_walled_scene():
     rows = np.arange(s.n)
     shapes = row_polygons(s, rows)
     assert np.mean(~shapely.is_valid(shapes)) == 0 and s.n == 50
-    cut = neighbour_overlap.clip_to_neighbours(collision, s, rows, shapes)
+    cut = neighbour_overlap.clip_to_neighbours(collision.contacts, s, rows, shapes)
     ref_cut, ref_overlap = _reference(s, collision, rows, shapes)
     assert ref_overlap.min() > 1e4  # every floe overlaps something (m²)
-    assert np.allclose(neighbour_overlap.overlap_areas(collision, s, rows, shapes), ref_overlap, rtol=1e-9, atol=1e-6)
+    assert np.allclose(neighbour_overlap.overlap_areas(collision.contacts, s, rows, shapes), ref_overlap, rtol=1e-9, atol=1e-6)
     assert shapely.area(shapely.symmetric_difference(cut, ref_cut)).max() <= 1e-6
     x, y, off = neighbour_overlap.rings_of(shapes)
-    ev = neighbour_overlap.contact_events(collision, s, rows, x, y, off)
+    ev = neighbour_overlap.contact_events(collision.contacts, s, rows, x, y, off)
     traced, failed, _ = neighbour_overlap._trace_cuts(ev, rows.size, x, y, off)
     assert traced.sum() >= 0.9 * rows.size and ev.slot.size > 4 * rows.size  # (here: all 50, 276 neighbours)
     # A subset: the same answers (neighbours are all floes, cut or not).
     sub = rows[::7]
-    cut_sub = neighbour_overlap.clip_to_neighbours(collision, s, sub, shapes[sub])
+    cut_sub = neighbour_overlap.clip_to_neighbours(collision.contacts, s, sub, shapes[sub])
     assert shapely.area(shapely.symmetric_difference(cut_sub, ref_cut[sub])).max() <= 1e-6
     # Rows may repeat (several candidate shapes of one floe): each is measured on its own.
     moved = shapely.affinity.translate(shapes[sub[0]], 300.0, 0.0)
     _, ref_moved = _reference(s, collision, sub[:1], [moved])
-    both = neighbour_overlap.overlap_areas(collision, s, np.r_[sub, sub[0]], np.r_[shapes[sub], [moved]])
+    both = neighbour_overlap.overlap_areas(collision.contacts, s, np.r_[sub, sub[0]], np.r_[shapes[sub], [moved]])
     assert np.allclose(both, np.r_[ref_overlap[sub], ref_moved], rtol=1e-9, atol=1e-6)
 
 
@@ -85,9 +85,9 @@ def test_shapes_without_overlap_are_returned_untouched():
     rows = np.array([0, 1])
     far = np.array([shapely.box(1e6, 1e6, 1e6 + 10, 1e6 + 10), shapely.box(2e6, 0, 2e6 + 5, 5)], dtype=object)
     # Candidate shapes far from everything (their floes' bounding circles are grown to reach them).
-    out = neighbour_overlap.clip_to_neighbours(collision, s, rows, far)
+    out = neighbour_overlap.clip_to_neighbours(collision.contacts, s, rows, far)
     assert out[0] is far[0] and out[1] is far[1]
-    assert np.all(neighbour_overlap.overlap_areas(collision, s, rows, far) == 0.0)
+    assert np.all(neighbour_overlap.overlap_areas(collision.contacts, s, rows, far) == 0.0)
 
 
 def test_a_neighbour_inside_the_shape_is_cut_by_geos():
@@ -103,10 +103,10 @@ def test_a_neighbour_inside_the_shape_is_cut_by_geos():
     collision = next(p for p in sim.plugins if p.key == "collision")
     shapes = row_polygons(sim.state, [0])
     x, y, off = neighbour_overlap.rings_of(shapes)
-    ev = neighbour_overlap.contact_events(collision, sim.state, [0], x, y, off)
+    ev = neighbour_overlap.contact_events(collision.contacts, sim.state, [0], x, y, off)
     assert np.allclose(np.sort(ev.area), [1e6, 4e6], rtol=1e-12)
     assert neighbour_overlap._trace_cuts(ev, 1, x, y, off)[1][0]  # left to GEOS
-    cut = neighbour_overlap.clip_to_neighbours(collision, sim.state, [0], shapes)[0]
+    cut = neighbour_overlap.clip_to_neighbours(collision.contacts, sim.state, [0], shapes)[0]
     assert shapely.get_num_interior_rings(cut) == 1
     assert cut.symmetric_difference(big.difference(inner).difference(edge)).area <= 1e-6
 
@@ -119,20 +119,20 @@ def test_coasts_count_as_neighbours():
     sim = floesim.Simulation(cfg, output=False)
     s = sim.state
     collision = next(p for p in sim.plugins if p.key == "collision")
-    counts = np.diff(collision.coast_offsets)
-    coast = shapely.polygons(shapely.linearrings(np.column_stack((collision.coast_x, collision.coast_y)),
+    counts = np.diff(collision.obstacles.coast_offsets)
+    coast = shapely.polygons(shapely.linearrings(np.column_stack((collision.obstacles.coast_x, collision.obstacles.coast_y)),
                                                  indices=np.repeat(np.arange(counts.size), counts)))
-    walls = [shapely.box(*box) for _, box in collision._walls()[0]]
+    walls = [shapely.box(*box) for _, box in collision.obstacles.walls()[0]]
     polys = row_polygons(s, np.arange(s.n))
     candidates = shapely.buffer(polys, 3000.0, quad_segs=2)
     rows = np.flatnonzero(shapely.intersects(candidates[:, None], coast[None, :]).any(axis=1))
     assert rows.size == 3
-    cut = neighbour_overlap.clip_to_neighbours(collision, s, rows, candidates[rows])
+    cut = neighbour_overlap.clip_to_neighbours(collision.contacts, s, rows, candidates[rows])
     ref_cut, ref_overlap = [], []
     for r in rows:
         others = [polys[k] for k in range(s.n) if k != r] + walls + list(coast)
         ref_cut.append(candidates[r].difference(shapely.union_all(others)))
         ref_overlap.append(sum(candidates[r].intersection(o).area for o in others))
     assert shapely.area(shapely.symmetric_difference(cut, np.array(ref_cut, dtype=object))).max() <= 1e-5
-    assert np.allclose(neighbour_overlap.overlap_areas(collision, s, rows, candidates[rows]), ref_overlap,
+    assert np.allclose(neighbour_overlap.overlap_areas(collision.contacts, s, rows, candidates[rows]), ref_overlap,
                        rtol=1e-9, atol=1e-6)

@@ -8,7 +8,7 @@ import shapely
 
 import floesim
 from floesim.config import data_path
-from floesim.plugins.forcing_fields import JetField, field_fill
+from floesim.forcing import JetField, field_fill
 
 
 def coast_union(sim):

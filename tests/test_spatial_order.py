@@ -118,7 +118,7 @@ def test_sorted_run_matches_unsorted_run_to_round_off():
         sim.run(30, progress=False)
     plain, sorted_ = sims[0].state, sims[7].state
     assert not np.array_equal(plain.id, sorted_.id)  # the rows did move
-    assert sims[7].plugins[[p.key for p in sims[7].plugins].index("collision")].contacts["regions"].n_regions > 500
+    assert sims[7].plugins[[p.key for p in sims[7].plugins].index("collision")].contacts.regions.n_regions > 500
     # Round-off grows through the contacts to ~3e-12 of each field's largest value over 30 steps;
     # a field left behind by the reorder (or a lost friction history) would be off at order one.
     for name in ("x", "y", "alpha", "u", "v", "omega"):

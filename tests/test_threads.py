@@ -76,17 +76,17 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         *_, ncx, ncy, _, _ = _grid_geometry(state.x, state.y, state.rmax, (d.x0, d.x1, d.y0, d.y1), True, True,
                                             collision._shapes.cell_size, None)
         assert parallel_chunks(ncx * ncy, broad_phase._CELL_CHUNK, broad_phase._CELL_PARALLEL_MIN) > 0
-        assert parallel_chunks(collision.contacts["pair_i"].size, overlap._CHUNK) > 0
+        assert parallel_chunks(collision.contacts.pair_i.size, overlap._CHUNK) > 0
         assert parallel_chunks(state.n, drag._CHUNK) > 0
         assert parallel_chunks(state.n, integrators._FLOE_CHUNK, integrators._FLOE_PARALLEL_MIN) > 0
         assert parallel_chunks(state.n, rasterize._CHUNK) > 0
         assert parallel_chunks(state.n, geometry._WORLD_CHUNK, geometry._WORLD_PARALLEL_MIN) > 0
-        assert parallel_chunks(collision.contacts["regions"].n_regions, collision_plugin._REGION_CHUNK,
+        assert parallel_chunks(collision.contacts.regions.n_regions, collision_plugin._REGION_CHUNK,
                                collision_plugin._REGION_PARALLEL_MIN) > 0
         assert state.n >= collision_plugin._SUM_MIN_FLOES
     finally:
         numba.set_num_threads(default)
-    assert collision.contacts["regions"].n_regions > 1000
+    assert collision.contacts.regions.n_regions > 1000
     a, b = store_arrays(tmp_path / "one.zarr"), store_arrays(tmp_path / "two.zarr")
     assert a.keys() == b.keys() and len(a) > 10
     for name in a:
@@ -103,7 +103,7 @@ def test_threads_setting_checked():
 def test_uniform_drag_kernel_thread_independent():
     """The vectorized (reassociated) uniform-current drag sums: same bits in the serial and chunked kernels."""
     from floesim.plugins.drag import _surface_drag
-    from floesim.plugins.forcing_fields import _NO_GRID, UNIFORM
+    from floesim.forcing import _NO_GRID, UNIFORM
 
     rng = np.random.default_rng(0)
     n, m = 1000, 37

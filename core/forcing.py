@@ -24,8 +24,8 @@ from typing import Optional
 import numba
 import numpy as np
 
-from floesim.config import check_structured
-from floesim.errors import ConfigError
+from .config import check_structured
+from .errors import ConfigError
 
 
 # Field kinds evaluated inside the drag kernel (see field_velocity); POINTS means
@@ -367,3 +367,31 @@ def build_field(node, key: str, domain) -> VelocityField | None:
 
 
 __all__ = ["VelocityField", "build_field", "read_grid", "grid_at_time", "bilinear", "FIELD_KINDS"] + [f.__name__ for f in FIELD_KINDS.values()]
+
+
+class Forcing:
+    """The ocean and atmosphere velocity fields of one simulation, each built once on first use.
+
+    ``forcing.ocean`` and ``forcing.atmos`` are the :class:`VelocityField` of the
+    config's ``ocean`` and ``atmos`` nodes (``None`` for ``field: none`` or no
+    node); every process reading the ocean reads this one object.
+    """
+
+    def __init__(self, cfg, domain):
+        self._cfg = cfg
+        self._domain = domain
+        self._built = {}
+
+    def field(self, key: str) -> VelocityField | None:
+        """The field of config node ``key`` (``"ocean"`` or ``"atmos"``), built on first use."""
+        if key not in self._built:
+            self._built[key] = build_field(self._cfg.get(key), key, self._domain)
+        return self._built[key]
+
+    @property
+    def ocean(self) -> VelocityField | None:
+        return self.field("ocean")
+
+    @property
+    def atmos(self) -> VelocityField | None:
+        return self.field("atmos")
