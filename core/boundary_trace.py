@@ -30,7 +30,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .parallel import parallel_chunks
+from .parallel import Launcher
 from .region_assembly import write_region
 
 _GH_EPS_T = 1e-9  # boundary tracing: intersection this close to an edge end -> degenerate
@@ -115,7 +115,7 @@ def chunk_offsets(offsets):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _chunk_box_rows(px, py, offsets, coff, cbb, k0, k1):
+def _chunk_box_rows(k0, k1, px, py, offsets, coff, cbb):
     for k in range(k0, k1):
         ring_chunk_boxes(px, py, offsets[k], offsets[k + 1] - offsets[k], cbb, coff[k])
 
@@ -124,7 +124,10 @@ def _chunk_box_rows(px, py, offsets, coff, cbb, k0, k1):
 def _chunk_box_chunks(n_chunks, px, py, offsets, coff, cbb):
     npoly = offsets.shape[0] - 1
     for c in numba.prange(n_chunks):
-        _chunk_box_rows(px, py, offsets, coff, cbb, c * _POLY_CHUNK, min(npoly, (c + 1) * _POLY_CHUNK))
+        _chunk_box_rows(c * _POLY_CHUNK, min(npoly, (c + 1) * _POLY_CHUNK), px, py, offsets, coff, cbb)
+
+
+_CHUNK_BOXES = Launcher(serial_range=_chunk_box_rows, parallel=_chunk_box_chunks, chunk=_POLY_CHUNK)
 
 
 def polygon_chunk_boxes(px, py, offsets):
@@ -132,12 +135,7 @@ def polygon_chunk_boxes(px, py, offsets):
     ``coff[k]:coff[k + 1]`` (see :func:`ring_chunk_boxes`); parallel over polygons."""
     coff = chunk_offsets(offsets)
     cbb = np.empty((coff[-1], 4))
-    npoly = offsets.shape[0] - 1
-    n_chunks = parallel_chunks(npoly, _POLY_CHUNK)
-    if n_chunks:
-        _chunk_box_chunks(n_chunks, px, py, offsets, coff, cbb)
-    else:
-        _chunk_box_rows(px, py, offsets, coff, cbb, 0, npoly)
+    _CHUNK_BOXES(offsets.shape[0] - 1, px, py, offsets, coff, cbb)
     return coff, cbb
 
 

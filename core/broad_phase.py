@@ -52,7 +52,7 @@ import math
 import numba
 import numpy as np
 
-from .parallel import parallel_chunks, parallel_pays
+from .parallel import Launcher
 
 __all__ = [
     "candidate_pairs",
@@ -266,11 +266,13 @@ def _build_grid_chunks(n_ranges, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
     return start, ent, ex, ey, er, ewx, ewy
 
 
+_FLOE_GRID = Launcher(serial=_build_grid, parallel=_build_grid_chunks, ranges=_GRID_RANGES,
+                     min_items=_GRID_PARALLEL_MIN)
+
+
 def _floe_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly):
-    """The floes' grid (:func:`_build_grid`), in parallel chunks when that pays."""
-    if parallel_pays(x.shape[0], _GRID_PARALLEL_MIN):
-        return _build_grid_chunks(_GRID_RANGES, x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
-    return _build_grid(x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
+    """The floes' grid (:func:`_build_grid`), on ``_GRID_RANGES`` floe ranges in parallel when that pays."""
+    return _FLOE_GRID(x.shape[0], x, y, r, lox, hix, loy, hiy, ncx, ncy, lx, ly)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -625,7 +627,24 @@ def _compact_pairs(pi, pj, sx, sy, row0, count):
 
 
 def _find_self_pairs(x, y, grid, lxp, lyp):
-    """Pairs of the grid in cell order, parallel over chunks of cells when that pays.
+    """Pairs of the grid in cell order, parallel over chunks of cells when that pays (:data:`_SELF_PAIRS`)."""
+    return _SELF_PAIRS((grid[0].shape[0] - 1) // 4, x, y, grid, lxp, lyp)
+
+
+def _self_pairs_serial(lo, hi, x, y, grid, lxp, lyp):
+    """Pairs of cells ``lo:hi`` in one pass (rerun with the exact size if the first guess is short)."""
+    tail = (x, y) + grid + (lxp, lyp)
+    cap = 6 * x.size + 64
+    out = _pair_buffers(cap)
+    m = _self_pairs(lo, hi, *tail, *out, 0, cap)
+    if m > cap:
+        out = _pair_buffers(m)
+        _self_pairs(lo, hi, *tail, *out, 0, m)
+    return tuple(a[:m] for a in out) if m < out[0].size else out
+
+
+def _self_pairs_parallel(n_chunks, x, y, grid, lxp, lyp):
+    """Pairs of the grid on ``n_chunks`` chunks of cells.
 
     Each chunk writes a block of rows sized from its entry count; a chunk that
     finds more pairs than its block holds is rerun alone with the exact size.
@@ -634,16 +653,7 @@ def _find_self_pairs(x, y, grid, lxp, lyp):
     """
     start = grid[0]
     ncells = (start.shape[0] - 1) // 4
-    n_chunks = parallel_chunks(ncells, _CELL_CHUNK, _CELL_PARALLEL_MIN)
     tail = (x, y) + grid + (lxp, lyp)
-    if n_chunks == 0:
-        cap = 6 * x.size + 64
-        out = _pair_buffers(cap)
-        m = _self_pairs(0, ncells, *tail, *out, 0, cap)
-        if m > cap:
-            out = _pair_buffers(m)
-            _self_pairs(0, ncells, *tail, *out, 0, m)
-        return tuple(a[:m] for a in out) if m < out[0].size else out
     row0 = _chunk_rows(start, n_chunks)
     out = _pair_buffers(row0[-1])
     count = np.empty(n_chunks, np.int64)
@@ -660,6 +670,10 @@ def _find_self_pairs(x, y, grid, lxp, lyp):
             _self_pairs(bounds[c], bounds[c + 1], *tail, *redo, 0, count[c])
             parts.append(redo)
     return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))
+
+
+_SELF_PAIRS = Launcher(serial_range=_self_pairs_serial, parallel=_self_pairs_parallel, chunk=_CELL_CHUNK,
+                       min_items=_CELL_PARALLEL_MIN)
 
 
 def candidate_obstacle_pairs(x, y, r, ox, oy, orad, domain=None,

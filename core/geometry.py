@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .parallel import parallel_chunks
+from .parallel import Launcher
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -111,12 +111,7 @@ _WORLD_PARALLEL_MIN = 512  # polygons below which to_world runs serially
 
 def to_world(px, py, offsets, x, y, alpha, out_x, out_y):
     """Rotate body-frame vertices by ``alpha`` (rad) and translate to ``(x, y)`` (m), into ``out_x, out_y``."""
-    n = offsets.shape[0] - 1
-    n_chunks = parallel_chunks(n, _WORLD_CHUNK, _WORLD_PARALLEL_MIN)
-    if n_chunks:
-        _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y)
-    else:
-        _to_world(0, n, px, py, offsets, x, y, alpha, out_x, out_y)
+    _TO_WORLD(offsets.shape[0] - 1, px, py, offsets, x, y, alpha, out_x, out_y)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -135,6 +130,10 @@ def _to_world_chunks(n_chunks, px, py, offsets, x, y, alpha, out_x, out_y):
     for chunk in numba.prange(n_chunks):
         _to_world(chunk * _WORLD_CHUNK, min((chunk + 1) * _WORLD_CHUNK, n), px, py, offsets, x, y, alpha,
                   out_x, out_y)
+
+
+_TO_WORLD = Launcher(serial_range=_to_world, parallel=_to_world_chunks, chunk=_WORLD_CHUNK,
+                     min_items=_WORLD_PARALLEL_MIN)
 
 
 @numba.njit(cache=True, error_model="numpy")

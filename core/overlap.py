@@ -93,7 +93,7 @@ from .boundary_trace import edge_scratch, polygon_chunk_boxes, ring, trace_regio
 from .convex_clip import TOL_ADJ, TOL_FLAG, TOL_IN, boxes_apart, clip, clipped_moments, edge_sums, walk_crossings
 from .convex_pieces import (Decomposition, decompose_kernel, decompose_polygons, empty_decomposition,
                             polygon_is_convex)
-from .parallel import parallel_chunks
+from .parallel import Launcher
 from .region_assembly import piece_regions, piece_scratch, write_region
 
 __all__ = [
@@ -137,16 +137,11 @@ def _polygon_boxes(px, py, offsets):
     vertex count (at least 3), in one pass over the vertices (parallel over polygons)."""
     npoly = offsets.shape[0] - 1
     bb = np.empty((npoly, 4))
-    n_chunks = parallel_chunks(npoly, _CHUNK)
-    if n_chunks:
-        maxv = np.empty(n_chunks, dtype=np.int64)
-        _polygon_box_chunks(n_chunks, px, py, offsets, bb, maxv)
-        return bb, max(3, int(maxv.max()))
-    return bb, max(3, _polygon_box_rows(px, py, offsets, bb, 0, npoly))
+    return bb, max(3, int(_POLYGON_BOXES(npoly, px, py, offsets, bb)))
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _polygon_box_rows(px, py, offsets, bb, k0, k1):
+def _polygon_box_rows(k0, k1, px, py, offsets, bb):
     """Boxes of polygons ``k0:k1`` into ``bb``; returns their largest vertex count."""
     maxv = 0
     for k in range(k0, k1):
@@ -168,10 +163,16 @@ def _polygon_box_rows(px, py, offsets, bb, k0, k1):
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _polygon_box_chunks(n_chunks, px, py, offsets, bb, maxv):
+def _polygon_box_chunks(n_chunks, px, py, offsets, bb):
+    """:func:`_polygon_box_rows` on chunks of ``_CHUNK`` polygons; returns the largest vertex count."""
     npoly = offsets.shape[0] - 1
+    maxv = np.empty(n_chunks, dtype=np.int64)
     for c in numba.prange(n_chunks):
-        maxv[c] = _polygon_box_rows(px, py, offsets, bb, c * _CHUNK, min((c + 1) * _CHUNK, npoly))
+        maxv[c] = _polygon_box_rows(c * _CHUNK, min((c + 1) * _CHUNK, npoly), px, py, offsets, bb)
+    return maxv.max()
+
+
+_POLYGON_BOXES = Launcher(serial_range=_polygon_box_rows, parallel=_polygon_box_chunks, chunk=_CHUNK)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -350,63 +351,46 @@ def _per_pair(a, n_pairs):
     return _f64(np.broadcast_to(np.asarray(a, dtype=np.float64), (n_pairs,)))
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _block_plan(row0, rows, piece):
-    """The blocks of rows (block c: ``rows[c]`` rows from ``row0[c]``) cut into pieces of at most
-    ``piece`` rows: per piece its first source row, first destination row (blocks packed in order)
-    and row count."""
-    n_pieces = 0
-    for c in range(rows.shape[0]):
-        n_pieces += (rows[c] + piece - 1) // piece
-    src = np.empty(n_pieces, np.int64)
-    dst = np.empty(n_pieces, np.int64)
-    cnt = np.empty(n_pieces, np.int64)
-    k = 0
-    d = 0
-    for c in range(rows.shape[0]):
-        for t in range(0, rows[c], piece):
-            src[k] = row0[c] + t
-            dst[k] = d
-            cnt[k] = min(piece, rows[c] - t)
-            d += cnt[k]
-            k += 1
-    return src, dst, cnt
+_ROW_CHUNK = 1024  # rows per parallel chunk of the copy out of the kernel's blocks
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _columns_range(lo, hi, src, dst, cnt, outf, outi, cols, pair, n_points):
-    """Pieces ``lo:hi`` of the plan copied out of the kernel's row blocks into one array per field."""
-    for b in range(lo, hi):
-        for t in range(cnt[b]):
-            s = src[b] + t
-            d = dst[b] + t
-            for f in range(outf.shape[1]):
-                cols[f, d] = outf[s, f]
-            pair[d] = outi[s, 0]
-            n_points[d] = outi[s, 1]
+def _columns_range(lo, hi, first, row0, outf, outi, cols, pair, n_points):
+    """Rows ``lo:hi`` of the packed output copied out of the kernel's row blocks, one array per field:
+    block c's ``first[c + 1] - first[c]`` rows from row ``row0[c]`` are packed rows ``first[c]:first[c + 1]``."""
+    if lo >= hi:
+        return
+    c = np.searchsorted(first, lo, side="right") - 1
+    for d in range(lo, hi):
+        while first[c + 1] <= d:  # past the end of block c (or an empty block)
+            c += 1
+        s = row0[c] + d - first[c]
+        for f in range(outf.shape[1]):
+            cols[f, d] = outf[s, f]
+        pair[d] = outi[s, 0]
+        n_points[d] = outi[s, 1]
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _columns_chunks(src, dst, cnt, outf, outi, cols, pair, n_points):
-    for b in numba.prange(src.shape[0]):
-        _columns_range(b, b + 1, src, dst, cnt, outf, outi, cols, pair, n_points)
+def _columns_chunks(n_chunks, first, row0, outf, outi, cols, pair, n_points):
+    n = first[first.shape[0] - 1]
+    for c in numba.prange(n_chunks):
+        _columns_range(c * _ROW_CHUNK, min((c + 1) * _ROW_CHUNK, n), first, row0, outf, outi, cols, pair, n_points)
 
 
-_ROW_CHUNK = 1024  # rows per piece (and parallel chunk) of the copy out of the kernel's blocks
+_COLUMNS = Launcher(serial_range=_columns_range, parallel=_columns_chunks, chunk=_ROW_CHUNK)
 
 
 def _columns(outf, outi, row0, rows):
     """The rows of the blocks (block c: ``rows[c]`` rows from ``row0[c]``), packed in block order, as one
     contiguous array per field (``cols[f]``) plus the pair and point-count columns."""
-    src, dst, cnt = _block_plan(row0, rows, _ROW_CHUNK)
-    n = int(rows.sum())
+    first = np.zeros(rows.shape[0] + 1, np.int64)
+    np.cumsum(rows, out=first[1:])
+    n = int(first[-1])
     cols = np.empty((outf.shape[1], n))
     pair = np.empty(n, np.int64)
     n_points = np.empty(n, np.int64)
-    if parallel_chunks(n, _ROW_CHUNK):
-        _columns_chunks(src, dst, cnt, outf, outi, cols, pair, n_points)
-    else:
-        _columns_range(0, src.shape[0], src, dst, cnt, outf, outi, cols, pair, n_points)
+    _COLUMNS(n, first, row0, outf, outi, cols, pair, n_points)
     return cols, pair, n_points
 
 
@@ -456,13 +440,12 @@ def _serial_rows(args, start, stop, cap, use_trace, have_dec, pending):
 
 def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, dec, runs, min_area, use_trace,
                 have_dec):
-    """Parallel kernel launch over chunks of pairs; returns ``(outf, outi, row0, rows, pending)``: the
-    output rows are blocks, block c ``rows[c]`` rows from row ``row0[c]``, in pair order.
+    """The narrow-phase kernel over all pairs, in parallel chunks of pairs when that pays
+    (:data:`_PAIR_ROWS`); returns ``(outf, outi, row0, rows, pending)``: the output rows are blocks,
+    block c ``rows[c]`` rows from row ``row0[c]``, in pair order.
 
     ``boxes``: :func:`_polygon_boxes`; ``runs``: the polygons' edge-run boxes ``(coff, cbb)`` for
     the boundary tracer.
-    A chunk whose block of rows fills up (a pair with many regions) finishes
-    serially with growing buffers.
     """
     n_pairs = pair_i.shape[0]
     dpoff, dvoff, dvidx, dvbnd = dec
@@ -472,10 +455,22 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, 
     pbb, maxv = boxes
     args = (px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, pbb, dpoff, dvoff, dvidx, dvbnd, qbb, *runs,
             min_area, maxv)
-    n_chunks = parallel_chunks(n_pairs, _CHUNK)
-    if n_chunks == 0:
-        outf, outi, n = _serial_rows(args, 0, n_pairs, max(16, n_pairs + n_pairs // 8), use_trace, have_dec, pending)
-        return outf, outi, np.zeros(1, np.int64), np.array([n], np.int64), pending
+    return _PAIR_ROWS(n_pairs, args, use_trace, have_dec, pending)
+
+
+def _pair_rows_serial(lo, hi, args, use_trace, have_dec, pending):
+    """Rows of pairs ``lo:hi`` in one thread, as one block (see :func:`_run_kernel`)."""
+    outf, outi, n = _serial_rows(args, lo, hi, max(16, (hi - lo) + (hi - lo) // 8), use_trace, have_dec, pending)
+    return outf, outi, np.zeros(1, np.int64), np.array([n], np.int64), pending
+
+
+def _pair_rows_parallel(n_chunks, args, use_trace, have_dec, pending):
+    """Rows of all pairs on ``n_chunks`` chunks of ``_CHUNK`` pairs, one block each (see :func:`_run_kernel`).
+
+    A chunk whose block of rows fills up (a pair with many regions) finishes
+    serially with growing buffers.
+    """
+    n_pairs = pending.shape[0]
     sizes = np.minimum(_CHUNK, n_pairs - _CHUNK * np.arange(n_chunks))
     row0 = np.zeros(n_chunks + 1, dtype=np.int64)
     np.cumsum(sizes + sizes // 8 + 8, out=row0[1:])
@@ -499,6 +494,9 @@ def _run_kernel(px, py, offsets, pair_i, pair_j, shift_x, shift_y, conv, boxes, 
     outf = np.concatenate(parts_f)
     outi = np.concatenate(parts_i)
     return outf, outi, np.zeros(1, np.int64), np.array([outf.shape[0]], np.int64), pending
+
+
+_PAIR_ROWS = Launcher(serial_range=_pair_rows_serial, parallel=_pair_rows_parallel, chunk=_CHUNK)
 
 
 def _extend_decomposition(dec, px, py, offsets, conv):

@@ -30,7 +30,7 @@ import numpy as np
 import shapely
 
 from .geometry import ring_moments, wrap_index
-from .parallel import parallel_chunks
+from .parallel import Launcher
 
 __all__ = ["polygon_cell_overlaps", "cell_sums", "cell_area", "cell_boxes", "union_coverage"]
 
@@ -162,11 +162,7 @@ def _overlaps(px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min
     count = np.zeros(n, np.int64)
     args = (px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_y, lx, ly, min_area, ulo, uhi, vlo, vhi, bound,
             o_f, o_c, o_a, o_x, o_y, count)
-    n_chunks = parallel_chunks(n, _CHUNK)
-    if n_chunks:
-        _overlaps_chunks(n_chunks, *args)
-    else:
-        _overlaps_range(0, n, *args)
+    _OVERLAPS(n, *args)
     return _compact(bound, count, o_f, o_c, o_a, o_x, o_y)
 
 
@@ -310,6 +306,9 @@ def _overlaps_range(lo, hi, px, py, offsets, x0, y0, dx, dy, nx, ny, per_x, per_
                     o_y[m] = y0 + acc_y[q] / a
                     m += 1
         count[k] = m - bound[k]
+
+
+_OVERLAPS = Launcher(serial_range=_overlaps_range, parallel=_overlaps_chunks, chunk=_CHUNK)
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .parallel import parallel_chunks
+from .parallel import Launcher
 
 _EMPTY = -1
 
@@ -88,15 +88,14 @@ def _probe_chunks(n_chunks, new, old, slots, hit):
         _probe(c * _CHUNK, min((c + 1) * _CHUNK, new.shape[0]), new, old, slots, hit)
 
 
+_PROBE = Launcher(serial_range=_probe, parallel=_probe_chunks, chunk=_CHUNK, min_items=_PARALLEL_MIN)
+
+
 def _hits(new, old):
     """Per row of ``new``: the index of the equal row of ``old``, or -1 (hash join, chunks in parallel)."""
     slots = _build_table(old)
     hit = np.empty(new.shape[0], dtype=np.int64)
-    n_chunks = parallel_chunks(new.shape[0], _CHUNK, _PARALLEL_MIN)
-    if n_chunks:
-        _probe_chunks(n_chunks, new, old, slots, hit)
-    else:
-        _probe(0, new.shape[0], new, old, slots, hit)
+    _PROBE(new.shape[0], new, old, slots, hit)
     return hit
 
 

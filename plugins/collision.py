@@ -96,7 +96,7 @@ from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
 from floesim.clock import StableBound
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
-from floesim.parallel import parallel_chunks
+from floesim.parallel import Launcher, parallel_chunks
 from floesim.plugin import Plugin
 from floesim.row_match import carry_values
 from floesim.shape_cache import ShapeCache
@@ -154,12 +154,12 @@ def _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair
             pair_area[p] += area[r]
 
 
+_PAIR_NORMALS = Launcher(serial=_pair_normals, parallel=_pair_normals_chunks, chunk=_PAIR_CHUNK,
+                         min_items=_PAIR_PARALLEL_MIN)
+
+
 def _launch_pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area):
-    n_chunks = parallel_chunks(n_pairs, _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
-    if n_chunks:
-        _pair_normals_chunks(n_chunks, pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
-    else:
-        _pair_normals(pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
+    _PAIR_NORMALS(n_pairs, pair, n_pairs, eix, eiy, ejx, ejy, area, pair_gx, pair_gy, pair_area)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -545,14 +545,15 @@ def _split_serial(x, y, r, pair_i, pair_j, shift_x, shift_y):
     return (wi, wj, wx, wy), (bi, bj, bx, by)
 
 
+_SPLIT_BY_CIRCLES = Launcher(serial=_split_serial, parallel=_split_by_circles_chunks, chunk=_PAIR_CHUNK,
+                             min_items=_PAIR_PARALLEL_MIN)
+
+
 def _split_by_circles(x, y, r, pair_i, pair_j, shift_x, shift_y):
     """The pairs whose circles ``r`` overlap and the others, each in input order:
     ``(i, j, shift_x, shift_y)`` twice (one pass instead of eight NumPy selections; chunks in
     parallel when that pays)."""
-    n_chunks = parallel_chunks(pair_i.shape[0], _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
-    if n_chunks:
-        return _split_by_circles_chunks(n_chunks, x, y, r, pair_i, pair_j, shift_x, shift_y)
-    return _split_serial(x, y, r, pair_i, pair_j, shift_x, shift_y)
+    return _SPLIT_BY_CIRCLES(pair_i.shape[0], x, y, r, pair_i, pair_j, shift_x, shift_y)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -623,11 +624,12 @@ def _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, x, 
     return bound, first
 
 
+_APPROACH_BOUND = Launcher(serial=_approach_bound_kernel, parallel=_approach_bound_chunks, chunk=_PAIR_CHUNK,
+                           min_items=_PAIR_PARALLEL_MIN)
+
+
 def _approach_bound_of(pair_i, pair_j, shift_x, shift_y, skip, *args):
-    n_chunks = parallel_chunks(pair_i.shape[0], _PAIR_CHUNK, _PAIR_PARALLEL_MIN)
-    if n_chunks:
-        return _approach_bound_chunks(n_chunks, pair_i, pair_j, shift_x, shift_y, skip, *args)
-    return _approach_bound_kernel(pair_i, pair_j, shift_x, shift_y, skip, *args)
+    return _APPROACH_BOUND(pair_i.shape[0], pair_i, pair_j, shift_x, shift_y, skip, *args)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -686,15 +688,23 @@ def _rim_travel_chunks(n_chunks, u, v, omega, rmax, dt, out):
         _rim_travel_range(c * _FLOE_CHUNK, min((c + 1) * _FLOE_CHUNK, n), u, v, omega, rmax, dt, out)
 
 
+_RIM_TRAVEL = Launcher(serial_range=_rim_travel_range, parallel=_rim_travel_chunks, chunk=_FLOE_CHUNK,
+                       min_items=_FLOE_PARALLEL_MIN)
+
+
 def _rim_travel(u, v, omega, rmax, dt):
     """``(|U| + |omega| r_max) dt`` per floe, 0 where not finite (one pass: the NumPy expression's numbers)."""
     out = np.empty(u.shape[0])
-    n_chunks = parallel_chunks(u.shape[0], _FLOE_CHUNK, _FLOE_PARALLEL_MIN)
-    if n_chunks:
-        _rim_travel_chunks(n_chunks, u, v, omega, rmax, dt, out)
-    else:
-        _rim_travel_range(0, u.shape[0], u, v, omega, rmax, dt, out)
+    _RIM_TRAVEL(u.shape[0], u, v, omega, rmax, dt, out)
     return out
+
+
+_REGION_FORCES = Launcher(serial_range=_region_forces, parallel=_region_forces_chunks, chunk=_REGION_CHUNK,
+                          min_items=_REGION_PARALLEL_MIN)
+_CONTACT_KEYS = Launcher(serial_range=_contact_keys_kernel, parallel=_contact_keys_chunks, chunk=_REGION_CHUNK,
+                         min_items=_REGION_PARALLEL_MIN)
+_SUSPECT_CONTACTS = Launcher(serial=_suspect_contacts, parallel=_suspect_contacts_chunks, chunk=_REGION_CHUNK,
+                             min_items=_REGION_PARALLEL_MIN)
 
 
 @numba.njit(cache=True, error_model="numpy")

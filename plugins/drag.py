@@ -30,7 +30,7 @@ import floesim
 from floesim.clock import StableBound
 from floesim.errors import ConfigError
 from floesim.geometry import to_world
-from floesim.parallel import parallel_chunks
+from floesim.parallel import Launcher
 from floesim.plugin import Plugin
 from floesim.ragged import gather_index, offsets_from_counts, take_slices
 
@@ -52,26 +52,17 @@ def _surface_drag(qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
 
     Launcher: the uniform-current kernel when the ocean is uniform and there is
     no wind at points, else the field kernel; parallel over chunks of floes when
-    that pays (:func:`floesim.parallel.parallel_chunks`).  Each floe's sums run
+    that pays (:class:`floesim.parallel.Launcher`).  Each floe's sums run
     in one thread in a fixed order: results do not depend on the thread count.
     """
     n_floes = u.shape[0]
-    n_chunks = parallel_chunks(n_floes, _CHUNK)
     if ocean_kind == UNIFORM and not air:
-        args = (qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_params[0], ocean_params[1],
-                ocean_coefficient, cos_turn, sin_turn, force_x, force_y, torque)
-        if n_chunks:
-            _uniform_drag_chunks(n_chunks, *args)
-        else:
-            _uniform_drag(0, n_floes, *args)
+        _UNIFORM_DRAG(n_floes, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_params[0], ocean_params[1],
+                      ocean_coefficient, cos_turn, sin_turn, force_x, force_y, torque)
         return
-    args = (qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
-            ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
-            air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient, force_x, force_y, torque)
-    if n_chunks:
-        _field_drag_chunks(n_chunks, *args)
-    else:
-        _field_drag(0, n_floes, *args)
+    _FIELD_DRAG(n_floes, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
+                ocean_kind, ocean_params, ocean_grid_u, ocean_grid_v, ocean_coefficient, cos_turn, sin_turn,
+                air, air_kind, air_params, air_grid_u, air_grid_v, air_coefficient, force_x, force_y, torque)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -146,6 +137,9 @@ def _field_drag_chunks(n_chunks, qx, qy, qw, qoffsets, x, y, alpha, u, v, omega,
                     force_x, force_y, torque)
 
 
+_FIELD_DRAG = Launcher(serial_range=_field_drag, parallel=_field_drag_chunks, chunk=_CHUNK)
+
+
 @numba.njit(cache=True, fastmath={"reassoc", "contract"})
 def _uniform_drag(lo, hi, qx, qy, qw, qoffsets, alpha, u, v, omega, ocean_u, ocean_v, coefficient, cos_turn,
                   sin_turn, force_x, force_y, torque):
@@ -199,6 +193,9 @@ def _uniform_drag_chunks(n_chunks, qx, qy, qw, qoffsets, alpha, u, v, omega, oce
                       omega, ocean_u, ocean_v, coefficient, cos_turn, sin_turn, force_x, force_y, torque)
 
 
+_UNIFORM_DRAG = Launcher(serial_range=_uniform_drag, parallel=_uniform_drag_chunks, chunk=_CHUNK)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _body_forces(area, mass, u, v, wind_x, wind_y, f, force_x, force_y):
     """Uniform wind ``A (rho Cd |u_a| u_a)`` (``wind_x, wind_y``: the bracket, N/m²; 0 when there is
@@ -247,13 +244,14 @@ def _decay_rate_chunks(n_chunks, u, v, omega, rmax, h, coef, ice_density):
     return top
 
 
+_DECAY_RATE = Launcher(serial_range=_decay_rate_range, parallel=_decay_rate_chunks, chunk=_BOUND_CHUNK,
+                       min_items=_BOUND_PARALLEL_MIN)
+
+
 def _max_decay_rate(u, v, omega, rmax, h, coef, ice_density):
     """``max(coef (|U| + |omega| r_max) / (rho_ice h))`` over the floes (NaN if any is NaN, as ``ndarray.max``;
     a maximum: the same number for any chunking)."""
-    n_chunks = parallel_chunks(u.shape[0], _BOUND_CHUNK, _BOUND_PARALLEL_MIN)
-    if n_chunks:
-        return _decay_rate_chunks(n_chunks, u, v, omega, rmax, h, coef, ice_density)
-    return _decay_rate_range(0, u.shape[0], u, v, omega, rmax, h, coef, ice_density)
+    return _DECAY_RATE(u.shape[0], u, v, omega, rmax, h, coef, ice_density)
 
 
 class DragPlugin(Plugin):

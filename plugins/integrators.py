@@ -65,7 +65,7 @@ import numba
 import numpy as np
 
 import floesim
-from floesim.parallel import parallel_chunks
+from floesim.parallel import Launcher
 from floesim.plugin import Plugin
 from floesim.state import FieldSpec
 
@@ -270,17 +270,14 @@ def _verlet_chunks(n_chunks, dt, previous_dt, x, y, alpha, u, v, omega, force_x,
                       force_x, force_y, torque, mass, inertia, offset)
 
 
+_VERLET = Launcher(serial_range=_verlet_range, parallel=_verlet_chunks, chunk=_FLOE_CHUNK,
+                   min_items=_FLOE_PARALLEL_MIN)
+
+
 def _verlet_step(dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia, offset):
     """:func:`_verlet_range` over all floes, in parallel chunks when that pays (the floes are
     independent: the result does not depend on the thread count)."""
-    n = x.shape[0]
-    n_chunks = parallel_chunks(n, _FLOE_CHUNK, _FLOE_PARALLEL_MIN)
-    if n_chunks:
-        _verlet_chunks(n_chunks, dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass,
-                       inertia, offset)
-    else:
-        _verlet_range(0, n, dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia,
-                      offset)
+    _VERLET(x.shape[0], dt, previous_dt, x, y, alpha, u, v, omega, force_x, force_y, torque, mass, inertia, offset)
 
 
 class VelocityVerlet(_MultistepIntegrator):

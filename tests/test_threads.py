@@ -9,7 +9,7 @@ import floesim
 from floesim import broad_phase, geometry, overlap, rasterize
 from floesim.broad_phase import _grid_geometry
 from floesim.domain import Domain
-from floesim.parallel import parallel_chunks
+from floesim.parallel import Launcher
 from floesim.plugins import collision as collision_plugin
 from floesim.plugins import drag, integrators
 from floesim.floe_field import voronoi_floes
@@ -75,14 +75,14 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         collision = one.plugins[1]
         *_, ncx, ncy, _, _ = _grid_geometry(state.x, state.y, state.rmax, (d.x0, d.x1, d.y0, d.y1), True, True,
                                             collision._shapes.cell_size, None)
-        assert parallel_chunks(ncx * ncy, broad_phase._CELL_CHUNK, broad_phase._CELL_PARALLEL_MIN) > 0
-        assert parallel_chunks(collision.contacts["pair_i"].size, overlap._CHUNK) > 0
-        assert parallel_chunks(state.n, drag._CHUNK) > 0
-        assert parallel_chunks(state.n, integrators._FLOE_CHUNK, integrators._FLOE_PARALLEL_MIN) > 0
-        assert parallel_chunks(state.n, rasterize._CHUNK) > 0
-        assert parallel_chunks(state.n, geometry._WORLD_CHUNK, geometry._WORLD_PARALLEL_MIN) > 0
-        assert parallel_chunks(collision.contacts["regions"].n_regions, collision_plugin._REGION_CHUNK,
-                               collision_plugin._REGION_PARALLEL_MIN) > 0
+        assert broad_phase._SELF_PAIRS.n_chunks(ncx * ncy) > 0
+        assert broad_phase._FLOE_GRID.n_chunks(state.n) > 0
+        assert overlap._PAIR_ROWS.n_chunks(collision.contacts["pair_i"].size) > 0
+        assert drag._FIELD_DRAG.n_chunks(state.n) > 0
+        assert integrators._VERLET.n_chunks(state.n) > 0
+        assert rasterize._OVERLAPS.n_chunks(state.n) > 0
+        assert geometry._TO_WORLD.n_chunks(state.n) > 0
+        assert collision_plugin._REGION_FORCES.n_chunks(collision.contacts["regions"].n_regions) > 0
         assert state.n >= collision_plugin._SUM_MIN_FLOES
     finally:
         numba.set_num_threads(default)
@@ -263,13 +263,25 @@ def test_per_pair_contact_kernels_thread_independent():
             outf = rng.normal(size=(20, 12))
             outi = rng.integers(0, 99, (20, 2)).astype(np.int64)
             keep = np.concatenate([np.arange(row0[c], row0[c] + rows[c]) for c in range(4)])
-            for piece in (2, overlap._ROW_CHUNK):  # blocks cut into pieces, or whole
-                src, dst, cnt = overlap._block_plan(row0, rows, piece)
+            first = np.concatenate(([0], np.cumsum(rows)))
+            for cut in range(keep.size + 1):  # packed rows 0:cut and cut:end, cut at and inside blocks
                 cols, pair2, npts = np.empty((12, keep.size)), np.empty(keep.size, np.int64), np.empty(keep.size,
                                                                                                      np.int64)
-                overlap._columns_chunks(src, dst, cnt, outf, outi, cols, pair2, npts)
+                overlap._columns_range(0, cut, first, row0, outf, outi, cols, pair2, npts)
+                overlap._columns_range(cut, keep.size, first, row0, outf, outi, cols, pair2, npts)
                 assert cols.tobytes() == np.ascontiguousarray(outf[keep].T).tobytes()
                 assert pair2.tobytes() == outi[keep, 0].tobytes() and npts.tobytes() == outi[keep, 1].tobytes()
+            # Blocks of thousands of rows (some empty): the packed copy in parallel chunks of rows.
+            rows = rng.integers(0, 900, 12).astype(np.int64)
+            rows[3] = 0
+            row0 = np.concatenate(([0], np.cumsum(rows + 5)))
+            outf = rng.normal(size=(row0[-1], 12))
+            outi = rng.integers(0, 99, (row0[-1], 2)).astype(np.int64)
+            keep = np.concatenate([np.arange(row0[c], row0[c] + rows[c]) for c in range(rows.size)])
+            assert overlap._COLUMNS.n_chunks(keep.size) == (0 if threads == 1 else -(-keep.size // overlap._ROW_CHUNK))
+            cols, pair2, npts = overlap._columns(outf, outi, row0, rows)
+            assert cols.tobytes() == np.ascontiguousarray(outf[keep].T).tobytes()
+            assert pair2.tobytes() == outi[keep, 0].tobytes() and npts.tobytes() == outi[keep, 1].tobytes()
     finally:
         numba.set_num_threads(default)
     assert found and bad.any() and 0 < bound[0] < np.inf and bound[1] >= 0  # (bound, the pair that sets it)
@@ -339,3 +351,40 @@ def test_stable_step_passes_thread_independent():
         assert np.isnan(drag._decay_rate_chunks(-(-n // drag._BOUND_CHUNK), u, v, omega, rmax, h, 11.3, 920.0))
     finally:
         numba.set_num_threads(default)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_launcher_picks_serial_or_parallel():
+    """The launcher runs the parallel driver from two threads and max(2 chunks, min_items) items, with
+    ceil(n / chunk) chunks (or the fixed ranges), else the serial function over all items."""
+    def serial_range(lo, hi, tag):
+        return ("serial", lo, hi, tag)
+
+    def serial(tag):
+        return ("whole", tag)
+
+    def parallel(n_chunks, tag):
+        return ("parallel", n_chunks, tag)
+
+    by_chunks = Launcher(serial_range=serial_range, parallel=parallel, chunk=10, min_items=50)
+    two_chunks = Launcher(serial_range=serial_range, parallel=parallel, chunk=10)
+    by_ranges = Launcher(serial=serial, parallel=parallel, ranges=4, min_items=100)
+    default = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        assert by_chunks(10_000, "a") == ("serial", 0, 10_000, "a") and by_chunks.n_chunks(10_000) == 0
+        assert by_ranges(10_000, "a") == ("whole", "a")
+        numba.set_num_threads(2)
+        assert by_chunks(49, "b") == ("serial", 0, 49, "b") and by_chunks.n_chunks(49) == 0
+        assert by_chunks(50, "b") == ("parallel", 5, "b") == ("parallel", by_chunks.n_chunks(50), "b")
+        assert by_chunks(51, "b") == ("parallel", 6, "b")
+        assert two_chunks(19, "c") == ("serial", 0, 19, "c") and two_chunks(0, "c") == ("serial", 0, 0, "c")
+        assert two_chunks(20, "c") == ("parallel", 2, "c")
+        assert by_ranges(99, "d") == ("whole", "d")
+        assert by_ranges(100, "d") == ("parallel", 4, "d") and by_ranges(10**6, "d") == ("parallel", 4, "d")
+    finally:
+        numba.set_num_threads(default)
+    with pytest.raises(ValueError, match="serial"):
+        Launcher(serial=serial, serial_range=serial_range, parallel=parallel, chunk=10)
+    with pytest.raises(ValueError, match="chunk"):
+        Launcher(serial=serial, parallel=parallel, chunk=10, ranges=4)
