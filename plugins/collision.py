@@ -96,7 +96,7 @@ from floesim.broad_phase import candidate_obstacle_pairs, candidate_pairs
 from floesim.clock import StableBound
 from floesim.errors import ConfigError, InstabilityError
 from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
-from floesim.parallel import Launcher, parallel_chunks
+from floesim.parallel import Launcher
 from floesim.plugin import Plugin
 from floesim.row_match import carry_values
 from floesim.shape_cache import ShapeCache
@@ -1005,11 +1005,7 @@ class Collision(Plugin):
                 FRICTIONS.index(self.params.friction),
                 tangential, self.params.stable_dt_safety, self.params.damping, bound_only,
                 region_f, region_n, region_dt, region_torque)
-        n_chunks = parallel_chunks(nreg, _REGION_CHUNK, _REGION_PARALLEL_MIN)
-        if n_chunks:
-            _region_forces_chunks(n_chunks, *args)
-        else:
-            _region_forces(0, nreg, *args)
+        _REGION_FORCES(nreg, *args)
         if not bound_only:
             args = (regions.pair, regions.cx, regions.cy, *pairs, state.n, state.x, state.y, state.h, state.area,
                     region_f, region_torque, force_x, force_y, torque, stress)
@@ -1070,11 +1066,7 @@ class Collision(Plugin):
         keys = np.empty((regions.n_regions, 3), dtype=np.int64)
         args = (regions.pair, pair_i, pair_j, shift_x, shift_y, state.n, state.id, state.x, state.y,
                 d.periodic_x, d.periodic_y, float(d.width), float(d.height), keys)
-        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK, _REGION_PARALLEL_MIN)
-        if n_chunks:
-            _contact_keys_chunks(n_chunks, *args)
-        else:
-            _contact_keys_kernel(0, regions.n_regions, *args)
+        _CONTACT_KEYS(regions.n_regions, *args)
         return keys
 
     def _spring_history(self, state, regions, pair_i, pair_j, shift_x, shift_y):
@@ -1110,8 +1102,7 @@ class Collision(Plugin):
         deep = np.empty(pair_area.size, dtype=np.bool_)
         args = (regions.pair, regions.area, pair_i, pair_j, n, state.area, self.params.pathological_fraction, gx, gy,
                 pair_area, bad, deep)
-        n_chunks = parallel_chunks(regions.n_regions, _REGION_CHUNK, _REGION_PARALLEL_MIN)
-        if not (_suspect_contacts_chunks(n_chunks, *args) if n_chunks else _suspect_contacts(*args)):
+        if not _SUSPECT_CONTACTS(regions.n_regions, *args):
             return  # the usual case: nothing to count or name
         i = pair_i[regions.pair]
         j = pair_j[regions.pair]
