@@ -104,10 +104,3 @@ class Launcher:
         return (f"Launcher({getattr(self.parallel, '__name__', self.parallel)!s}, {size}, "
                 f"min_items={self.min_items})")
 
-
-def parallel_chunks(n_items: int, chunk: int, min_items: int = 0) -> int:
-    """Number of chunks of ``chunk`` items for the parallel driver, or 0: run the serial range function
-    (fewer than ``max(2 chunk, min_items)`` items, or one thread)."""
-    if n_items < 2 * chunk or n_items < min_items or numba.get_num_threads() < 2:
-        return 0
-    return (n_items + chunk - 1) // chunk
