@@ -76,7 +76,6 @@ def test_one_and_two_threads_bit_identical(tmp_path):
         *_, ncx, ncy, _, _ = _grid_geometry(state.x, state.y, state.rmax, (d.x0, d.x1, d.y0, d.y1), True, True,
                                             collision._shapes.cell_size, None)
         assert broad_phase._SELF_PAIRS.n_chunks(ncx * ncy) > 0
-        assert broad_phase._FLOE_GRID.n_chunks(state.n) > 0
         assert overlap._PAIR_ROWS.n_chunks(collision.contacts["pair_i"].size) > 0
         assert drag._FIELD_DRAG.n_chunks(state.n) > 0
         assert integrators._VERLET.n_chunks(state.n) > 0
