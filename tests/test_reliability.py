@@ -127,6 +127,57 @@ def test_checkpoint_of_another_version_is_refused(tmp_path):
         floesim.Simulation.restore(tmp_path / "junk.ckpt", output=False)
 
 
+def _rewrite_checkpoint(src, dst, edit):
+    with open(src, "rb") as fh:
+        header, payload = pickle.load(fh), pickle.load(fh)
+    edit(payload)
+    with open(dst, "wb") as fh:
+        pickle.dump(header, fh)
+        pickle.dump(payload, fh)
+
+
+def test_process_state_of_another_layout_is_refused(tmp_path):
+    sim = floesim.Simulation(floesim.compose(["floes.count=5"]), output=False)
+    sim.run(2, progress=False)
+    sim.checkpoint(tmp_path / "c.ckpt")
+
+    def bump(payload):
+        payload["plugins"]["collision"]["version"] += 1
+    _rewrite_checkpoint(tmp_path / "c.ckpt", tmp_path / "v.ckpt", bump)
+    with pytest.raises(ConfigError, match=r"v.ckpt: process 'collision' saved state version 2, this .*Collision reads version 1"):
+        floesim.Simulation.restore(tmp_path / "v.ckpt", output=False)
+
+    def rename(payload):
+        payload["plugins"]["collision"]["class"] = "my.Collision"
+    _rewrite_checkpoint(tmp_path / "c.ckpt", tmp_path / "k.ckpt", rename)
+    with pytest.raises(ConfigError, match=r"process 'collision' was my.Collision in the checkpoint"):
+        floesim.Simulation.restore(tmp_path / "k.ckpt", output=False)
+
+    def extra(payload):
+        payload["plugins"]["collision"]["state"]["_private_cache"] = 1
+    _rewrite_checkpoint(tmp_path / "c.ckpt", tmp_path / "x.ckpt", extra)
+    with pytest.raises(ConfigError, match=r"collision: the checkpoint holds \['_private_cache'\]"):
+        floesim.Simulation.restore(tmp_path / "x.ckpt", output=False)
+
+
+def test_every_built_in_process_names_its_checkpoint_state():
+    """Private attributes are free to change only if no built-in process falls back to saving
+    all of them; what each saves exists on a built process."""
+    from omegaconf import OmegaConf
+    from floesim.plugin import Plugin, available_plugins, resolve_plugin_class
+    from floesim.plugins import floe_contacts
+    sim = floesim.Simulation(floesim.compose(["scene=winter", "floes.count=12", "packing=default",
+                                              "small_floes=default", "simplification=default"]), output=False)
+    built = {type(p): p for p in sim.plugins}
+    for name in available_plugins():
+        cls = resolve_plugin_class(name, OmegaConf.create({"plugin": name}))
+        if issubclass(cls, Plugin) and cls is not floe_contacts.PairProcess:
+            assert cls.saved is not None, f"{name}: {cls.__name__} saves every attribute"
+            if cls in built:
+                missing = [a for a in cls.saved if not hasattr(built[cls], a)]
+                assert not missing, f"{name}: saves {missing}, which it does not have"
+
+
 def test_checkpoint_is_atomic(tmp_path, monkeypatch):
     sim = floesim.Simulation(floesim.compose(["floes.count=5"]), output=False)
     sim.run(3, progress=False)

@@ -85,7 +85,7 @@ def test_dissolved_mass_advected_by_ocean_leaves_through_open_side():
 def test_config_errors():
     with pytest.raises(ConfigError, match="small_floes.advect: 'ocean' needs an ocean field"):
         floesim.Simulation(floesim.compose(["small_floes=default", "ocean=none"]), output=False)
-    with pytest.raises(ConfigError, match="small_floes.nx, ny: 5 x None differ from the grid plugin's 10 x 10"):
+    with pytest.raises(ConfigError, match="small_floes.nx, ny: 5 x None differ from the grid process's 10 x 10"):
         floesim.Simulation(floesim.compose(["small_floes=default", "small_floes.nx=5"]), output=False)
     with pytest.raises(ConfigError, match="small_floes.advect: must be one of"):
         floesim.Simulation(floesim.compose(["small_floes=default", "small_floes.advect=ice"]), output=False)
