@@ -23,6 +23,7 @@ nav:
       - Analysis, pictures, Python API: guide/analysis.md
       - Configuration reference: reference/configuration.md
   - Physics:
+      - The model: physics/model.md
       - Contacts: physics/contacts.md
       - Processes: physics/processes.md
       - Decisions: physics/decisions.md

@@ -5,8 +5,9 @@ holds the core settings (``run``, ``output``, ``domain``, ``ice``, ``floes``)
 checked against the dataclasses below, and one node per process named in
 ``pipeline``; each process node names its plugin (``plugin: drag`` or
 ``_target_: package.module.Class``) and its ``every:`` interval, and the
-plugin checks the rest against its own ``Params`` dataclass.  Every error
-names the full key.
+plugin checks the rest against its own ``Params`` dataclass.  A process node
+may name its place instead of being listed (``after: fracture`` or
+``before: collision``, :func:`pipeline_order`).  Every error names the full key.
 """
 
 from __future__ import annotations
@@ -298,16 +299,26 @@ def check_structured(schema, node, key: str):
 
 
 def check_core(cfg: DictConfig) -> CoreConfig:
-    """Check the core sections of a composed config; return typed settings."""
-    pipeline = list(cfg.get("pipeline") or [])
+    """Check the core sections of a composed config; return typed settings.
+
+    Every other top-level key must be a process config.  One that is neither
+    in the pipeline nor placed (``after:``/``before:``) is fine when it is off
+    (``plugin: none``) or a config group (``collision: default`` left out of a
+    retyped ``pipeline``: that is how a pipeline drops a process); any other
+    process config would never run, so it is an error naming its key.
+    """
+    order = set(pipeline_order(cfg))
     for key in cfg.keys():
-        if key in CORE_KEYS or key in pipeline:
+        if key in CORE_KEYS or key in order:
             continue
         node = cfg[key]
-        if isinstance(node, DictConfig) and ("plugin" in node or "_target_" in node):
-            if node.get("plugin", None) != "none":
-                log.warning("%s: configured but not in pipeline, so it does not run", key)
-            continue
+        if is_process(node):
+            if is_disabled(node) or is_config_group(key):
+                log.debug("%s: not in the pipeline, so it does not run", key)
+                continue
+            raise ConfigError(f"{key}: a process config that is neither in the pipeline nor placed: give it a "
+                              f"place (after: <process> or before: <process>, e.g. +{key}.after=integrator), "
+                              f"or list it in pipeline")
         raise ConfigError(f"{key}: unknown top-level key (not a core section nor a process config)")
     core = CoreConfig(
         run=check_structured(RunConfig, _resolved(cfg, "run"), "run"),
@@ -372,23 +383,119 @@ def _resolved(cfg: DictConfig, key: str):
         raise ConfigError(f"{sub}: {str(err).splitlines()[0]}") from None
 
 
-def pipeline_entries(cfg: DictConfig) -> list[tuple[str, Any]]:
-    """The ``(key, node)`` of every process in ``pipeline``, in order; disabled ones skipped."""
-    pipeline = cfg.get("pipeline")
-    if pipeline is None:
+PLACE_KEYS = ("after", "before")
+"""Keys of a process config that name its place in the pipeline (:func:`pipeline_order`)."""
+
+
+def is_process(node) -> bool:
+    """Whether a config node is a process config (it names a plugin or a ``_target_``)."""
+    return isinstance(node, DictConfig) and ("plugin" in node or "_target_" in node)
+
+
+def is_disabled(node) -> bool:
+    """Whether a process config is turned off (``null`` or ``plugin: none``)."""
+    return node is None or (isinstance(node, DictConfig) and node.get("plugin", None) == "none")
+
+
+def is_config_group(key: str) -> bool:
+    """Whether ``key`` is a config group: a shipped one (``floesim/conf/<key>/``) or, under the
+    ``floesim`` command, any group the run chose an option of (a user's ``--config-dir``)."""
+    from importlib.resources import files
+
+    if files("floesim.conf").joinpath(key).is_dir():
+        return True
+    from hydra.core.hydra_config import HydraConfig
+
+    return HydraConfig.initialized() and key in HydraConfig.get().runtime.choices
+
+
+def pipeline_order(cfg: DictConfig) -> list[str]:
+    """The process keys in the order their hooks run: ``pipeline``, with each process
+    that names its place put there.
+
+    A process config with ``after: <key>`` runs right after process ``<key>``
+    (after the processes placed after ``<key>`` before it, in config order);
+    ``before: <key>`` right before ``<key>``.  The place holds wherever
+    ``pipeline`` lists the process, so ``+waves={_target_: my_waves.Waves,
+    after: fracture}`` adds a process in one override, ``+fracture.after=welding``
+    moves one.  The neighbour may be another placed process, or a process that
+    is off (``fracture=none``): its slot in ``pipeline`` still marks the place.
+    A neighbour absent from the pipeline, a process placed twice (both keys) or
+    a cycle of places is a :class:`ConfigError` naming the key.  A process that
+    is off keeps no place.  Keys that are off stay in the list (see
+    :func:`pipeline_entries`).
+    """
+    base = cfg.get("pipeline")
+    if base is None:
         raise ConfigError("pipeline: missing (the list of process keys to run, in order)")
     seen = set()
-    out = []
-    for key in pipeline:
+    for key in base:
         if not isinstance(key, str):
             raise ConfigError(f"pipeline: entries are config keys, got {key!r}")
         if key in seen:
             raise ConfigError(f"pipeline: {key!r} listed twice")
         seen.add(key)
+    placed = _places(cfg)
+    order = [key for key in base if key not in placed]
+    after_end = {}  # neighbour -> the last process placed after it so far
+    pending = dict(placed)
+    while pending:
+        ready = {key: place for key, place in pending.items() if place[1] in order}
+        if not ready:
+            _raise_unplaceable(pending, order)
+        for key, (relation, neighbour) in ready.items():
+            if relation == "after":
+                order.insert(order.index(after_end.get(neighbour, neighbour)) + 1, key)
+                after_end[neighbour] = key
+            else:
+                order.insert(order.index(neighbour), key)
+            del pending[key]
+    return order
+
+
+def _places(cfg: DictConfig) -> dict[str, tuple[str, str]]:
+    """``{key: ("after" | "before", neighbour)}`` of every process config that is on and names its place."""
+    out = {}
+    for key in cfg.keys():
+        node = cfg[key]
+        if key in CORE_KEYS or not is_process(node):
+            continue
+        given = [name for name in PLACE_KEYS if name in node]
+        if not given:
+            continue
+        if len(given) > 1:
+            raise ConfigError(f"{key}: give one of {key}.after or {key}.before, not both")
+        if is_disabled(node):
+            continue
+        relation = given[0]
+        neighbour = node[relation]
+        if not isinstance(neighbour, str) or not neighbour:
+            raise ConfigError(f"{key}.{relation}: the key of a process in the pipeline, got {neighbour!r}")
+        if neighbour == key:
+            raise ConfigError(f"{key}.{relation}: a process cannot be placed {relation} itself")
+        out[key] = (relation, neighbour)
+    return out
+
+
+def _raise_unplaceable(pending: dict, order: list[str]):
+    """The error for places that name no process of the pipeline, or name each other in a cycle."""
+    for key, (relation, neighbour) in pending.items():
+        if neighbour not in pending:
+            close = difflib.get_close_matches(neighbour, order, n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]}?" if close else ""
+            raise ConfigError(f"{key}.{relation}: {neighbour!r} is not in the pipeline ({', '.join(order)}){hint}")
+    cycle = ", ".join(f"{key}.{relation}={neighbour}" for key, (relation, neighbour) in pending.items())
+    raise ConfigError(f"{next(iter(pending))}: the places of these processes form a cycle ({cycle})")
+
+
+def pipeline_entries(cfg: DictConfig) -> list[tuple[str, Any]]:
+    """The ``(key, node)`` of every process that runs, in order (:func:`pipeline_order`); those off skipped."""
+    out = []
+    for key in pipeline_order(cfg):
         if key not in cfg:
             raise ConfigError(f"{key}: named in pipeline but has no config (select one, e.g. {key}=none)")
         node = cfg[key]
-        if node is None or (isinstance(node, DictConfig) and node.get("plugin", None) == "none"):
+        if is_disabled(node):
             continue
         if not isinstance(node, DictConfig):
             raise ConfigError(f"{key}: a process config must be a mapping, got {node!r}")

@@ -103,6 +103,7 @@ __all__ = [
     "polygon_is_convex",
     "decompose_polygons",
     "overlap_regions_shapely",
+    "polygons_from_rings",
 ]
 
 _NFIELDS_F = 12  # area cx cy x0 y0 x1 y1 chord enx eny ejx ejy
@@ -634,7 +635,7 @@ def overlap_regions_shapely(px, py, offsets, pair_i, pair_j, shift_x, shift_y, m
     n_pairs = pair_i.shape[0]
     sx = np.broadcast_to(np.asarray(shift_x, dtype=np.float64), (n_pairs,))
     sy = np.broadcast_to(np.asarray(shift_y, dtype=np.float64), (n_pairs,))
-    polys = _shapely_polygons(px, py, offsets)
+    polys = polygons_from_rings(px, py, offsets)
     gi = polys[pair_i]
     gj = polys[pair_j]
     moved = (sx != 0) | (sy != 0)
@@ -651,7 +652,10 @@ def overlap_regions_shapely(px, py, offsets, pair_i, pair_j, shift_x, shift_y, m
     return index[keep], area[keep], c[:, 0].copy(), c[:, 1].copy()
 
 
-def _shapely_polygons(px, py, offsets):
+def polygons_from_rings(px, py, offsets):
+    """Shapely polygons of flat rings: polygon ``k`` has the vertices ``px, py[offsets[k]:offsets[k + 1]]``
+    (m, not closed; the ring is closed here), in one vectorized construction.  The layout is that of
+    :class:`floesim.state.Rings` and of ``FloeState.world_vertices()`` with ``state.offsets``."""
     import shapely
 
     n = np.diff(offsets)
@@ -665,6 +669,9 @@ def _shapely_polygons(px, py, offsets):
     ring_index = np.repeat(np.arange(npoly), n + 1)
     rings = shapely.linearrings(coords, indices=ring_index)
     return shapely.polygons(rings)
+
+
+_shapely_polygons = polygons_from_rings  # (the name the geometry modules import)
 
 
 def _shapely_translate(geoms, sx, sy):

@@ -7,7 +7,12 @@ A process config names its plugin in one of two ways:
   ``pyproject.toml``; a third-party package adds its own entries the same way.
 * ``_target_: package.module.Class`` — an import path, no packaging needed.
   A module in the current working directory is found too (as ``python -m``
-  would find it), without setting ``PYTHONPATH``.
+  would find it), without setting ``PYTHONPATH``.  Every ``_target_`` in a
+  config (a process, a fracture criterion) goes through :func:`import_target`.
+
+A process config may also name its place in the pipeline with ``after: <key>``
+or ``before: <key>`` (:func:`floesim.config.pipeline_order`), so adding a
+process takes one override and leaves ``pipeline`` as it is.
 
 Only plugins a config names are imported and registered, so a process a
 scene does not ask for costs nothing.
@@ -29,7 +34,7 @@ from .config import check_structured
 from .errors import ConfigError
 
 ENTRY_POINT_GROUP = "floesim.plugins"
-RESERVED_KEYS = ("plugin", "_target_", "every")
+RESERVED_KEYS = ("plugin", "_target_", "every", "after", "before")
 
 
 class Plugin:
@@ -70,11 +75,7 @@ def resolve_plugin_class(key: str, node: DictConfig):
     if (name is None) == (target is None):
         raise ConfigError(f"{key}: give exactly one of 'plugin: <name>' or '_target_: module.Class'")
     if target is not None:
-        mod, _, attr = str(target).rpartition(".")
-        try:
-            return getattr(_import_module(mod), attr)
-        except (ImportError, AttributeError, ValueError) as err:
-            raise ConfigError(f"{key}._target_: cannot import {target!r} ({err})") from None
+        return import_target(target, f"{key}._target_")
     eps = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
     if name not in eps:
         known = ", ".join(sorted(eps)) or "none installed"
@@ -83,6 +84,25 @@ def resolve_plugin_class(key: str, node: DictConfig):
         return eps[name].load()
     except Exception as err:
         raise ConfigError(f"{key}.plugin: plugin {name!r} failed to load: {err}") from err
+
+
+def import_target(target, key: str):
+    """The object a dotted path ``package.module.Name`` names (a class, usually).
+
+    A module that is not installed is looked up in the working directory as
+    well (:func:`_import_module`), so a user's ``my_waves.py`` beside the run
+    needs no ``PYTHONPATH``.  A failure raises :class:`ConfigError` naming
+    ``key``, the config key that holds the path (``fracture.criterion._target_``).
+    """
+    mod, _, attr = str(target).rpartition(".")
+    if not mod or not attr:
+        raise ConfigError(f"{key}: {target!r} is not a dotted path module.Name")
+    try:
+        return getattr(_import_module(mod), attr)
+    except (ImportError, AttributeError, ValueError) as err:
+        where = f"; the working directory {os.getcwd()} was searched too" if isinstance(err, ModuleNotFoundError) \
+            else ""
+        raise ConfigError(f"{key}: cannot import {target!r} ({err}{where})") from None
 
 
 def _import_module(name: str):

@@ -7,7 +7,7 @@ every kernel and by the output store.  Rows are added and removed in batches
 ids never change and are never reused, and every floe created from others
 records its parents in :attr:`FloeState.lineage`.
 
-Core fields (PHYSICS.md section 1, SI units):
+Core fields (docs/physics/model.md section 1, SI units):
 
 ==============  ======  ===============================================
 name            units   meaning
@@ -70,6 +70,7 @@ FLOAT_FIELDS = KINEMATIC + ("h", "area", "mass", "inertia", "rmax") + ACCUMULATO
 
 SPLIT_RULES = ("copy", "fill", "share")
 MOTIONS = ("conserve", "rigid", "hold", "inelastic")  # reshape's rules for velocity and spin
+ADD_MOTIONS = ("rigid",)  # add's rules for the velocity and spin of children (from their parents)
 MERGE_RULES = ("mass_mean", "sum", "max", "min", "fill")
 
 
@@ -257,7 +258,8 @@ class FloeState:
         return keys
 
     # ------------------------------------------------------ adding floes
-    def add(self, polygons, h, *, u=0.0, v=0.0, omega=0.0, time=0.0, parents=None, alpha=0.0, process=""):
+    def add(self, polygons, h, *, u=0.0, v=0.0, omega=0.0, time=0.0, parents=None, alpha=0.0, process="",
+            motion=None):
         """Add floes from world-frame polygons; return their new ids.
 
         ``polygons`` is a sequence of ``(n_k, 2)`` vertex arrays (or shapely
@@ -273,7 +275,20 @@ class FloeState:
         empty list means no parent (``fill``).  The links are recorded in
         :attr:`lineage` with ``time`` (s) and ``process`` (the process
         name, e.g. ``"fracture"``).
+
+        ``motion``: ``None`` takes the velocities ``u, v`` (m/s) and spins
+        ``omega`` (rad/s) as given; ``"rigid"`` (one parent per child) sets
+        them so that each child moves on as a part of its rigid parent
+        (centroid ``X``, velocity ``U``, spin ``ω``; child centroid ``c``)::
+
+            U' = U + ω ẑ × (c − X),   ω' = ω
+
+        When the children tile their parent, their momenta and angular
+        momenta (about any point) sum to the parent's, and so does the
+        kinetic energy (fracture's pieces, a floe cut in two).
         """
+        if motion is not None and motion not in ADD_MOTIONS:
+            raise FloeError(f"add: motion must be None or one of {ADD_MOTIONS}, got {motion!r}")
         rings = _as_rings(polygons)
         m = len(rings[2])
         if m == 0:
@@ -284,6 +299,8 @@ class FloeState:
         body = _body_frame(rings, alpha)
         ids = np.arange(self.next_id, self.next_id + m, dtype=np.int64)
         mass = self.ice_density * h * body.area
+        if motion == "rigid":
+            u, v, omega = self._rigid_parts(parents, m, body.cx, body.cy)
         new = {
             "x": body.cx, "y": body.cy, "alpha": alpha,
             "u": _broadcast(u, m, "u"), "v": _broadcast(v, m, "v"), "omega": _broadcast(omega, m, "omega"),
@@ -311,6 +328,15 @@ class FloeState:
             self.lineage.record(np.repeat(ids, [len(p) for p in parents]), _flat_ids(parents), time, process)
         self.topology_version += 1
         return ids
+
+    def _rigid_parts(self, parents, m, cx, cy):
+        """Velocities ``u, v`` (m/s) and spins (rad/s) of ``m`` children with centroids ``cx, cy`` (m)
+        moving as parts of their one rigid parent each (``parents``: one-id lists)."""
+        if parents is None or len(parents) != m or any(len(p) != 1 for p in parents):
+            raise FloeError('add: motion="rigid" needs parents= with exactly one parent id per new floe')
+        prow = self.row_of(_flat_ids(parents))
+        W = self.omega[prow]
+        return self.u[prow] - W * (cy - self.y[prow]), self.v[prow] + W * (cx - self.x[prow]), W.copy()
 
     def _inherited_fields(self, parents, m, child_mass):
         """Plugin field values of ``m`` new floes made from ``parents`` (lists of ids)."""

@@ -1,4 +1,4 @@
-"""Floe–floe, wall and coast contacts (PHYSICS.md section 4, paper 3.4).
+"""Floe–floe, wall and coast contacts (docs/physics/model.md section 4, paper 3.4).
 
 Each step: bounding-circle broad phase on a uniform grid (O(N), with ghost
 shifts across periodic sides), exact overlap regions of every candidate pair
@@ -26,7 +26,7 @@ per region k:
   ``friction: spring`` (the default) is an incremental tangential spring
   (Cundall–Strack) ``F_t = k_t δ_t``, ``δ_t += v_t Δt``, slipping at
   ``μ|F_n|``, with ``k_t = K (G/E) c_k``: the normal contact's stiffness law
-  with the shear modulus (``G c_k`` alone, as PHYSICS.md writes it, lacks the
+  with the shear modulus (``G c_k`` alone lacks the
   plate's ``h/r`` and would be ~10³ times stiffer than the normal spring —
   unstable at any practical step); ``friction: paper`` is eq. 6–8,
   ``c_k G Δt |F_n| v_t`` capped at ``μ|F_n|``, applied explicitly: its

@@ -1,4 +1,4 @@
-"""Ocean and atmosphere drag, Coriolis and sea-surface tilt (PHYSICS.md section 3).
+"""Ocean and atmosphere drag, Coriolis and sea-surface tilt (docs/physics/model.md section 3).
 
 Ocean stress on the ice at a point ``r`` of a floe::
 
@@ -13,9 +13,8 @@ and no torque, computed without points.
 
 Body forces: Coriolis ``-m f z × U``; sea-surface tilt ``+m f z × u_ocn`` at
 the centroid — the pressure gradient of a geostrophic ocean, so ice moving
-with the ocean feels no net body force.  (PHYSICS.md writes the tilt as
-``-m f z × u_ocn``; that sign would double the Coriolis force instead of
-balancing it, so floesim uses the geostrophic sign.)
+with the ocean feels no net body force.  (The opposite sign, ``-m f z × u_ocn``,
+would double the Coriolis force instead of balancing it.)
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Eulerian grid diagnostics (PHYSICS.md section 7, paper 6.2).
+"""Eulerian grid diagnostics (docs/physics/model.md section 7, paper 6.2).
 
 At output steps only (no cost otherwise), floes are rasterized onto a
 regular ``nx × ny`` grid over the initial domain by exact polygon ∩ cell

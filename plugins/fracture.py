@@ -5,17 +5,20 @@ accumulated`` — the ``stress_accumulated`` field of the stress-history
 plugin — or ``instantaneous`` — the collision plugin's ``stress``), its
 principal values ``sigma1 >= sigma2`` (Pa, tension positive), and asks the
 criterion (a :class:`floesim.FractureCriterion`: ``hibler``,
-``mohr_coulomb`` or a user's class via ``_target_``) which floes fail.  A
+``mohr_coulomb`` or a user's class via ``_target_``, resolved by
+:func:`floesim.plugin.import_target`) which floes fail.  A criterion with
+``needs_stress = False`` (one on floe area or thickness) runs without the
+stress field, so with ``stress_history=none`` and ``collision=none``.  A
 failed floe of area at least ``min_area`` splits into ``pieces`` Voronoi
 pieces of random seeds drawn from the plugin's own random stream, clipped to
-the floe (:mod:`.split`; concave floes may give more pieces).
+the floe (:mod:`.voronoi_split`; concave floes may give more pieces).
 
 A failed floe first yields: its overlaps with its neighbours (floes,
 walls, coasts) are cut out of it, mass kept by the thickness, momentum
 exact, kinetic energy not raised, the centre-of-mass shift reported
 (:meth:`Fracture.relieve`), so the pieces do not start with more contact
 energy than the parent had.  Pieces move as parts of the rigid parent: piece ``k`` with centroid
-``c_k`` gets ``U_k = U + ω ẑ × (c_k − X)`` and ``ω_k = ω``, its own exact
+``c_k`` gets ``U_k = U + ω ẑ × (c_k − X)`` and ``ω_k = ω`` (``FloeState.add(..., motion="rigid")``), its own exact
 area, centroid and inertia, the parent's thickness and angle.  Because the
 pieces tile the parent, their masses, momenta and angular momenta (spin +
 orbital, about any point) sum to the parent's, and so does the kinetic
@@ -53,7 +56,6 @@ at the latest call).  The store's root attribute ``fracture_per_call`` lists
 
 from __future__ import annotations
 
-import importlib
 import logging
 from collections import deque
 from dataclasses import dataclass
@@ -65,7 +67,7 @@ import shapely
 import floesim
 from floesim.errors import ConfigError
 from floesim.fracture_criterion import FractureCriterion
-from floesim.plugin import Plugin
+from floesim.plugin import Plugin, import_target
 
 from . import neighbour_overlap
 from .fracture_criteria import CRITERIA, Hibler, MohrCoulomb
@@ -100,11 +102,7 @@ def build_criterion(spec, params, key="fracture") -> FractureCriterion:
         return MohrCoulomb(params.q, params.sigma_c, params.cap_pressure)
     if isinstance(spec, dict) and "_target_" in spec:
         kwargs = {k: v for k, v in spec.items() if k != "_target_"}
-        mod, _, attr = str(spec["_target_"]).rpartition(".")
-        try:
-            cls = getattr(importlib.import_module(mod), attr)
-        except (ImportError, AttributeError, ValueError) as err:
-            raise ConfigError(f"{key}.criterion._target_: cannot import {spec['_target_']!r} ({err})") from None
+        cls = import_target(spec["_target_"], f"{key}.criterion._target_")
         if not (isinstance(cls, type) and issubclass(cls, FractureCriterion)):
             raise ConfigError(f"{key}.criterion._target_: {spec['_target_']} is not a floesim.FractureCriterion")
         try:
@@ -166,10 +164,13 @@ class Fracture(Plugin):
     def floesim_initialize(self, simulation):
         field = STRESS_FIELDS[self.params.stress]
         if field not in simulation.state.fields:
-            owner = "stress_history" if self.params.stress == "accumulated" else "collision"
-            raise ConfigError(f"{self.key}.stress: {self.params.stress} stress needs the {owner} process "
-                              f"(state field {field!r} missing)")
-        self.field = field
+            if self.criterion.needs_stress:
+                owner = "stress_history" if self.params.stress == "accumulated" else "collision"
+                raise ConfigError(f"{self.key}.stress: {self.params.stress} stress needs the {owner} process "
+                                  f"(state field {field!r} missing; a criterion with needs_stress = False "
+                                  f"runs without it)")
+            field = None
+        self.field = field  # None: no stress field, and the criterion reads none
         self.min_area = self.params.min_area
         if self.min_area is None:
             small = simulation.config.get("small_floes")
@@ -178,6 +179,15 @@ class Fracture(Plugin):
         self.rng = simulation.rng_for(self.key)
         neighbour_overlap.register(self, simulation)
         self.criterion.setup(simulation)
+
+    def failing(self, state) -> np.ndarray:
+        """The criterion's verdict on every floe: its principal stresses, or ``None, None``
+        without a stress field (a criterion that declares ``needs_stress = False``)."""
+        if self.field is None:
+            sigma1 = sigma2 = None
+        else:
+            sigma1, sigma2 = principal_stresses(state.fields[self.field])
+        return np.asarray(self.criterion.failed(state, sigma1, sigma2), dtype=bool)
 
     def eligible(self, state) -> np.ndarray:
         """Floes the criterion is asked about: large enough, not a child still waiting."""
@@ -193,8 +203,7 @@ class Fracture(Plugin):
         if state.n == 0:
             self._recent.append(np.zeros(0, dtype=np.int64))
             return
-        sigma1, sigma2 = principal_stresses(state.fields[self.field])
-        failed = np.asarray(self.criterion.failed(state, sigma1, sigma2), dtype=bool)
+        failed = self.failing(state)
         if failed.shape != (state.n,):
             raise ConfigError(f"{self.key}.criterion: {self.criterion!r}.failed returned shape {failed.shape}, "
                               f"expected ({state.n},)")
@@ -269,14 +278,8 @@ class Fracture(Plugin):
         polys = row_polygons(state, rows)
         pieces, parent = voronoi_pieces(polys, self.params.pieces, self.rng)
         prow = rows[parent]
-        first = state.n
         ids = state.add(pieces, state.h[prow], alpha=state.alpha[prow], time=time,
-                        parents=state.id[prow][:, None].tolist(), process=self.key)
-        new = np.arange(first, state.n)
-        X, Y, W = state.x[prow], state.y[prow], state.omega[prow]
-        state.u[new] = state.u[prow] - W * (state.y[new] - Y)
-        state.v[new] = state.v[prow] + W * (state.x[new] - X)
-        state.omega[new] = W
+                        parents=state.id[prow][:, None].tolist(), process=self.key, motion="rigid")
         self.count += rows.size
         self.last_call = int(rows.size)
         self.pieces_made += ids.size
@@ -295,8 +298,7 @@ class Fracture(Plugin):
                 if state.n else np.zeros(0)
             out[f"{self.key}_strength"] = (P, {"units": "Pa", "long_name": f"strength P of the {self.key} criterion"})
         if state.n:
-            sigma1, sigma2 = principal_stresses(state.fields[self.field])
-            failing = np.asarray(self.criterion.failed(state, sigma1, sigma2), dtype=bool) & self.eligible(state)
+            failing = self.failing(state) & self.eligible(state)
         else:
             failing = np.zeros(0, dtype=bool)
         out[f"{self.key}_failing"] = (failing.astype(np.int8), {

@@ -1,4 +1,4 @@
-"""Time integrators (PHYSICS.md section 2).
+"""Time integrators (docs/physics/model.md section 2).
 
 ``ab2``: second-order Adams–Bashforth on position, angle, velocity and
 angular velocity.  Variable steps (``run.substeps=auto``): with ``r = h_n /

@@ -15,7 +15,7 @@ probability ``0.5 · δA_i / A_i``, ``δA_i`` the floe's total overlap and
 ``overlap`` with ``P_raft = 0.5`` is that draw (the larger floe's own draw,
 ``0.5 · δA / A_large``, is not added).
 
-Winner (PHYSICS.md): if exactly one floe exceeds ``h_c``, the thin floe
+Winner (docs/physics/model.md section 6): if exactly one floe exceeds ``h_c``, the thin floe
 loses; otherwise (both thick, and likewise both thin) mass moves from ``i``
 to ``j`` with probability ``1 / (1 + h_i / h_j)`` (the thicker floe tends to win).
 

@@ -1,4 +1,4 @@
-"""Accumulated floe stress (PHYSICS.md section 5): the stress a fracture criterion sees.
+"""Accumulated floe stress (docs/physics/model.md section 5): the stress a fracture criterion sees.
 
 Two parameterizations of the history of the contact stress ``stress``
 (written each step by the collision plugin) into ``stress_accumulated``:

@@ -26,7 +26,7 @@ import numba
 import numpy as np
 import shapely
 
-from floesim.overlap import _shapely_polygons
+from floesim.overlap import polygons_from_rings
 from floesim.ragged import take_slices
 
 # m: a floe with a vertex closer than this to one of its cut lines is split by GEOS (see _clip_cells).
@@ -192,7 +192,7 @@ def voronoi_pieces(polygons, pieces: int, rng: np.random.Generator):
     cells = np.empty(n * pieces, dtype=object)
     if keep.any():
         index, sub = take_slices(out_off, np.flatnonzero(keep))
-        cells[keep] = _shapely_polygons(out_x[index], out_y[index], sub)
+        cells[keep] = polygons_from_rings(out_x[index], out_y[index], sub)
         keep[keep] &= shapely.area(cells[keep]) > 0
     bad = multi
     parts, parent = [cells[keep]], [cell_parent[keep]]

@@ -1,6 +1,6 @@
 """Does fracture create kinetic energy?  The compression scene with fracture and without it:
 kinetic energy (J), the contacts' elastic energy ``U = Σ K A² / (2 c)`` (J; ``A`` the overlap
-area, ``c`` its chord, ``K`` the plate stiffness of PHYSICS.md section 4) and the floe count every
+area, ``c`` its chord, ``K`` the plate stiffness of docs/physics/model.md section 4) and the floe count every
 100 s, and at each fracture call ``U`` and the kinetic energy just before and after it (same
 positions: the change is what the split itself does).
 

@@ -1,4 +1,4 @@
-"""Drag physics against analytic results (PHYSICS.md sections 2-3)."""
+"""Drag physics against analytic results (docs/physics/model.md sections 2-3)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Contact forces against their closed forms (PHYSICS.md section 4, eq. 9), to 1e-9.
+"""Contact forces against their closed forms (docs/physics/model.md sections 4 and 5, eq. 9), to 1e-9.
 
 Each test puts two axis-aligned squares (or a square and a wall) in a known
 overlap, evaluates the contact forces once and compares them with the formula

@@ -1,4 +1,4 @@
-"""Drag, wind, Coriolis and tilt forces against the formulas of PHYSICS.md section 3, to 1e-12.
+"""Drag, wind, Coriolis and tilt forces against the formulas of docs/physics/model.md section 3, to 1e-12.
 
 The surface integrals are sums over the plugin's own quadrature points (their
 accuracy is tested in ``test_drag.py`` and ``test_geometry.py``); here the

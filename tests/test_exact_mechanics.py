@@ -136,8 +136,8 @@ def changed(first, last):
                for a, b in zip(first.records, last.records))
 
 
-# AB2 starts a floe made without parents (packing) with forward Euler (PHYSICS.md: not AB2 with a
-# zero previous tendency), so its contacts in that first step break momentum by (r/2) h F: ab2 x
+# AB2 starts a floe made without parents (packing) with forward Euler (docs/physics/model.md section 2:
+# not AB2 with a zero previous tendency), so its contacts in that first step break momentum by (r/2) h F: ab2 x
 # packing is not exact by design (docs/mechanics.md) and is left out.
 EXACT = [(case, stepping) for case in CASES if case != "row_sort" for stepping in STEPPING
          if not (case == "packing" and stepping.startswith("ab2"))]

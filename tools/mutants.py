@@ -134,7 +134,7 @@ MUTANTS = [
     Mutant("tilt-sign", "drag", "plugins/drag.py",
            "state.force_x -= state.mass * f * vo", "state.force_x += state.mass * f * vo",
            [FORCING, "tests/test_drag.py"],
-           note="sea-surface tilt m f z x u_ocn with the sign PHYSICS.md once had"),
+           note="sea-surface tilt m f z x u_ocn with the opposite (non-geostrophic) sign"),
     Mutant("gauss-weight-1pct", "drag", "plugins/quadrature.py",
            "w = 0.5 * (x1 * y2 - x2 * y1) / (k * k) / 3.0", "w = 0.5 * (x1 * y2 - x2 * y1) / (k * k) / 3.03",
            [QUADRATURE], note="deterministic quadrature weights off by 1 % (drag integrals scale with them)"),
