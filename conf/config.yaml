@@ -88,7 +88,7 @@ floes:
 coast:
   source: null      # GeoJSON FeatureCollection of static coast/island polygons (model metres)
 
-# `floesim --help`
+# `floesim --help`: the group list and the core keys are built from the code (floesim.config_docs).
 hydra:
   help:
     app_name: floesim
@@ -104,32 +104,12 @@ hydra:
       -v, --verbose: print the pipeline table and the sub-step counts (as run.verbose=true)
 
       == Config groups (group=option) ==
-        scene             the experiment: domain, floe field, forcing, run length
-        drag              ocean and air surface stress on each floe
-        collision         floe-floe, wall and coast contact forces
-        integrator        time integration of floe motion
-        boundaries        periodic wrap, open-side removal, moving walls
-        stress_history    accumulated floe stress from the contact stress
-        grid              Eulerian diagnostics on a regular grid at output steps
-        ocean             ocean current field read by drag
-        atmos             wind field read by drag
-        fracture          floe fracture
-        corner_grinding   grinding of floe corners in contact
-        welding           welding of floes in contact
-        ridging           ridging and rafting of overlapping floes
-        thermo            thermodynamic growth and melt
-        packing           new floes in open water
-        simplification    polygon simplification
-        small_floes       removal of floes below a size
+      ${floesim_help:groups}
 
       Options of each group:
       $APP_CONFIG_GROUPS
 
-      == Core keys (key=value) ==
-        run.dt, run.steps (total), run.seed, run.substeps, run.max_speed, run.progress, run.verbose, run.threads,
-        run.resume=<checkpoint>, run.checkpoint_wall (s), run.checkpoint_every, run.checkpoint_path,
-        output.path, output.every, output.buffer, output.flush_seconds, output.overwrite,
-        domain.x0/x1/y0/y1, domain.<side>.type/velocity, ice.density,
-        floes.source/count/concentration/layout/gap/h/h_std/u/v/relax/region/allow_overlap, coast.source
+      == Core keys (key=value; the defaults a scene starts from) ==
+      ${floesim_help:core}
 
       ${hydra.help.footer}

@@ -40,6 +40,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
+from . import config_docs  # noqa: F401  (registers ${floesim_help:...}, the --help template's lists)
 from .config import describe_hydra_error
 from .errors import FloesimError, InstabilityError
 from .simulation import Simulation

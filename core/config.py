@@ -22,6 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from .errors import ConfigError
+from .params import DOC, param
 
 log = logging.getLogger("floesim")
 
@@ -33,62 +34,67 @@ FLOE_LAYOUTS = ("scaled", "packed")
 class RunConfig:
     """``run``: time stepping and guards."""
 
-    dt: float = 10.0  # s
-    steps: int = 1000
-    seed: int = 0
-    substeps: Any = 1  # force/integration sub-steps per step, or "auto": fewest that keep the stable bound
-    max_substeps: int = 1000  # substeps=auto stops the run rather than take more
-    substeps_headroom: float = 0.9  # substeps=auto keeps dt / n within this fraction of the stable bound
-    max_speed: float = 10.0  # m/s; a floe faster than this stops the run
-    progress: Optional[bool] = None  # None: a bar only when stderr is a terminal
-    verbose: bool = False  # the floesim command prints the pipeline table and the sub-step counts (floesim -v)
-    resume: Optional[str] = None  # checkpoint file to continue (CLI); run.steps stays the total
-    checkpoint_every: int = 0  # steps between checkpoints (0: none)
-    checkpoint_wall: float = 600.0  # s of wall time between checkpoints (0: none); see Simulation.checkpoint_path
-    checkpoint_path: Optional[str] = None  # None: beside the store, <store stem>.ckpt (previous one: .ckpt.prev)
-    threads: Optional[int] = None  # numba threads of the parallel kernels; None: numba's default (all cores)
-    sort_every: int = 100  # steps between Z-order sorts of the floe rows (cache locality); 0: never
-    sort_min_floes: int = 2000  # fewer floes than this are left in their order (their data fits the cache)
+    dt: float = param(10.0, "s, the time step")
+    steps: int = param(1000, "total steps of the run, counted from t = 0 (a resumed run finishes at it)")
+    seed: int = param(0, "seed of every random stream (floe field, Monte-Carlo points, processes)")
+    substeps: Any = param(1, "force/integration sub-steps per step, or auto: the fewest within the stable bound")
+    max_substeps: int = param(1000, "substeps=auto stops the run (InstabilityError) rather than take more")
+    substeps_headroom: float = param(0.9, "1, substeps=auto keeps dt / n within this fraction of the stable bound "
+                                     "(contacts deepen within a step)")
+    max_speed: float = param(10.0, "m/s; a faster floe stops the run (instability guard)")
+    progress: Optional[bool] = param(None, "progress bar; null: only when stderr is a terminal")
+    verbose: bool = param(False, "print the pipeline table and the sub-step counts (floesim -v is the same)")
+    resume: Optional[str] = param(None, "checkpoint file to continue (run.steps stays the total step count)")
+    checkpoint_every: int = param(0, "steps between checkpoints (0: none); with checkpoint_wall, whichever "
+                                  "comes first; continue a killed run with run.resume=<file>")
+    checkpoint_wall: float = param(600.0, "s of wall time between checkpoints (0: none); each replaces the file "
+                                   "only once complete, the one before is kept as <file>.prev")
+    checkpoint_path: Optional[str] = param(None, "null: beside the store (<store stem>.ckpt); a run that writes "
+                                           "no store checkpoints only with this set")
+    threads: Optional[int] = param(None, "numba threads for the parallel kernels; null: numba's default (all cores)")
+    sort_every: int = param(100, "steps between Z-order sorts of the floe rows (faster contacts on large scenes); "
+                            "0: never")
+    sort_min_floes: int = param(2000, "scenes with fewer floes keep their row order (their data fits the cache)")
 
 
 @dataclass
 class OutputConfig:
     """``output``: the Zarr store."""
 
-    path: Optional[str] = None  # None: <hydra output dir or cwd>/floesim.zarr
-    every: int = 10  # steps between records
-    buffer: int = 10  # records held in memory between writes
-    flush_seconds: float = 10.0  # s of wall time a record may stay in memory (bounds what a kill loses)
-    overwrite: bool = False  # an existing store at output.path: refused (exit 2), or replaced with true
+    path: Optional[str] = param(None, "the store; null: <hydra run dir, or cwd>/floesim.zarr")
+    every: int = param(10, "steps between records (the initial state and the last step are always recorded)")
+    buffer: int = param(10, "records held in memory between writes")
+    flush_seconds: float = param(10.0, "s of wall time a record may stay unwritten (a killed run loses at most this)")
+    overwrite: bool = param(False, "true: replace an existing store at output.path (false: refuse, exit 2)")
 
 
 @dataclass
 class SideConfig:
-    """One side of the domain.  ``velocity`` (m/s) is the inward speed of a moving wall."""
+    """One side of the domain."""
 
-    type: str = "wall"
-    velocity: float = 0.0
+    type: str = param("wall", "wall | periodic | open | moving")
+    velocity: float = param(0.0, "m/s, inward speed of a moving wall")
 
 
 @dataclass
 class DomainConfig:
     """``domain``: the rectangle ``[x0, x1] × [y0, y1]`` (m) and its four sides."""
 
-    x0: float = -50_000.0
-    x1: float = 50_000.0
-    y0: float = -50_000.0
-    y1: float = 50_000.0
-    north: SideConfig = field(default_factory=SideConfig)
-    south: SideConfig = field(default_factory=SideConfig)
-    east: SideConfig = field(default_factory=SideConfig)
-    west: SideConfig = field(default_factory=SideConfig)
+    x0: float = param(-50_000.0, "m, west edge of the domain")
+    x1: float = param(50_000.0, "m, east edge of the domain")
+    y0: float = param(-50_000.0, "m, south edge of the domain")
+    y1: float = param(50_000.0, "m, north edge of the domain")
+    north: SideConfig = field(default_factory=SideConfig, metadata={DOC: "north side"})
+    south: SideConfig = field(default_factory=SideConfig, metadata={DOC: "south side"})
+    east: SideConfig = field(default_factory=SideConfig, metadata={DOC: "east side"})
+    west: SideConfig = field(default_factory=SideConfig, metadata={DOC: "west side"})
 
 
 @dataclass
 class IceConfig:
     """``ice``: material constants shared by all processes."""
 
-    density: float = 920.0  # kg/m³
+    density: float = param(920.0, "kg/m³, ice density")
 
 
 @dataclass
@@ -97,15 +103,13 @@ class FloesConfig:
 
     With ``source`` set, floes are read from a GeoJSON FeatureCollection of
     polygons in model metres (properties ``h``, optional ``u``, ``v``,
-    ``omega``); otherwise a Voronoi tessellation of ``count`` cells (after
-    ``relax`` Lloyd iterations) of the domain, or of the box ``region``, is
     ``omega``); otherwise a Voronoi tessellation (after ``relax`` Lloyd
-    iterations) laid out by ``layout``: ``scaled`` shrinks ``count`` cells
-    about their centroids to the exact ``concentration``; ``packed`` keeps
-    ``count`` cells out of ``count / concentration`` (a random fraction
-    ``concentration`` of them) and shrinks each inward by ``gap / 2`` metres,
-    so neighbours nearly touch.  Generated floes that touch a coast polygon
-    are dropped.
+    iterations) of the domain, or of the box ``region``, laid out by
+    ``layout``: ``scaled`` shrinks ``count`` cells about their centroids to
+    the exact ``concentration``; ``packed`` keeps ``count`` cells out of
+    ``count / concentration`` (a random fraction ``concentration`` of them)
+    and shrinks each inward by ``gap / 2`` metres, so neighbours nearly touch.
+    Generated floes that touch a coast polygon are dropped.
 
     At start, floes read or generated wholly outside a wall, partly outside one,
     overlapping another by more than ``max_overlap_fraction`` of the smaller
@@ -117,26 +121,34 @@ class FloesConfig:
     (deliberate overlaps).
     """
 
-    source: Optional[str] = None
-    count: int = 200
-    concentration: float = 0.7
-    h: float = 1.0  # m, mean thickness
-    h_std: float = 0.0  # m, thickness spread (normal, truncated at 0.1 h)
-    u: float = 0.0  # m/s
-    v: float = 0.0
-    relax: int = 0  # Lloyd iterations on the Voronoi seeds (0: the paper's plain Voronoi field)
-    region: Optional[list[float]] = None  # [x0, x1, y0, y1] (m): the Voronoi field fills this box, not the domain
-    layout: str = "scaled"  # scaled (sqrt(c) about centroids) | packed (cells kept with probability c, gap m apart)
-    gap: float = 0.0  # m, distance between neighbouring packed floes
-    allow_overlap: bool = False  # accept initial overlaps (deep, or too violent for the contacts), floes across walls
-    max_overlap_fraction: float = 0.5  # initial overlap / smaller floe area that is rejected
+    source: Optional[str] = param(None, "GeoJSON FeatureCollection in model metres; null: a Voronoi field")
+    count: int = param(200, "floes of the generated Voronoi field (when source is null)")
+    concentration: float = param(0.7, "1, ice area fraction of the generated field (packed: fraction of the "
+                                 "cells kept)")
+    h: float = param(1.0, "m, mean floe thickness (also for GeoJSON features without h)")
+    h_std: float = param(0.0, "m, spread of the thickness (normal, truncated at 0.1 h)")
+    u: float = param(0.0, "m/s, initial velocity along x")
+    v: float = param(0.0, "m/s, initial velocity along y")
+    relax: int = param(0, "Lloyd iterations of the Voronoi seeds (rounder floes, no slivers; 0: the paper's "
+                       "plain Voronoi field)")
+    region: Optional[list[float]] = param(None, "[x0, x1, y0, y1] (m): generate the field in this box, not the "
+                                          "whole domain")
+    layout: str = param("scaled", "scaled: cells shrunk about their centroids by sqrt(concentration) | packed: "
+                        "a fraction concentration of the cells kept, gap m apart")
+    gap: float = param(0.0, "m, packed layout: distance between neighbouring floes")
+    allow_overlap: bool = param(False, "accept initial overlaps: floe-floe beyond max_overlap_fraction, "
+                                "floe-wall, and any whose contact energy would throw floes faster than "
+                                "run.max_speed (refused otherwise)")
+    max_overlap_fraction: float = param(0.5, "1, initial overlap / smaller floe area refused at start",
+                                        follows="collision.pathological_fraction")
 
 
 @dataclass
 class CoastConfig:
-    """``coast``: static coast and island polygons (GeoJSON FeatureCollection, model metres)."""
+    """``coast``: static coast and island polygons."""
 
-    source: Optional[str] = None
+    source: Optional[str] = param(None, "GeoJSON FeatureCollection of static coast and island polygons "
+                                  "(model metres); null: none")
 
 
 @dataclass
@@ -151,6 +163,12 @@ class CoreConfig:
 
 # Environment sections read by several processes (forcing fields); checked by their users.
 ENVIRONMENT_KEYS = {"ocean", "atmos"}
+# Config groups that are not processes, and what they hold (floesim --help, the reference).
+SETTING_GROUPS = {
+    "scene": "The experiment: domain, floe field, forcing, run length",
+    "ocean": "Ocean current field read by drag",
+    "atmos": "Wind field read by drag",
+}
 CORE_KEYS = {f.name for f in dataclasses.fields(CoreConfig)} | ENVIRONMENT_KEYS | {"pipeline", "scene", "hydra"}
 
 

@@ -101,6 +101,7 @@ from floesim.plugin import Plugin
 from floesim.row_match import carry_values
 from floesim.shape_cache import ShapeCache
 from floesim.state import FieldSpec
+from floesim.params import param
 
 log = logging.getLogger("floesim.collision")
 FRICTIONS = ("paper", "spring", "none", "capped")
@@ -716,17 +717,20 @@ class Collision(Plugin):
 
     @dataclass
     class Params:
-        E: float = 5e7  # Pa, Young's modulus
-        nu: float = 0.3  # Poisson's ratio
-        mu: float = 0.25  # friction coefficient
-        friction: str = "spring"  # spring | paper | capped | none
-        min_overlap_area: float = 0.0  # m²; smaller regions exert no force
-        pathological_fraction: float = 0.5  # region area / smaller floe area counted as pathological
-        on_pathological: str = "warn"  # warn | error
-        stable_dt_safety: float = 0.3  # C in dt <= C sqrt(m_eff / (K c)), m_eff the contact's effective mass
-        damping: float = 0.0  # normal dashpot, fraction of critical damping of each contact (0: elastic, the paper)
-        on_unstable_dt: str = "warn"  # warn | error
-        wall_thickness: Optional[float] = None  # m, slab depth of walls (default: domain size)
+        E: float = param(5e7, "Pa, Young's modulus")
+        nu: float = param(0.3, "Poisson's ratio (G = E / (2 (1 + nu)))")
+        mu: float = param(0.25, "friction coefficient")
+        friction: str = param("spring", "spring (incremental, Cundall-Strack; stable, dt-converged) | paper (eq. 6-8 "
+                              "explicit: chatters, for fidelity) | capped (eq. 6 with the coefficient capped at "
+                              "C m_t/dt) | none")
+        min_overlap_area: float = param(0.0, "m², smaller overlap regions exert no force")
+        pathological_fraction: float = param(0.5, "overlap region area / smaller floe area that counts as pathological")
+        on_pathological: str = param("warn", "warn | error")
+        stable_dt_safety: float = param(0.3, "C in dt <= C sqrt(m_eff / (K c)), m_eff the contact's effective mass")
+        damping: float = param(0.0, "normal dashpot, fraction of critical damping of each contact "
+                               "(0: elastic, as the paper)")
+        on_unstable_dt: str = param("warn", "warn | error")
+        wall_thickness: Optional[float] = param(None, "m, slab depth of walls (null: the domain size)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

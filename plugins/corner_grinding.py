@@ -71,6 +71,7 @@ from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties, to_world
 from floesim.plugin import Plugin
 from floesim.ragged import offsets_from_counts, take_slices
+from floesim.params import param
 
 # The collision plugin each grinding plugin reads, kept outside the instance
 # __dict__ so that a checkpoint (which pickles plugin __dict__s) does not
@@ -185,13 +186,19 @@ class CornerGrinding(Plugin):
 
     @dataclass
     class Params:
-        leg_fraction: float = 0.2  # leg of the broken triangle as a fraction of l = min(l1, l2) (paper: 1/5)
-        examine_scale: float = 1.0  # P(examine floe) = min(1, examine_scale * overlap area / floe area)
-        min_area: float = 0.0  # m²; smaller floes are not examined (default config: small_floes.min_area)
-        examine: str = "proportional"  # proportional (examine_scale * overlap / area) | fixed (examine_probability)
-        examine_probability: float = 0.7  # 1: P(examine a floe in contact) with examine: fixed
-        always_above_overlap: Optional[float] = None  # 1: overlap / area above which a floe is always examined
-        break_angle_norm: str = "paper"  # paper (A_norm = 360 - 180/N degrees) | 180 (A_norm = 180 degrees)
+        leg_fraction: float = param(0.2, "1, legs of the broken isosceles triangle, as a fraction of "
+                                    "l = min(l1, l2) (paper: 1/5)")
+        examine_scale: float = param(1.0, "1, used by examine: proportional")
+        min_area: float = param(0.0, "m²; smaller floes are not examined (fragments are born inside overlaps "
+                                "and would break again and again)", follows="small_floes.min_area")
+        examine: str = param("proportional", "proportional: P(a floe in contact is examined) = min(1, examine_scale "
+                             "* overlap / area) | fixed: P = examine_probability (SubZero's MATLAB winter case)")
+        examine_probability: float = param(0.7, "1, used by examine: fixed (MATLAB winter: 0.7)")
+        always_above_overlap: Optional[float] = param(None, "1: a floe with overlap area / floe area above this "
+                                                      "is always examined (MATLAB: 0.15)")
+        break_angle_norm: str = param("paper", "an eligible corner of angle alpha breaks with P = 1 - alpha/A_norm; "
+                                      "paper: A_norm = 360 - 180/N degrees (N vertices); \"180\": A_norm = 180 "
+                                      "degrees (MATLAB code)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

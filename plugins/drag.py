@@ -33,6 +33,7 @@ from floesim.geometry import to_world
 from floesim.parallel import parallel_chunks
 from floesim.plugin import Plugin
 from floesim.ragged import gather_index, offsets_from_counts, take_slices
+from floesim.params import param
 
 from .forcing_fields import _NO_GRID, POINTS, UNIFORM, build_field, field_fill
 from .quadrature import gauss_points, monte_carlo_points
@@ -261,15 +262,16 @@ class DragPlugin(Plugin):
 
     @dataclass
     class Params:
-        ocean_density: float = 1027.0  # kg/m³
-        air_density: float = 1.2  # kg/m³
-        ocean_drag_coefficient: float = 3e-3
-        air_drag_coefficient: float = 1e-3
-        turning_angle: float = 0.0  # degrees, counter-clockwise
-        coriolis_parameter: float = 0.0  # s⁻¹
-        sea_surface_tilt: bool = False
-        quadrature: str = "gauss"
-        points: int = 100  # per floe
+        ocean_density: float = param(1027.0, "kg/m³")
+        air_density: float = param(1.2, "kg/m³")
+        ocean_drag_coefficient: float = param(3e-3, "1, ice-ocean quadratic drag coefficient")
+        air_drag_coefficient: float = param(1e-3, "1, ice-air quadratic drag coefficient")
+        turning_angle: float = param(0.0, "degrees, counter-clockwise turning of the ocean stress "
+                                     "(MATLAB SubZero uses 15)")
+        coriolis_parameter: float = param(0.0, "s⁻¹ (1.4e-4 in the Arctic)")
+        sea_surface_tilt: bool = param(False, "add the sea-surface tilt force of the geostrophic current")
+        quadrature: str = param("gauss", "gauss (deterministic) | monte_carlo (the paper's)")
+        points: int = param(100, "quadrature points per floe")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

@@ -47,6 +47,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 from floesim.rasterize import cell_boxes, cell_sums, polygon_cell_overlaps, union_coverage
+from floesim.params import param
 
 
 # Snap grid of the overlay: None is GEOS's floating overlay (it falls back to snapping
@@ -59,9 +60,10 @@ class EulerianGrid(Plugin):
 
     @dataclass
     class Params:
-        nx: int = 10
-        ny: int = 10
-        concentration: str = "union"  # union: covered area, in [0, 1]; sum: floe areas (fast, > 1 where floes overlap)
+        nx: int = param(10, "grid cells along x over the domain")
+        ny: int = param(10, "grid cells along y over the domain")
+        concentration: str = param("union", "union: area covered, in [0, 1] (shapely, output steps); "
+                                   "sum: floe areas (fast, > 1 where floes overlap)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

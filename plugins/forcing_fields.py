@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from floesim.config import check_structured
+from floesim.params import param
 from floesim.errors import ConfigError
 
 
@@ -135,8 +136,10 @@ def field_fill(kind, params, grid_u, grid_v, x, y, n, first, out_u, out_v, x_ref
 
 @dataclass
 class UniformField(VelocityField):
-    u: float = 0.0
-    v: float = 0.0
+    """Uniform velocity (m/s)."""
+
+    u: float = param(0.0, "m/s, velocity along x")
+    v: float = param(0.0, "m/s, velocity along y")
     uniform = True
 
     def value(self, t):
@@ -151,8 +154,10 @@ class UniformField(VelocityField):
 
 @dataclass
 class ShearField(VelocityField):
-    rate: float = 1e-5  # s⁻¹, du/dy
-    y_ref: float = 0.0  # m
+    """Linear shear ``u = rate (y - y_ref)``, ``v = 0``."""
+
+    rate: float = param(1e-6, "s⁻¹, du/dy")
+    y_ref: float = param(0.0, "m, where u = 0")
 
     def velocity(self, x, y, t):
         return self.rate * (y - self.y_ref), np.zeros_like(x)
@@ -163,9 +168,11 @@ class ShearField(VelocityField):
 
 @dataclass
 class RotationField(VelocityField):
-    rate: float = 1e-5  # rad/s, counter-clockwise
-    x_center: float = 0.0
-    y_center: float = 0.0
+    """Solid-body rotation about ``(x_center, y_center)``."""
+
+    rate: float = param(1e-5, "rad/s, counter-clockwise")
+    x_center: float = param(0.0, "m, centre of rotation")
+    y_center: float = param(0.0, "m, centre of rotation")
 
     def velocity(self, x, y, t):
         return -self.rate * (y - self.y_center), self.rate * (x - self.x_center)
@@ -179,11 +186,11 @@ class GyresField(VelocityField):
     """Streamfunction ``ψ ∝ sin(2π ξ) sin(2π η)`` over the domain (ξ, η ∈ [0, 1]):
     four gyres of alternating sign, divergence-free, ``speed`` at the gyre edges."""
 
-    speed: float = 0.1  # m/s
-    x0: Optional[float] = None  # default: the domain
-    x1: Optional[float] = None
-    y0: Optional[float] = None
-    y1: Optional[float] = None
+    speed: float = param(0.1, "m/s at the gyre edges")
+    x0: Optional[float] = param(None, "m, west edge of the gyres' box (null: the domain's)", listed=False)
+    x1: Optional[float] = param(None, "m, east edge of the gyres' box (null: the domain's)", listed=False)
+    y0: Optional[float] = param(None, "m, south edge of the gyres' box (null: the domain's)", listed=False)
+    y1: Optional[float] = param(None, "m, north edge of the gyres' box (null: the domain's)", listed=False)
 
     def velocity(self, x, y, t):
         W, H = self.x1 - self.x0, self.y1 - self.y0
@@ -201,9 +208,9 @@ class JetField(VelocityField):
     modulo 1 (periodic in y: 0 at both ends, ``speed`` in the middle), ``v = 0``.  Subzero.jl's
     shear-flow benchmark ocean (0 → 0.5 → 0 m/s across the box)."""
 
-    speed: float = 0.5  # m/s
-    y0: Optional[float] = None  # default: the domain
-    y1: Optional[float] = None
+    speed: float = param(0.5, "m/s, velocity mid-way between y0 and y1")
+    y0: Optional[float] = param(None, "m, where u = 0 (null: the domain's south side)")
+    y1: Optional[float] = param(None, "m, where u = 0 again (null: the domain's north side)")
 
     def velocity(self, x, y, t):
         phase = np.mod((y - self.y0) / (self.y1 - self.y0), 1.0)
@@ -242,12 +249,12 @@ class GriddedField(VelocityField):
     overhang it take the edge value.  Time outside the file's range is an error.
     """
 
-    path: str = "???"
-    u_name: str = "u"
-    v_name: str = "v"
-    x_name: str = "x"
-    y_name: str = "y"
-    time_name: str = "time"
+    path: str = param("???", "NetCDF or Zarr file (required)")
+    u_name: str = param("u", "variable of the x velocity (m/s)")
+    v_name: str = param("v", "variable of the y velocity (m/s)")
+    x_name: str = param("x", "coordinate of x (m)")
+    y_name: str = param("y", "coordinate of y (m)")
+    time_name: str = param("time", "coordinate of time (s), if the file has one")
 
     def load(self, domain, key):
         self._grid, self._t, (self._u, self._v) = read_grid(

@@ -66,6 +66,7 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.fracture_criterion import FractureCriterion
 from floesim.plugin import Plugin
+from floesim.params import param
 
 from . import neighbour_overlap
 from .fracture_criteria import CRITERIA, Hibler, MohrCoulomb
@@ -120,22 +121,31 @@ class Fracture(Plugin):
 
     @dataclass
     class Params:
-        criterion: Any = "hibler"  # hibler | mohr_coulomb | {_target_: module.Class, ...}
-        stress: str = "accumulated"  # accumulated | instantaneous
-        pieces: int = 3
-        min_area: Optional[float] = None  # m²; None: small_floes.min_area (0 without small_floes)
-        child_wait: int = 1  # calls a fracture child is not examined
+        criterion: Any = param("hibler", "hibler | mohr_coulomb | {_target_: module.Class, ...} "
+                               "(a floesim.FractureCriterion)")
+        stress: str = param("accumulated", "accumulated (stress_history) | instantaneous (collision)")
+        pieces: int = param(3, "Voronoi pieces of a fractured floe")
+        min_area: Optional[float] = param(None, "m²; null: small_floes.min_area (0 without small_floes)")
+        child_wait: int = param(1, "calls a fracture child is not examined (see the plugin docstring)")
         # Hibler ellipse
-        P_star: float = 2.25e5  # Pa per m of thickness (the reference codes')
-        C: float = 20.0
-        e: float = 2.0
-        thickness: str = "mean"  # mean: P from the mean thickness of all floes (the peers'); own: each floe's
-        concentration: Any = None  # None: all ice area / ocean area at each call; 1: P = P* h; local: per grid cell
-        concentration_cell: Optional[float] = None  # m, cells of concentration=local; None: grid plugin's, or 10 km
+        P_star: float = param(2.25e5, "Pa per m of thickness, Hibler ellipse: P = P_star h exp(-C (1 - c)) "
+                              "(the reference codes'; docs/experiments.md, \"Where the paper and the codes disagree\")")
+        C: float = param(20.0, "1, Hibler ellipse: concentration exponent")
+        e: float = param(2.0, "1, Hibler ellipse: aspect ratio")
+        thickness: str = param("mean", "mean: h = mean thickness of all floes (both reference codes); "
+                               "own: each floe's h")
+        concentration: Any = param(None, "null: all ice area (floes + sub-resolution ice) / ocean area (domain "
+                                   "minus land), at most 1; 1.0: P = P* h (MATLAB SubZero passes compactness = 1); "
+                                   "local: ice-covered fraction of the ocean of the grid cell holding each "
+                                   "floe's centroid")
+        concentration_cell: Optional[float] = param(None, "m, cell side of concentration=local; null: the grid "
+                                                    "plugin's cells (grid.nx x grid.ny), 10 km without it")
         # Mohr-Coulomb
-        q: float = 5.2
-        sigma_c: float = 2.5e5  # Pa
-        cap_pressure: Optional[float] = 20375.0  # Pa, mean compression closing the cone (peers'); None: open
+        q: float = param(5.2, "1, Mohr-Coulomb: fails where q sigma1 - sigma2 > sigma_c (tension positive)")
+        sigma_c: float = param(2.5e5, "Pa, Mohr-Coulomb: compressive strength")
+        cap_pressure: Optional[float] = param(20375.0, "Pa, Mohr-Coulomb: mean compressive stress closing the "
+                                              "cone, sigma1 + sigma2 < -2 cap_pressure fails (the peers' triangle, "
+                                              "Sig11 = -3.375e4); null: open cone")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

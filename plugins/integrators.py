@@ -142,7 +142,10 @@ def settled_velocities(state):
 
 
 class _Integrator(Plugin):
-    """What every integrator shares: it owns the kinematic fields and has no parameters."""
+    """Time integration of floe motion.
+
+    What every integrator shares: it owns the kinematic fields and has no parameters.
+    """
 
     owns = ("x", "y", "alpha", "u", "v", "omega")
 

@@ -56,6 +56,7 @@ from floesim.errors import ConfigError
 from floesim.overlap import _shapely_polygons
 from floesim.plugin import Plugin
 from floesim.sub_resolution import regrid_totals
+from floesim.params import param
 
 from .forcing_fields import build_field
 from .scalar_forcing import build_scalar
@@ -114,18 +115,20 @@ class Packing(Plugin):
 
     @dataclass
     class Params:
-        target: Any = 0.9  # 1: scalar or ny x nx list of lists
-        nx: int = 10
-        ny: int = 10
-        h: Optional[float] = None  # m; None: eq. 1
-        T_air: Any = -20.0  # degC (default config: thermo.T_air when thermo is on)
-        T_ocean: float = -1.8  # degC
-        k: float = 2.14  # W m-1 K-1
-        L: float = 2.93e5  # J kg-1
-        velocity: str = "ocean"  # ocean | zero
-        floe_area: float = 2.0e7  # m2: open area per Voronoi point (sets the new floes' size)
-        min_area: float = 2.0e6  # m2: smaller pieces are not created
-        min_roundness: float = 0.2  # 4 pi A / P^2 (1 disc, 0.785 square): slivers are not created
+        target: Any = param(0.9, "1, concentration to reach: a scalar, or an ny x nx list of lists (row 0 = south)")
+        nx: int = param(10, "grid cells along x over the domain")
+        ny: int = param(10, "grid cells along y over the domain")
+        h: Optional[float] = param(None, "m, new-floe thickness; null: eq. 1 from T_air and the time since the last call")
+        T_air: Any = param(-20.0, "°C, air temperature (thermo's when thermo is on)", follows="thermo.T_air")
+        T_ocean: float = param(-1.8, "°C, ocean temperature (thermo's when thermo is on)", follows="thermo.T_ocean")
+        k: float = param(2.14, "W m⁻¹ K⁻¹, ice conductivity (thermo's when thermo is on)", follows="thermo.k")
+        L: float = param(2.93e5, "J kg⁻¹, latent heat of freezing (thermo's when thermo is on)", follows="thermo.L")
+        velocity: str = param("ocean", "ocean (local ocean velocity) | zero")
+        floe_area: float = param(2.0e7, "m² of open water per Voronoi point (sets the new floes' size)")
+        min_area: float = param(2.0e6, "m²; smaller pieces are not created (no mass booked)",
+                                follows="small_floes.min_area")
+        min_roundness: float = param(0.2, "1, 4 pi A / P² (1 disc, 0.785 square): slivers (a ~13:1 rectangle or "
+                                     "thinner) are not created")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

@@ -77,6 +77,7 @@ import numpy as np
 import floesim
 from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties
+from floesim.params import param
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
 from .shapes import traced_overlay
@@ -92,11 +93,13 @@ class RidgingRafting(PairProcess):
 
     @dataclass
     class Params:
-        P_ridge: float = 0.1  # 1: chance per call of a pair with a floe thicker than h_c
-        P_raft: float = 0.1  # 1: chance per call of a pair of floes both at most h_c thick
-        h_c: float = 0.25  # m, critical thickness
-        raft_probability: str = "constant"  # constant (P_raft) | overlap (P_raft * overlap / smaller floe's area)
-        min_area: float = 0.0  # m2: loser parts smaller than this go onto the winner (rubble)
+        P_ridge: float = param(0.1, "1, chance per call of a pair with a floe thicker than h_c")
+        P_raft: float = param(0.1, "1, chance per call of a pair of floes both at most h_c thick")
+        h_c: float = param(0.25, "m, critical thickness")
+        raft_probability: str = param("constant", "constant: P_raft per pair and call | overlap: P_raft * overlap "
+                                      "area / area of the smaller floe (P_raft = 0.5 gives SubZero's MATLAB winter rule)")
+        min_area: float = param(1.0e5, "m²; loser parts smaller than this go onto the winner as rubble "
+                                "(slivers would need a tiny dt)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

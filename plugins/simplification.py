@@ -72,6 +72,7 @@ from floesim.geometry import polygon_properties, to_world
 from floesim.plugin import Plugin
 from floesim.ragged import offsets_from_counts, replace_slices, take_slices
 from floesim.simplify import douglas_peucker_rings, hausdorff_bound, restore_area
+from floesim.params import param
 
 from . import neighbour_overlap
 from .voronoi_split import row_polygons
@@ -259,10 +260,12 @@ class Simplification(Plugin):
 
     @dataclass
     class Params:
-        max_vertices: int = 30  # floes with more vertices are simplified to this many (or fewer)
-        tolerance: float = 0.0  # m; > 0: also simplify any floe that can lose vertices within this
-        area_preserving: bool = True  # restore the area by an edge offset before the thickness fix
-        max_hausdorff: Optional[float] = None  # m; a cap: keep more than max_vertices rather than deviate more
+        max_vertices: int = param(30, "floes with more vertices are simplified to at most this many")
+        tolerance: float = param(0.0, "m; > 0: also simplify any floe that can lose vertices within this distance")
+        area_preserving: bool = param(True, "offset the edges so the area is unchanged before the thickness fix "
+                                      "(false: only the thickness fix)")
+        max_hausdorff: Optional[float] = param(None, "m, a cap: keep more than max_vertices rather than deviate "
+                                               "farther (null: none)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

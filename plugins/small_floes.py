@@ -40,6 +40,7 @@ from floesim.plugin import Plugin
 from floesim.ragged import take_slices
 from floesim.rasterize import polygon_cell_overlaps
 from floesim.sub_resolution import SubResolutionIce
+from floesim.params import param
 
 from .eulerian_grid import EulerianGrid
 from .forcing_fields import build_field
@@ -129,10 +130,10 @@ class SmallFloes(Plugin):
 
     @dataclass
     class Params:
-        min_area: float = 2e6  # m²
-        advect: str = "ocean"  # ocean | none
-        nx: Optional[int] = None  # None: the grid plugin's (10 without one)
-        ny: Optional[int] = None
+        min_area: float = param(2e6, "m² (paper: 2 km² Nares, 4 km² compression)")
+        advect: str = param("ocean", "ocean | none: how the dissolved ice moves")
+        nx: Optional[int] = param(None, "grid cells along x; null: the grid plugin's (10 without one)")
+        ny: Optional[int] = param(None, "grid cells along y; null: the grid plugin's (10 without one)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

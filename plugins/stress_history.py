@@ -27,12 +27,18 @@ import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
 from floesim.state import FieldSpec
+from floesim.params import param
 
 ACCUMULATED = "stress_accumulated"
 log = logging.getLogger("floesim.stress_history")
 
 
 class _StressHistory(Plugin):
+    """Accumulated floe stress from the contact stress.
+
+    The accumulated stress is the stress a fracture criterion sees.
+    """
+
     active = True
 
     @floesim.hookimpl
@@ -55,8 +61,10 @@ class ExponentialStress(_StressHistory):
 
     @dataclass
     class Params:
-        timescale: float | None = 11.2  # s; null: per-step rate (Subzero.jl)
-        rate: float = 0.2
+        timescale: float | None = param(11.2, "s, memory of the accumulated stress: w = 1 - exp(-dt / timescale) "
+                                        "whatever run.dt (11.2 s: Subzero.jl's 0.2 at dt = 2.5 s); null: the fixed "
+                                        "per-step weight rate (Subzero.jl)")
+        rate: float = param(0.2, "1, per-step weight w of the new stress when timescale is null")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
@@ -92,7 +100,7 @@ class MovingAverageStress(_StressHistory):
 
     @dataclass
     class Params:
-        window: int = 1000
+        window: int = param(1000, "steps averaged (MATLAB SubZero: 1000)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

@@ -46,6 +46,7 @@ import shapely
 import floesim
 from floesim.errors import ConfigError
 from floesim.plugin import Plugin
+from floesim.params import param
 
 from .shapes import floe_polygons
 from .scalar_forcing import ConstantScalar, build_scalar
@@ -62,13 +63,14 @@ class SemtnerThermodynamics(Plugin):
 
     @dataclass
     class Params:
-        T_air: Any = -20.0  # °C: number, expression of t, {times, values} or {path, variable}
-        T_ocean: float = -1.8  # °C, the ice–ocean interface (freezing point)
-        k: float = 2.14  # W m-1 K-1, ice conductivity
-        L: float = 2.93e5  # J kg-1, latent heat of freezing
-        heat_flux: Any = 0.0  # W m-2 into the ice when not freezing (positive = melt)
-        h_min: float = 0.05  # m; thinner floes have melted
-        lateral_melt_rate: Any = 0.0  # m s-1, edge retreat when not freezing
+        T_air: Any = param(-20.0, "°C, air temperature at the ice surface: a number, an expression of t, "
+                           "{times, values} or {path, variable}")
+        T_ocean: float = param(-1.8, "°C, the ice-ocean interface (freezing point)")
+        k: float = param(2.14, "W m⁻¹ K⁻¹, ice conductivity")
+        L: float = param(2.93e5, "J kg⁻¹, latent heat of freezing")
+        heat_flux: Any = param(0.0, "W m⁻² into the ice while not freezing (positive = melt)")
+        h_min: float = param(0.05, "m; floes melted thinner than this are removed (melted)")
+        lateral_melt_rate: Any = param(0.0, "m s⁻¹, edge retreat while not freezing")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)

@@ -89,6 +89,7 @@ import numpy as np
 import floesim
 from floesim.errors import ConfigError
 from floesim.geometry import polygon_properties
+from floesim.params import param
 
 from .floe_contacts import PairProcess, greedy_matching, overlap_areas_now
 from .merge_motion import Body, Merged, merged_motion
@@ -101,14 +102,22 @@ class Welding(PairProcess):
 
     @dataclass
     class Params:
-        P_heat: float = 150.0  # 1: welding probability coefficient
-        max_area: float = 1.0e9  # m2: no weld whose union would exceed this
-        when: str = "freezing"  # freezing (needs a thermo process) | always
-        max_shift_ratio: float = 0.5  # 1: no weld moving the centre of mass more than this x R_g of the union
-        max_floe_fraction: Optional[float] = None  # 1: no floe of area >= this x the running max floe area welds
-        max_union_fraction: Optional[float] = None  # 1: no weld whose union exceeds this x the total floe area
-        min_union_area: float = 0.0  # m2: no weld whose union is smaller
-        bins: Optional[List[int]] = None  # [nx, ny]: both centroids in one cell of this grid over the initial domain
+        P_heat: float = param(150.0, "1, welding probability coefficient: P = P_heat * overlap / smaller floe's area")
+        max_area: float = param(1.0e9, "m²; no weld whose union would exceed this")
+        when: str = param("freezing", "freezing (T_air < T_ocean at both floes, from thermo) | always")
+        max_shift_ratio: float = param(0.5, "1, no weld moving the pair's centre of mass more than this x the "
+                                       "union's radius of gyration")
+        # Size and bin limits (SubZero's MATLAB winter case; null / 0 = off).
+        max_floe_fraction: Optional[float] = param(None, "1: a floe with area >= this x the largest floe area seen "
+                                                   "so far in the run (a running maximum) does not weld "
+                                                   "(MATLAB winter: 1/3); null: off")
+        max_union_fraction: Optional[float] = param(None, "1: no weld whose union area exceeds this x the total floe "
+                                                    "area at the call (MATLAB: 0.2); null: off")
+        min_union_area: float = param(0.0, "m²; no weld whose union area is smaller (MATLAB: 2e4)")
+        bins: Optional[List[int]] = param(None, "[nx, ny]: both centroids must lie in one cell of an nx x ny grid "
+                                          "over the initial domain (MATLAB winter: [3, 3]; MATLAB also uses 2x2 "
+                                          "every 500 steps and 1x1 every 5000 steps, which this fixed grid does "
+                                          "not follow); null: off")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
