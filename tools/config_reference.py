@@ -458,8 +458,9 @@ def render() -> str:
             parsed = parse(path)
             out += ["", f"### {group}={path.stem} {{#{group}-{path.stem}}}", ""]
             out += _description(parsed.description)
-            if parsed.defaults:
-                out += ["Selects: " + ", ".join(f"`{d.replace(': ', '=')}`" for d in parsed.defaults) + ".", ""]
+            selects = [d.replace(": ", "=") if ":" in d else f"{group}={d}" for d in parsed.defaults if d != "_self_"]
+            if selects:
+                out += ["Selects: " + ", ".join(f"`{d}`" for d in selects) + ".", ""]
             rows = _rows(path, prefix)
             if rows:
                 out += _table(rows)

@@ -1,4 +1,5 @@
-# Uniform 10 m/s westerly wind (from the west, blowing towards +x).
-field: uniform
+# Uniform 10 m/s westerly wind (from the west, blowing towards +x): atmos=uniform with u = 10 m/s.
+defaults:
+  - uniform
+  - _self_
 u: 10.0
-v: 0.0
