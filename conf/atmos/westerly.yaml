@@ -3,3 +3,4 @@ defaults:
   - uniform
   - _self_
 u: 10.0
+v: 0.0
