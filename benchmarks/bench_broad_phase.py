@@ -1,4 +1,4 @@
-"""Benchmark of floesim.broad_phase.candidate_pairs on sea-ice-like floe fields.
+"""Benchmark of floesim.geometry.broad_phase.candidate_pairs on sea-ice-like floe fields.
 
 Field: periodic Voronoi tessellation of points drawn with a log-normally
 varying intensity (so floe sizes are roughly log-normal), each cell shrunk
@@ -19,7 +19,7 @@ import sys
 import numpy as np
 from scipy.spatial import Voronoi
 
-from floesim.broad_phase import candidate_pairs, choose_cell_size
+from floesim.geometry.broad_phase import candidate_pairs, choose_cell_size
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, call_times, machine_description, machine_line, write_json  # noqa: E402

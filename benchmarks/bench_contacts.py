@@ -96,9 +96,9 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import floesim  # noqa: E402
-from floesim.broad_phase import candidate_pairs  # noqa: E402
-from floesim.floe_field import voronoi_floes  # noqa: E402
-from floesim.overlap import overlap_regions  # noqa: E402
+from floesim.geometry.broad_phase import candidate_pairs  # noqa: E402
+from floesim.geometry.overlap import overlap_regions  # noqa: E402
+from floesim.model.floe_field import voronoi_floes  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, machine_description, machine_line, write_json  # noqa: E402
@@ -112,9 +112,9 @@ def packed_simulation(n, seed=0, ocean="uniform", extra=(), dt=2.0):
         *currents, "atmos=westerly", f"run.dt={dt}", f"run.seed={seed}", "grid=none", "stress_history=exponential",
         *extra,
     ])
-    from floesim.domain import Domain
+    from floesim.model.domain import Domain
 
-    domain = Domain.from_config(floesim.config.check_core(cfg).domain)
+    domain = Domain.from_config(floesim.engine.config.check_core(cfg).domain)
     rng = np.random.default_rng(seed)
     cells = voronoi_floes(int(round(n / 0.9)), 1.0, domain, rng, relax=2)
     keep = rng.permutation(len(cells))[:n]

@@ -9,7 +9,7 @@ scene, concentration 0.7) in a square domain of side ``sqrt(N) * spacing``
   ``_uniform_drag`` path: no field evaluation);
 * ``gyres``:   the four-gyre ocean (non-uniform: the field at every
   quadrature point every step, evaluated inside the kernel with its trig
-  expanded about each floe's centroid, ``floesim.forcing.field_fill``),
+  expanded about each floe's centroid, ``floesim.model.forcing.field_fill``),
 
 for ``drag.quadrature`` gauss and monte_carlo at ``drag.points`` (100).
 

@@ -1,4 +1,4 @@
-"""Benchmark of floesim.overlap.overlap_regions (numba) against batched shapely.
+"""Benchmark of floesim.geometry.overlap.overlap_regions (numba) against batched shapely.
 
 Workloads (single thread, all pairs overlapping): random pairs of polygons of
 10-20 vertices and ~1 km size, the second translated by up to 0.8 size from
@@ -194,7 +194,7 @@ def best_time(fn, repeat):
 _FIRST_CALL = r"""
 import time, numpy as np
 t0 = time.perf_counter()
-from floesim.overlap import overlap_regions
+from floesim.geometry.overlap import overlap_regions
 t1 = time.perf_counter()
 U = (np.array([0, 3, 3, 2, 2, 1, 1, 0.]), np.array([0, 0, 3, 3, 1, 1, 3, 3.]))
 px = np.concatenate([[0, 2, 2, 0.], [1, 3, 3, 1.], U[0]])
@@ -220,13 +220,13 @@ def first_call_times(cache_dir=None):
 
 
 def main(argv=None):
-    from floesim.overlap import (
+    from floesim.geometry.overlap import (
         decompose_polygons,
         overlap_regions,
         overlap_regions_shapely,
         polygon_is_convex,
     )
-    from floesim.overlap import _polygon_boxes, _run_kernel, _shapely_polygons
+    from floesim.geometry.overlap import _polygon_boxes, _run_kernel, _shapely_polygons
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=20000)
@@ -265,7 +265,7 @@ def main(argv=None):
         empty = (np.zeros(len(off), np.int64), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8))
         runs = (np.zeros(len(off), np.int64), np.empty((0, 4)))  # (no run boxes: pairs are convex or traced
         if not conv.all():                                       # through them, as in overlap_regions)
-            from floesim.boundary_trace import polygon_chunk_boxes
+            from floesim.geometry.boundary_trace import polygon_chunk_boxes
             runs = polygon_chunk_boxes(px, py, off)
         pending = _run_kernel(px, py, off, pi, pj, np.zeros(n), np.zeros(n), conv, _polygon_boxes(px, py, off),
                               empty, runs, 0.0, True, False)[4]

@@ -53,8 +53,8 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 import floesim  # noqa: E402
-from floesim.domain import Domain  # noqa: E402
-from floesim.floe_field import voronoi_floes  # noqa: E402
+from floesim.model.domain import Domain  # noqa: E402
+from floesim.model.floe_field import voronoi_floes  # noqa: E402
 from floesim.plugins.drag import DragPlugin  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

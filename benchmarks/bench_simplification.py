@@ -13,7 +13,7 @@ Error, per floe, against the original polygon:
   absorb): plain Douglas–Peucker and area-preserving;
 * discrete Hausdorff distance (shapely), m.
 
-Cost saved: ``floesim.overlap.overlap_regions`` on pairs of overlapping floes
+Cost saved: ``floesim.geometry.overlap.overlap_regions`` on pairs of overlapping floes
 (the second translated by 1.9 radii in a random direction and rotated), both
 simplified to the same count, convexity precomputed as the collision plugin
 does; µs per pair, best of ``--repeat`` calls after a warm-up.  The
@@ -42,10 +42,10 @@ import shapely  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import RESULTS, call_times, machine_description, machine_line, write_json  # noqa: E402
 
-from floesim.geometry import polygon_properties  # noqa: E402
-from floesim.overlap import overlap_regions, polygon_is_convex  # noqa: E402
+from floesim.geometry.overlap import overlap_regions, polygon_is_convex  # noqa: E402
+from floesim.geometry.polygons import polygon_properties  # noqa: E402
+from floesim.geometry.ragged import offsets_from_counts  # noqa: E402
 from floesim.plugins.simplification import simplify_rings  # noqa: E402
-from floesim.ragged import offsets_from_counts  # noqa: E402
 
 COUNTS = (200, 100, 60, 40, 30, 20, 12)
 RADIUS = 5000.0

@@ -37,7 +37,7 @@ def mohr_coulomb_margin(tree, q=5.2, sigma_c=2.5e5, cap_pressure=20375.0):
     the largest (q sigma1 - sigma2) / sigma_c (the Coulomb side: a floe fails above 1) and the largest
     mean compression over the cap's (-(sigma1 + sigma2)/2 / p_cap, likewise)."""
     from floesim.plugins.fracture import principal_stresses
-    from floesim.plugins.fracture_criteria import MohrCoulomb
+    from floesim.plugins.fracture.criteria import MohrCoulomb
 
     last = floesim.floes_at(tree, -1)
     s1, s2 = principal_stresses(np.asarray(last.stress_accumulated.values, dtype=float).reshape(-1, 2, 2))

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-import floesim
+from floesim.plugins.fracture import FractureCriterion
 
 
-class MaxShear(floesim.FractureCriterion):
+class MaxShear(FractureCriterion):
     """Fails where the maximum shear stress (sigma1 - sigma2) / 2 exceeds ``tau`` (Pa)."""
 
     def __init__(self, tau=1e5):
@@ -15,7 +15,7 @@ class MaxShear(floesim.FractureCriterion):
         return 0.5 * (sigma1 - sigma2) > self.tau
 
 
-class Always(floesim.FractureCriterion):
+class Always(FractureCriterion):
     """Every floe fails (tests of the splitting itself)."""
 
     def failed(self, state, sigma1, sigma2):

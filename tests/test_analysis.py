@@ -138,7 +138,7 @@ def test_summary_series_mass_budget(tmp_path):
 
 def test_coast_travels_with_the_run(tmp_path):
     coast = [shapely.box(2000.0, -1000.0, 3000.0, 1000.0), shapely.Polygon([(-4000, 0), (-3000, -500), (-3000, 500)])]
-    from floesim.floe_field import write_geojson
+    from floesim.model.floe_field import write_geojson
 
     write_geojson(tmp_path / "coast.geojson", coast, 1.0)
     tree = _drifting_floe_store(tmp_path, steps=5, extra=[f"coast.source={tmp_path / 'coast.geojson'}"])

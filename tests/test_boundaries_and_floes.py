@@ -8,7 +8,7 @@ import shapely
 
 import floesim
 from floesim import FloeError, ConfigError
-from floesim.floe_field import write_geojson
+from floesim.model.floe_field import write_geojson
 from conftest import single_floe_sim, square
 
 BOX = ["run.dt=10", "domain.x0=0", "domain.x1=10000", "domain.y0=0", "domain.y1=10000", "ocean=none", "atmos=none"]

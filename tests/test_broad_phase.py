@@ -1,4 +1,4 @@
-"""Tests of floesim.broad_phase against an O(N^2) brute-force reference."""
+"""Tests of floesim.geometry.broad_phase against an O(N^2) brute-force reference."""
 
 import numba
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from floesim import broad_phase as bp
-from floesim.broad_phase import (
+from floesim.geometry import broad_phase as bp
+from floesim.geometry.broad_phase import (
     brute_force_pairs,
     candidate_obstacle_pairs,
     candidate_pairs,
@@ -256,8 +256,8 @@ def test_kernels_are_cached():
 
 def test_wrap_is_wrap_index_and_floor_division():
     """The grid build's one-division wrap gives the cell index and wrap count it replaced."""
-    from floesim.broad_phase import _wrap
-    from floesim.geometry import wrap_index
+    from floesim.geometry.broad_phase import _wrap
+    from floesim.geometry.polygons import wrap_index
 
     for n in (1, 2, 3, 7, 17, 1000):
         for a in range(-3 * n - 2, 3 * n + 3):

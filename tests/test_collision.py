@@ -198,7 +198,7 @@ def test_pathological_overlap_counted_or_fatal(caplog):
 
 
 def test_coast_polygon_blocks_floe(tmp_path):
-    from floesim.floe_field import write_geojson
+    from floesim.model.floe_field import write_geojson
 
     island = shapely.Polygon([(540, -3000), (2540, -3000), (2540, 3000), (1540, 3500), (540, 3000)])
     write_geojson(tmp_path / "coast.geojson", [island], h=1.0)

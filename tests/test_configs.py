@@ -42,7 +42,7 @@ def test_gridded_forcing_matches_analytic_field(tmp_path):
     x = np.linspace(-50_000, 50_000, 201)
     y = np.linspace(-50_000, 50_000, 201)
     X, Y = np.meshgrid(x, y)
-    from floesim.forcing import GyresField
+    from floesim.model.forcing import GyresField
 
     g = GyresField(speed=0.1, x0=-50_000, x1=50_000, y0=-50_000, y1=50_000)
     u, v = g.velocity(X, Y, 0.0)

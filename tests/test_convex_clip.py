@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from floesim.convex_clip import clipped_moments
-from floesim.geometry import ring_moments
+from floesim.geometry.convex_clip import clipped_moments
+from floesim.geometry.polygons import ring_moments
 
 
 def _perimeter_l1(x, y):

@@ -8,7 +8,7 @@ import shapely
 
 import floesim
 from conftest import square
-from floesim.ragged import offsets_from_counts
+from floesim.geometry.ragged import offsets_from_counts
 from floesim.plugins.corner_grinding import breaking_corners
 
 SIDE = 1000.0

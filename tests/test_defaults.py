@@ -1,7 +1,7 @@
 """One place for every default: the dataclasses.
 
-Each setting's default and meaning are declared once, with ``floesim.params.param``, in a
-plugin's ``Params``, a forcing field's dataclass or a core dataclass of ``floesim.config``.
+Each setting's default and meaning are declared once, with ``floesim.engine.params.param``, in a
+plugin's ``Params``, a forcing field's dataclass or a core dataclass of ``floesim.engine.config``.
 The option files, ``floesim --help`` and ``docs/reference/configuration.md`` are built from
 them; these tests fail when any of them disagrees with the dataclass, when an option or scene
 sets a key its dataclass does not have (a typo), and when a hand-written option restates a
@@ -21,10 +21,10 @@ import pytest
 from omegaconf import OmegaConf
 
 import floesim
-from floesim import config_docs
-from floesim.config import CoreConfig
-from floesim.params import field_default, field_doc, field_follows, field_listed
-from floesim.plugin import RESERVED_KEYS
+from floesim.engine import config_docs
+from floesim.engine.config import CoreConfig
+from floesim.engine.params import field_default, field_doc, field_follows, field_listed
+from floesim.engine.plugin import RESERVED_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -85,7 +85,7 @@ def test_every_field_declares_a_default_and_a_meaning(schema):
         assert field_default(f) is not dataclasses.MISSING, f"{schema.__qualname__}.{f.name}: no default"
         section = field_default(f)
         doc = field_doc(f) or (type(section).__doc__ if dataclasses.is_dataclass(section) else "")
-        assert doc, f"{schema.__qualname__}.{f.name}: no doc (declare it with floesim.params.param)"
+        assert doc, f"{schema.__qualname__}.{f.name}: no doc (declare it with floesim.engine.params.param)"
 
 
 # ------------------------------------------------------------------ option files
@@ -128,7 +128,7 @@ def test_core_keys_of_config_yaml_equal_the_core_dataclasses():
         value = OmegaConf.select(OmegaConf.create(top), key)
         if isinstance(value, str) and value.startswith("${"):
             value = OmegaConf.to_container(OmegaConf.create({"v": value}), resolve=True)["v"]
-        assert _equal(value, default), f"{key}: {value!r} in conf/config.yaml, {default!r} in floesim.config"
+        assert _equal(value, default), f"{key}: {value!r} in conf/config.yaml, {default!r} in floesim.engine.config"
 
 
 @pytest.mark.parametrize("path", [p for p in OPTION_FILES if not ref.has_generated_block(p)
@@ -156,7 +156,7 @@ def test_scene_keys_are_fields(scene):
     core = {f.name: type(field_default(f)) for f in dataclasses.fields(CoreConfig)}
     for section, schema in core.items():
         _check_keys(OmegaConf.to_container(cfg[section], resolve=False), schema, section)
-    for key, node in floesim.config.pipeline_entries(cfg):
+    for key, node in floesim.engine.config.pipeline_entries(cfg):
         schema = ref.option_schema(OmegaConf.to_container(node, resolve=False))
         if schema is not None:
             _check_keys({k: v for k, v in node.items() if k not in RESERVED_KEYS}, schema, key)

@@ -148,7 +148,7 @@ def test_euler_first_step():
 def test_no_forcing_costs_nothing():
     sim = single_floe_sim(["ocean=none", "atmos=none"], u=0.1)
     sim.run(10, progress=False)
-    assert sim.state.u[0] == 0.1 and not hasattr(sim.plugins[0], "_q")
+    assert sim.state.u[0] == 0.1 and sim.plugins[0]._q is None and sim.plugins[0].points_built == 0
 
 
 def test_body_force_kernels_match_numpy():

@@ -18,7 +18,7 @@ import shapely
 import shapely.affinity
 
 import floesim
-from floesim.output import FLOE_VARIABLES, SUMMARY_VARIABLES
+from floesim.io.output import FLOE_VARIABLES, SUMMARY_VARIABLES
 
 RHO = 920.0
 DT = 10.0

@@ -12,7 +12,7 @@ centring would leave uncorrected is 1 %).
 import numpy as np
 import pytest
 
-from floesim.plugins.quadrature import gauss_points, monte_carlo_points
+from floesim.plugins.drag.quadrature import gauss_points, monte_carlo_points
 
 # A concave (L-shaped with a slanted edge) floe in its body frame (centroid at the origin below).
 RING = np.array([[0.0, 0.0], [3000.0, 0.0], [3000.0, 1000.0], [1200.0, 1400.0], [1000.0, 2500.0], [0.0, 2000.0]])

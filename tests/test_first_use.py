@@ -214,7 +214,7 @@ def test_a_run_checkpoints_by_wall_time_by_default(tmp_path):
 def test_a_resumed_run_keeps_its_checkpoint_until_a_newer_one_is_complete(tmp_path, monkeypatch):
     import pickle
 
-    import floesim.simulation as simulation
+    import floesim.engine.checkpoint as checkpoint
 
     cfg = floesim.compose(["floes.count=5", "run.steps=3", f"output.path={tmp_path / 's.zarr'}",
                            "run.checkpoint_every=3", "run.checkpoint_wall=0"])
@@ -231,7 +231,7 @@ def test_a_resumed_run_keeps_its_checkpoint_until_a_newer_one_is_complete(tmp_pa
 
     resumed = floesim.Simulation.restore(ckpt, overrides=["run.steps=5", "run.checkpoint_wall=1e-9"])
     assert resumed.last_checkpoint == (ckpt, 3)
-    monkeypatch.setattr(simulation.pickle, "dump", dying_dump)
+    monkeypatch.setattr(checkpoint.pickle, "dump", dying_dump)
     with pytest.raises(KeyboardInterrupt):
         resumed.run(progress=False)
     monkeypatch.undo()

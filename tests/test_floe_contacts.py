@@ -4,7 +4,7 @@ floes wrapped by a periodic side keep their pairs, reshaped floes drop theirs.""
 import numpy as np
 
 import floesim
-from floesim.plugins.floe_contacts import (capture_contacts, contact_pairs, overlap_areas_now,
+from floesim.plugins.toolkit.floe_contacts import (capture_contacts, contact_pairs, overlap_areas_now,
                                            overlapping_pairs)
 
 PERIODIC = [f"domain.{s}.type=periodic" for s in ("north", "south", "east", "west")]

@@ -10,8 +10,8 @@ from conftest import square
 from mechanics import centre_of_mass, polygon_moments
 from floesim.errors import ConfigError
 from floesim.plugins.fracture import build_criterion, principal_stresses
-from floesim.plugins.fracture_criteria import Hibler, MohrCoulomb
-from floesim.plugins.voronoi_split import voronoi_pieces
+from floesim.plugins.fracture.criteria import Hibler, MohrCoulomb
+from floesim.plugins.toolkit.voronoi_split import voronoi_pieces
 
 RHO = 920.0
 FREE = ["drag=none", "grid=none", "floes.count=0", "domain.x0=-1e6", "domain.x1=1e6", "domain.y0=-1e6",
@@ -48,7 +48,7 @@ def test_voronoi_pieces_equal_the_geos_voronoi_diagram_clipped():
     """The half-plane clipping kernel gives GEOS's pieces (Voronoi diagram of the same seeds,
     intersected with the floe): same count per floe, each piece within 1e-6 m² (symmetric
     difference) of one GEOS piece; combs (cut lines crossing more than twice) go to GEOS."""
-    from floesim.plugins.voronoi_split import _geos_pieces, seed_points
+    from floesim.plugins.toolkit.voronoi_split import _geos_pieces, seed_points
 
     rng = np.random.default_rng(11)
     floes = [shapely.Polygon(square(1e4 * k, 0.0, 3000.0 + 100 * k)).buffer(0) for k in range(20)]
@@ -186,7 +186,7 @@ def test_hibler_concentration_is_ice_over_ocean_area(tmp_path):
     ocean (domain minus land): a 20 × 20 km box with a 4 × 30 km island reaching out of it
     (4.8e7 m² of it inside) and one 1 km² floe: c = 1e6 / (4e8 - 4.8e7), P = P* h e^{-C (1 - c)}.
     ``concentration: 1`` is the paper's P = P* h."""
-    from floesim.floe_field import write_geojson
+    from floesim.model.floe_field import write_geojson
 
     island = shapely.Polygon([(2000, -2000), (6000, -2000), (6000, 28000), (2000, 28000)])
     write_geojson(tmp_path / "coast.geojson", [island], h=1.0)
@@ -268,10 +268,10 @@ def test_criterion_selection_from_config():
     cfg = floesim.compose([*base, "fracture.criterion={_target_: my_criteria.MaxShear, tau: 2e5}"])
     crit = next(p for p in floesim.Simulation(cfg, output=False).plugins if p.key == "fracture").criterion
     assert type(crit).__name__ == "MaxShear" and crit.tau == 2e5
-    assert isinstance(crit, floesim.FractureCriterion)
+    assert isinstance(crit, floesim.plugins.fracture.FractureCriterion)
     with pytest.raises(ConfigError, match="fracture.criterion: unknown criterion 'tresca'"):
         floesim.Simulation(floesim.compose([*base, "fracture.criterion=tresca"]), output=False)
-    with pytest.raises(ConfigError, match="not a floesim.FractureCriterion"):
+    with pytest.raises(ConfigError, match="not a floesim.plugins.fracture.FractureCriterion"):
         build_criterion({"_target_": "collections.OrderedDict"}, None)
     with pytest.raises(ConfigError, match="fracture.stress: accumulated stress needs the stress_history"):
         floesim.Simulation(floesim.compose([*base, "stress_history=none"]), output=False)
@@ -407,7 +407,7 @@ def test_neighbour_overlap_sees_periodic_images():
     """A floe 40 m through the east side overlaps the image of a floe at the west side by
     40 m x 6 km; the overlap and the cut are the same seen from either floe."""
     from floesim.plugins import neighbour_overlap
-    from floesim.plugins.voronoi_split import row_polygons
+    from floesim.plugins.toolkit.voronoi_split import row_polygons
 
     cfg = floesim.compose(["drag=none", "floes.count=0", "domain.x0=0", "domain.x1=1e5", "domain.y0=0",
                            "domain.y1=1e5", "domain.east.type=periodic", "domain.west.type=periodic"])

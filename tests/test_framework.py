@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 
 import floesim
 from floesim import ConfigError, IterationInterval, TimeInterval, schedule_from
-from floesim.clock import Clock
+from floesim.model.clock import Clock
 from conftest import single_floe_sim
 
 PLUGIN_PKG = Path(__file__).parent / "plugin_pkg"

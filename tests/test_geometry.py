@@ -5,7 +5,7 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from floesim.geometry import bounding_radius, polygon_properties, to_world
+from floesim.geometry.polygons import bounding_radius, polygon_properties, to_world
 
 
 def flat(polys):

@@ -64,7 +64,7 @@ def test_overlap_is_counted_once():
 def test_land_reduces_the_ocean_area(tmp_path):
     """Cell [-10, 0]² km half land (x < -5 km, the island reaching out of the domain): a floe on the
     other half gives c = 1; a floe on half of that ocean c = 0.5 (0.25 of the whole cell)."""
-    from floesim.floe_field import write_geojson
+    from floesim.model.floe_field import write_geojson
 
     island = shapely.Polygon(rect(-12000, -12000, -5000, 0))
     write_geojson(tmp_path / "coast.geojson", [island], h=1.0)

@@ -14,7 +14,7 @@ import shapely.affinity
 
 import floesim
 from floesim.plugins import neighbour_overlap
-from floesim.plugins.voronoi_split import row_polygons
+from floesim.plugins.toolkit.voronoi_split import row_polygons
 
 RHO = 920.0
 

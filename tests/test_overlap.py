@@ -1,4 +1,4 @@
-"""Tests of floesim.overlap against shapely (areas, region counts, centroids,
+"""Tests of floesim.geometry.overlap against shapely (areas, region counts, centroids,
 crossing points, edge-normal sums) and on hand-made degenerate cases."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
-from floesim.overlap import (
+from floesim.geometry.overlap import (
     OverlapRegions,
     decompose_polygons,
     overlap_regions,

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import shapely
 
-from floesim.overlay_trace import overlay_rings
-from floesim.overlap import _shapely_polygons
+from floesim.geometry.overlap import _shapely_polygons
+from floesim.geometry.overlay_trace import overlay_rings
 
 
 def star(rng, n, radius, centre, rmin=0.3):

@@ -231,7 +231,7 @@ def test_installed_nares_scene_and_plot_command(installed):
     out = _run([python.parent / "floesim", "scene=nares", "run.steps=2", "output.every=1", f"output.path={store}"],
                cwd=work, check=False)
     assert out.returncode == 0, f"exit {out.returncode}\nstdout:\n{out.stdout}\nstderr:\n{out.stderr}"
-    config = _run([python, "-I", "-c", "import floesim.config as c; print(c.data_path('nares_coast.geojson'))"],
+    config = _run([python, "-I", "-c", "import floesim.engine.config as c; print(c.data_path('nares_coast.geojson'))"],
                   cwd=work).stdout.strip()
     assert _inside(Path(config), site), config
     png = work / "nares.png"

@@ -139,7 +139,7 @@ def test_checked_overlay_recovers_from_the_geos_overlay_bug():
     """Two adjacent packing pieces (shared edge, end vertices 2e-13 m apart) on which GEOS 3.14.1's
     floating overlay returns a 29 km² intersection (libgeos/geos#1344); the checked overlay,
     told the true overlap (0), falls back to snap-rounding and gets it right."""
-    from floesim.plugins.shapes import checked_overlay
+    from floesim.plugins.toolkit.shapes import checked_overlay
 
     a = shapely.from_wkt("POLYGON ((29964.862450112563 -4411.656401586127, 25000 -1041.2378876089224, "
                          "25000 -10895.075511136747, 29716.572046592293 -11791.451538261457, 30446.64594240744 "

@@ -8,8 +8,9 @@ import pytest
 from PIL import Image
 
 import floesim
-from floesim import analysis, plot_cli
-from floesim.plugins.fracture_criteria import Hibler
+from floesim import analysis
+from floesim.analysis import plot_cli
+from floesim.plugins.fracture.criteria import Hibler
 from conftest import square
 
 

@@ -1,12 +1,12 @@
-"""floesim-plot and floesim.plot: each picture renders to a non-empty image of the right size."""
+"""floesim-plot and floesim.analysis.plot: each picture renders to a non-empty image of the right size."""
 
 import numpy as np
 import pytest
 from PIL import Image
 
 import floesim
-from floesim import plot_cli
-from floesim.floe_field import write_geojson
+from floesim.analysis import plot_cli
+from floesim.model.floe_field import write_geojson
 from conftest import square
 
 
@@ -40,7 +40,7 @@ def _size(path):
 
 @pytest.mark.parametrize("color", ["h", "speed", "stress"])
 def test_frame_png(store, tmp_path, color):
-    out = floesim.plot.frame(store, tmp_path / "f.png", color=color, time=-1, figsize=(6, 5), dpi=80)
+    out = floesim.analysis.plot.frame(store, tmp_path / "f.png", color=color, time=-1, figsize=(6, 5), dpi=80)
     assert _size(out) == (480, 400)
     with Image.open(out) as im:
         assert len(np.unique(np.asarray(im.convert("RGB")).reshape(-1, 3), axis=0)) > 50
@@ -48,7 +48,7 @@ def test_frame_png(store, tmp_path, color):
 
 def test_frame_draws_periodic_copies_and_coast(store):
     tree = floesim.open_output(store)
-    artist = floesim.plot._FrameArtist(tree)
+    artist = floesim.analysis.plot._FrameArtist(tree)
     artist.draw(2)
     floes, coast = artist.ax.collections[0], artist.ax.collections[1]
     n = int(tree["summary"]["floe_count"][2])
@@ -78,7 +78,7 @@ def test_cli_errors(tmp_path, store, capsys):
 
 
 def test_animate_mp4_and_gif(store, tmp_path):
-    mp4 = floesim.plot.animate(store, tmp_path / "run.mp4", figsize=(4, 4), dpi=80, progress=False)
+    mp4 = floesim.analysis.plot.animate(store, tmp_path / "run.mp4", figsize=(4, 4), dpi=80, progress=False)
     data = mp4.read_bytes()
     assert len(data) > 1000 and data[4:8] == b"ftyp"
     import imageio_ffmpeg
@@ -87,7 +87,7 @@ def test_animate_mp4_and_gif(store, tmp_path):
     meta = next(frames)
     assert tuple(meta["size"]) == (320, 320)
     assert sum(1 for _ in frames) == 7
-    gif = floesim.plot.animate(store, tmp_path / "run.gif", figsize=(4, 4), dpi=80, every=2, progress=False)
+    gif = floesim.analysis.plot.animate(store, tmp_path / "run.gif", figsize=(4, 4), dpi=80, every=2, progress=False)
     with Image.open(gif) as im:
         assert im.size == (320, 320)
         assert im.n_frames == 4

@@ -6,7 +6,8 @@ import pytest
 import shapely
 
 import floesim
-from floesim.config import pipeline_order
+from floesim.engine.config import pipeline_order
+from floesim.plugins.fracture import FractureCriterion
 from floesim.errors import ConfigError, FloeError
 from conftest import square
 
@@ -52,7 +53,7 @@ def test_a_config_group_left_out_of_the_pipeline_is_quiet(caplog):
     assert not [r for r in caplog.records if r.levelname == "WARNING"]
 
 
-class AreaCriterion(floesim.FractureCriterion):
+class AreaCriterion(FractureCriterion):
     """Fails every floe larger than ``area`` (m²): reads no stress."""
     needs_stress = False
 

@@ -1,4 +1,4 @@
-"""Tests of floesim.rasterize against shapely."""
+"""Tests of floesim.geometry.rasterize against shapely."""
 
 import numba
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 from shapely.affinity import translate
 from shapely.geometry import Polygon, box
 
-from floesim import rasterize as rz
-from floesim.rasterize import cell_area, cell_sums, polygon_cell_overlaps
+from floesim.geometry import rasterize as rz
+from floesim.geometry.rasterize import cell_area, cell_sums, polygon_cell_overlaps
 
 
 def star(rng, cx, cy, R, nv):

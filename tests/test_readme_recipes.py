@@ -50,7 +50,7 @@ def test_the_readme_process_and_criterion_recipes_run_from_a_user_directory(tmp_
     order = re.findall(r"^  (\w+) ", out.stdout, re.M)
     assert order[order.index("integrator") + 1] == "tracer", out.stdout  # its place: after integrator
     assert {"collision", "grid"} <= set(order), "adding a process keeps the others"
-    last = floesim.output.floes_at(floesim.open_output(tmp_path / "tracer.zarr"), -1)
+    last = floesim.io.output.floes_at(floesim.open_output(tmp_path / "tracer.zarr"), -1)
     travelled = last.distance_travelled.values
     # scale 2 over 6 steps of 3 s: 2 Σ dt |U|, > 0 for drifting floes and below 2 * 18 s * the fastest
     # floe's speed (drag only accelerates the ice from rest here)

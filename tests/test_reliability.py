@@ -164,7 +164,7 @@ def test_every_built_in_process_names_its_checkpoint_state():
     """Private attributes are free to change only if no built-in process falls back to saving
     all of them; what each saves exists on a built process."""
     from omegaconf import OmegaConf
-    from floesim.plugin import Plugin, available_plugins, resolve_plugin_class
+    from floesim.engine.plugin import Plugin, available_plugins, resolve_plugin_class
     from floesim.plugins import floe_contacts
     sim = floesim.Simulation(floesim.compose(["scene=winter", "floes.count=12", "packing=default",
                                               "small_floes=default", "simplification=default"]), output=False)
@@ -184,7 +184,7 @@ def test_checkpoint_is_atomic(tmp_path, monkeypatch):
     path = tmp_path / "c.ckpt"
     sim.checkpoint(path)
     sim.run(2, progress=False)
-    import floesim.simulation as simulation
+    import floesim.engine.checkpoint as checkpoint
 
     real_dump = pickle.dump
 
@@ -194,7 +194,7 @@ def test_checkpoint_is_atomic(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         real_dump(obj, fh, **kw)
 
-    monkeypatch.setattr(simulation.pickle, "dump", dying_dump)
+    monkeypatch.setattr(checkpoint.pickle, "dump", dying_dump)
     with pytest.raises(KeyboardInterrupt):
         sim.checkpoint(path)
     monkeypatch.undo()
@@ -203,7 +203,7 @@ def test_checkpoint_is_atomic(tmp_path, monkeypatch):
 
 # ------------------------------------------------------------- partial stores
 def test_partial_store_reader_recovers_every_group(tmp_path):
-    from floesim.output import _drop_consolidated_metadata
+    from floesim.io.output import _drop_consolidated_metadata
 
     cfg = floesim.compose(["floes.count=10", "run.steps=20", "output.every=10", "output.buffer=1",
                            f"output.path={tmp_path / 'o.zarr'}", "pipeline=[drag,collision,integrator,grid,counter]",
@@ -345,8 +345,8 @@ def test_local_target_module_importable_from_working_directory(tmp_path, monkeyp
 
 # ------------------------------------------------------------ packed layout
 def test_packed_layout_touches_across_a_uniform_gap():
-    from floesim.domain import Domain
-    from floesim.floe_field import packed_voronoi_floes
+    from floesim.model.domain import Domain
+    from floesim.model.floe_field import packed_voronoi_floes
 
     d = Domain(-50_000, 50_000, -50_000, 50_000, *("periodic",) * 4)
     gap = 20.0

@@ -1,4 +1,4 @@
-"""The GEOS-free simplicity proof of polygon rings (floesim.ring_check) and FloeState's use of it.
+"""The GEOS-free simplicity proof of polygon rings (floesim.geometry.ring_check) and FloeState's use of it.
 
 Soundness: a ring proven simple must be one GEOS accepts, with the orientation GEOS gives it
 (tested on small-integer rings, which are full of touching vertices, collinear overlaps and
@@ -13,9 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from floesim.errors import FloeError
-from floesim.ragged import offsets_from_counts
-from floesim.ring_check import DOUBTFUL, SIMPLE_CCW, SIMPLE_CW, reverse_rings, ring_status
-from floesim.state import _as_rings, _geos_rings
+from floesim.geometry.ragged import offsets_from_counts
+from floesim.geometry.ring_check import DOUBTFUL, SIMPLE_CCW, SIMPLE_CW, reverse_rings, ring_status
+from floesim.model.state import _as_rings, _geos_rings
 
 
 def status_of(xy):

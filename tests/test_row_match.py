@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from floesim.row_match import match_rows
+from floesim.geometry.row_match import match_rows
 
 
 def reference(new, old):

@@ -7,8 +7,8 @@ import pytest
 import shapely
 
 import floesim
-from floesim.config import data_path
-from floesim.forcing import JetField, field_fill
+from floesim.engine.config import data_path
+from floesim.model.forcing import JetField, field_fill
 
 
 def coast_union(sim):

@@ -3,9 +3,9 @@
 import numpy as np
 
 import floesim
-from floesim.broad_phase import choose_cell_size
-from floesim.overlap import decompose_polygons, overlap_regions, polygon_is_convex
-from floesim.shape_cache import ShapeCache
+from floesim.geometry.broad_phase import choose_cell_size
+from floesim.geometry.overlap import decompose_polygons, overlap_regions, polygon_is_convex
+from floesim.geometry.shape_cache import ShapeCache
 
 
 def star(cx, cy, r, k=7, seed=0):

@@ -6,9 +6,9 @@ import shapely
 
 import floesim
 from conftest import square
-from floesim.geometry import polygon_properties
-from floesim.ragged import offsets_from_counts
-from floesim.simplify import douglas_peucker_rings, restore_area
+from floesim.geometry.polygons import polygon_properties
+from floesim.geometry.ragged import offsets_from_counts
+from floesim.geometry.simplify import douglas_peucker_rings, restore_area
 from floesim.plugins.simplification import simplify_rings
 from mechanics import centre_of_mass
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import floesim
-from floesim.domain import Domain
 from floesim.errors import ConfigError, FloeError
-from floesim.floe_field import voronoi_floes
-from floesim.spatial_order import morton_order
+from floesim.geometry.spatial_order import morton_order
+from floesim.model.domain import Domain
+from floesim.model.floe_field import voronoi_floes
 
 
 def naive_morton_key(ix, iy, bits=4):
@@ -96,7 +96,7 @@ def packed_sim(sort_every, n=700, steps=0, friction="spring"):
         "domain.west.type=periodic", "ocean=gyres", "atmos=westerly", "run.dt=2", "grid=none",
         f"collision.friction={friction}", f"run.sort_every={sort_every}", "run.sort_min_floes=0",
     ])
-    domain = Domain.from_config(floesim.config.check_core(cfg).domain)
+    domain = Domain.from_config(floesim.engine.config.check_core(cfg).domain)
     rng = np.random.default_rng(4)
     cells = voronoi_floes(int(round(n / 0.9)), 1.0, domain, rng, relax=2)
     polys = [(cells[k] - cells[k].mean(axis=0)) * 1.005 + cells[k].mean(axis=0)
@@ -147,4 +147,4 @@ def test_sort_waits_for_large_scenes_and_its_interval():
 def test_bad_sort_settings_name_the_key():
     for key in ("run.sort_every=-1", "run.sort_min_floes=-5"):
         with pytest.raises(ConfigError, match=key.split("=")[0]):
-            floesim.config.check_core(floesim.compose(["floes.count=0", key]))
+            floesim.engine.config.check_core(floesim.compose(["floes.count=0", key]))

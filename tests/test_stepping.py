@@ -11,7 +11,7 @@ import pytest
 
 import floesim
 from conftest import square
-from floesim.clock import Clock, StableBound, Substeps
+from floesim.model.clock import Clock, StableBound, Substeps
 from floesim.plugins.integrators import _ab2_step
 
 WALLS = [f"domain.{s}.type=wall" for s in ("north", "south", "east", "west")]

@@ -6,7 +6,7 @@ import shapely
 
 import floesim
 from conftest import square
-from floesim.sub_resolution import SubResolutionIce, regrid_totals
+from floesim.model.sub_resolution import SubResolutionIce, regrid_totals
 from test_packing import PERIODIC, packing_sim
 
 RHO, K, L = 920.0, 2.14, 2.93e5

@@ -6,13 +6,16 @@ import pytest
 import zarr
 
 import floesim
-from floesim import broad_phase, geometry, overlap, rasterize
-from floesim.broad_phase import _grid_geometry
-from floesim.domain import Domain
-from floesim.parallel import Launcher
+from floesim.geometry import broad_phase
+from floesim.geometry import polygons as geometry
+from floesim.geometry import overlap
+from floesim.geometry import rasterize
+from floesim.geometry.broad_phase import _grid_geometry
+from floesim.geometry.parallel import Launcher
+from floesim.model.domain import Domain
+from floesim.model.floe_field import voronoi_floes
 from floesim.plugins import collision as collision_plugin
 from floesim.plugins import drag, integrators
-from floesim.floe_field import voronoi_floes
 
 
 def packed_run(threads, path, n=700, steps=12):
@@ -25,7 +28,7 @@ def packed_run(threads, path, n=700, steps=12):
         "domain.west.type=periodic", "ocean=gyres", "atmos=westerly", "run.dt=2", f"run.threads={threads}",
         "output.every=3", f"output.path={path}", "grid.nx=40", "grid.ny=40", "run.sort_every=5", "run.sort_min_floes=0",
     ])
-    domain = Domain.from_config(floesim.config.check_core(cfg).domain)
+    domain = Domain.from_config(floesim.engine.config.check_core(cfg).domain)
     rng = np.random.default_rng(3)
     cells = voronoi_floes(int(round(n / 0.9)), 1.0, domain, rng, relax=2)
     order = rng.permutation(len(cells))
@@ -102,7 +105,7 @@ def test_threads_setting_checked():
 def test_uniform_drag_kernel_thread_independent():
     """The vectorized (reassociated) uniform-current drag sums: same bits in the serial and chunked kernels."""
     from floesim.plugins.drag import _surface_drag
-    from floesim.forcing import _NO_GRID, UNIFORM
+    from floesim.model.forcing import _NO_GRID, UNIFORM
 
     rng = np.random.default_rng(0)
     n, m = 1000, 37
@@ -289,7 +292,7 @@ def test_per_pair_contact_kernels_thread_independent():
 def test_carry_values_is_the_exact_join():
     """Spring history carried by key: each new row gets the value of the equal old row, else 0 —
     against a dictionary of the rows, for tables built serially and in parallel, at 1 and 2 threads."""
-    from floesim.row_match import carry_values, match_rows
+    from floesim.geometry.row_match import carry_values, match_rows
 
     rng = np.random.default_rng(2)
     default = numba.get_num_threads()

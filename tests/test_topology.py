@@ -10,7 +10,7 @@ import floesim
 from conftest import square
 from mechanics import floe_energy
 from floesim.errors import FloeError
-from floesim.state import FieldSpec
+from floesim.model.state import FieldSpec
 
 RHO = 920.0
 
@@ -176,7 +176,7 @@ def test_set_thickness_is_reshape_of_every_floe_with_hold():
 
 
 def test_lineage_output_and_ancestors(tmp_path):
-    from floesim.output import OutputWriter
+    from floesim.io.output import OutputWriter
 
     s = floesim.FloeState(RHO)
     a, b = s.add([square(0, 0, 1000), square(3000, 0, 1000)], 1.0)
@@ -224,7 +224,7 @@ def test_drag_points_rebuilt_only_for_changed_floes(quadrature):
     for r in range(s.n):
         assert np.isclose(q_of(q, r)[2].sum(), s.area[r], rtol=1e-12)
     if quadrature == "gauss":
-        from floesim.plugins.quadrature import gauss_points
+        from floesim.plugins.drag.quadrature import gauss_points
 
         full = gauss_points(s.vx, s.vy, s.offsets, drag.params.points)
         assert all(np.allclose(a, b, rtol=0, atol=1e-9) for a, b in zip(q, full))

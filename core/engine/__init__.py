@@ -1,0 +1,1 @@
+"""The engine: stepper, hook phases, plugin loading, products, config checking, checkpoints, CLI."""

@@ -1,0 +1,72 @@
+"""Parameter declarations: the one place a setting's default and meaning are written.
+
+A plugin's ``Params`` dataclass (and the core sections of :mod:`floesim.engine.config`)
+declares each setting with :func:`param`::
+
+    @dataclass
+    class Params:
+        E: float = param(5e7, "Pa, Young's modulus")
+        min_area: float = param(0.0, "m²; smaller floes are not examined", follows="small_floes.min_area")
+
+The shipped option files (``conf/<group>/<option>.yaml``), ``floesim --help`` and
+the configuration reference (``docs/reference/configuration.md``) are generated
+from these declarations by ``tools/config_reference.py``; ``tests/test_defaults.py``
+fails when any of them disagrees with the dataclass.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import dataclasses
+from typing import Any, Optional
+
+DOC = "doc"
+FOLLOWS = "follows"
+LISTED = "listed"
+
+
+def param(default: Any, doc: str, *, follows: Optional[str] = None, listed: bool = True):
+    """A dataclass field with its default and its one-line meaning (units first, e.g. ``"m/s, ..."``).
+
+    ``follows``: the dotted key of another process whose value this one takes when that
+    process is configured (the option file writes ``${oc.select:<follows>,<default>}``).
+    ``listed=False``: the option file leaves the key out (a rarely set override whose
+    ``None`` means "from the run", e.g. a forcing field's box); it is still documented.
+    """
+    metadata = {DOC: doc, FOLLOWS: follows, LISTED: listed}
+    if isinstance(default, (list, dict)):
+        return dataclasses.field(default_factory=lambda: copy.deepcopy(default), metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def field_default(f: dataclasses.Field) -> Any:
+    """The default of dataclass field ``f`` (``dataclasses.MISSING`` if it has none)."""
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
+def field_doc(f: dataclasses.Field) -> str:
+    """The declared meaning of field ``f`` ("" if it was declared without :func:`param`)."""
+    return f.metadata.get(DOC, "")
+
+
+def field_follows(f: dataclasses.Field) -> Optional[str]:
+    return f.metadata.get(FOLLOWS)
+
+
+def field_listed(f: dataclasses.Field) -> bool:
+    return f.metadata.get(LISTED, True)
+
+
+def first_line(doc: Optional[str]) -> str:
+    """The first sentence of a docstring's first paragraph, without reST markup."""
+    if not doc:
+        return ""
+    paragraph = " ".join(doc.strip().split("\n\n")[0].split())
+    paragraph = paragraph.partition(". ")[0].rstrip(".")
+    paragraph = re.sub(r";\s*``[^`]*=[^`]*``$", "", paragraph)  # a trailing selection hint, ``; `packing=default` ``
+    return paragraph.replace("``", "`")

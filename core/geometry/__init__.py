@@ -1,0 +1,1 @@
+"""Geometry kernels over flat vertex arrays (numba): polygons, contacts, grids, launching."""

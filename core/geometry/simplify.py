@@ -1,0 +1,273 @@
+"""Polygon simplification kernels over flat vertex arrays (layout of :mod:`floesim.geometry.polygons`).
+
+Two steps, each a numba kernel with a shapely reference in
+``tests/test_simplification.py``:
+
+* :func:`douglas_peucker_rings` — top-down Douglas–Peucker on closed rings,
+  greedy in the order of deviation: starting from vertex 0 and the vertex
+  farthest from it, the dropped vertex farthest from its chord (distance to
+  the chord *segment*, m) is kept next, until the ring has ``max_vertices``
+  vertices or no dropped vertex deviates more than ``tolerance`` (m); with
+  a ``cap`` (m) refinement goes on past ``max_vertices`` while a dropped
+  vertex deviates more than the cap (accuracy over the vertex budget).
+  Because vertices are added in decreasing order of deviation, the result
+  with ``k`` vertices is the best this greedy order gives for ``k``, and
+  its reported deviation bounds the discrete Hausdorff distance to the
+  original (kept vertices lie on the original ring; every dropped vertex
+  lies within the deviation of its chord).
+* :func:`restore_area` — an area-preserving correction: every edge of the
+  simplified ring is moved along its outward normal by the same distance
+  ``δ`` (a mitred parallel offset, vertex count unchanged), with ``δ``
+  solved exactly from the area, which is a quadratic in ``δ``
+  (``A(δ) = A + B δ + C δ²``, shoelace of the offset vertices).  So the
+  simplified ring has the original area to round-off and the thickness fix
+  of a simplified floe is then nil; the shift is about ``ΔA / perimeter``.
+
+Neither kernel checks that the result is a simple polygon: callers test
+validity (shapely) and fall back.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def _farthest(px, py, base, n, s, e):
+    """Interior vertex of ring chain ``s → e`` (indices mod n) farthest from segment s–e, and its distance."""
+    ax = px[base + s]
+    ay = py[base + s]
+    dx = px[base + e] - ax
+    dy = py[base + e] - ay
+    ll = dx * dx + dy * dy
+    best = -1
+    dist = -1.0
+    k = (s + 1) % n
+    while k != e:
+        qx = px[base + k] - ax
+        qy = py[base + k] - ay
+        t = (qx * dx + qy * dy) / ll if ll > 0.0 else 0.0
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+        rx = qx - t * dx
+        ry = qy - t * dy
+        d = rx * rx + ry * ry
+        if d > dist:
+            dist = d
+            best = k
+        k = (k + 1) % n
+    return best, math.sqrt(dist) if best >= 0 else 0.0
+
+
+@numba.njit(cache=True)
+def douglas_peucker_rings(px, py, offsets, max_vertices, tolerance, cap=np.inf):
+    """Greedy top-down Douglas–Peucker of each ring (see module docstring).
+
+    ``max_vertices`` (>= 3) bounds the kept vertices of a ring; ``tolerance``
+    (m, >= 0, one per ring) stops refinement once no dropped vertex deviates more;
+    ``cap`` (m, scalar) keeps refining past ``max_vertices`` while one deviates more than it.
+    Returns ``keep`` (bool per vertex) and ``deviation`` (m per ring: the
+    largest distance of a dropped vertex from its chord, 0 if none dropped).
+    Rings of 3 or fewer vertices are kept whole.
+    """
+    npoly = offsets.shape[0] - 1
+    keep = np.zeros(px.shape[0], dtype=np.bool_)
+    deviation = np.zeros(npoly)
+    for p in range(npoly):
+        base = offsets[p]
+        n = offsets[p + 1] - base
+        if n <= 3 or max_vertices >= n and tolerance[p] <= 0.0:
+            keep[base:base + n] = True
+            continue
+        # Second anchor: the vertex farthest from vertex 0.
+        far = 1
+        dmax = -1.0
+        for k in range(1, n):
+            d = (px[base + k] - px[base]) ** 2 + (py[base + k] - py[base]) ** 2
+            if d > dmax:
+                dmax = d
+                far = k
+        seg_s = np.empty(n, dtype=np.int64)
+        seg_e = np.empty(n, dtype=np.int64)
+        seg_b = np.empty(n, dtype=np.int64)
+        seg_d = np.empty(n)
+        keep[base] = True
+        keep[base + far] = True
+        seg_s[0], seg_e[0] = 0, far
+        seg_s[1], seg_e[1] = far, 0
+        nseg = 2
+        for q in range(2):
+            seg_b[q], seg_d[q] = _farthest(px, py, base, n, seg_s[q], seg_e[q])
+        kept = 2
+        while True:
+            q = 0
+            for r in range(1, nseg):
+                if seg_d[r] > seg_d[q]:
+                    q = r
+            if seg_b[q] < 0:
+                break  # every vertex kept
+            # A ring needs 3 vertices whatever the tolerance.
+            if kept >= 3 and (seg_d[q] <= tolerance[p] or kept >= max_vertices and seg_d[q] <= cap):
+                break
+            b = seg_b[q]
+            keep[base + b] = True
+            kept += 1
+            e = seg_e[q]
+            seg_e[q] = b
+            seg_b[q], seg_d[q] = _farthest(px, py, base, n, seg_s[q], b)
+            seg_s[nseg], seg_e[nseg] = b, e
+            seg_b[nseg], seg_d[nseg] = _farthest(px, py, base, n, b, e)
+            nseg += 1
+        worst = 0.0
+        for r in range(nseg):
+            if seg_b[r] >= 0 and seg_d[r] > worst:
+                worst = seg_d[r]
+        deviation[p] = worst
+    return keep, deviation
+
+
+@numba.njit(cache=True)
+def restore_area(px, py, offsets, target_area, max_shift):
+    """Mitred parallel offset of each CCW ring so that its area is ``target_area`` (m²).
+
+    Returns ``qx, qy`` (the offset vertices), ``delta`` (m per ring, the edge
+    offset, positive outward), ``shift`` (m per ring, the largest vertex
+    displacement) and ``ok`` (bool per ring).  A ring is not
+    changed (``ok`` False, ``qx = px``) when a vertex would move more than
+    ``max_shift`` (m: needle-sharp corners, whose mitre is long) or the
+    quadratic has no real root.
+    """
+    npoly = offsets.shape[0] - 1
+    qx = px.copy()
+    qy = py.copy()
+    delta = np.zeros(npoly)
+    moved = np.zeros(npoly)
+    ok = np.zeros(npoly, dtype=np.bool_)
+    for p in range(npoly):
+        base = offsets[p]
+        n = offsets[p + 1] - base
+        mx = np.empty(n)
+        my = np.empty(n)
+        good = True
+        for k in range(n):
+            a = base + (k - 1) % n
+            b = base + k
+            c = base + (k + 1) % n
+            ex0 = px[b] - px[a]
+            ey0 = py[b] - py[a]
+            ex1 = px[c] - px[b]
+            ey1 = py[c] - py[b]
+            l0 = math.sqrt(ex0 * ex0 + ey0 * ey0)
+            l1 = math.sqrt(ex1 * ex1 + ey1 * ey1)
+            if l0 == 0.0 or l1 == 0.0:
+                good = False
+                break
+            # Outward unit normals of the two edges at vertex k (CCW ring).
+            n0x, n0y = ey0 / l0, -ex0 / l0
+            n1x, n1y = ey1 / l1, -ex1 / l1
+            den = 1.0 + n0x * n1x + n0y * n1y
+            if den < 1e-12:
+                good = False
+                break
+            mx[k] = (n0x + n1x) / den
+            my[k] = (n0y + n1y) / den
+        if not good:
+            continue
+        a0 = 0.0
+        b1 = 0.0
+        c2 = 0.0
+        ox = px[base]
+        oy = py[base]
+        for k in range(n):
+            k1 = (k + 1) % n
+            x0 = px[base + k] - ox
+            y0 = py[base + k] - oy
+            x1 = px[base + k1] - ox
+            y1 = py[base + k1] - oy
+            a0 += x0 * y1 - x1 * y0
+            b1 += x0 * my[k1] - mx[k1] * y0 + mx[k] * y1 - x1 * my[k]
+            c2 += mx[k] * my[k1] - mx[k1] * my[k]
+        a0 *= 0.5
+        b1 *= 0.5
+        c2 *= 0.5
+        gap = target_area[p] - a0
+        disc = b1 * b1 + 4.0 * c2 * gap
+        if disc < 0.0 or b1 <= 0.0:
+            continue
+        # Root of c2 d^2 + b1 d - gap = 0 nearest zero, in the cancellation-free form.
+        d = 2.0 * gap / (b1 + math.sqrt(disc))
+        shift = 0.0
+        for k in range(n):
+            s = abs(d) * math.sqrt(mx[k] * mx[k] + my[k] * my[k])
+            if s > shift:
+                shift = s
+        moved[p] = shift
+        if shift > max_shift[p]:
+            continue
+        for k in range(n):
+            qx[base + k] = px[base + k] + d * mx[k]
+            qy[base + k] = py[base + k] + d * my[k]
+        delta[p] = d
+        ok[p] = True
+    return qx, qy, delta, moved, ok
+
+
+@numba.njit(cache=True)
+def _segment_distance(x, y, ax, ay, bx, by):
+    dx = bx - ax
+    dy = by - ay
+    ll = dx * dx + dy * dy
+    t = ((x - ax) * dx + (y - ay) * dy) / ll if ll > 0.0 else 0.0
+    t = min(1.0, max(0.0, t))
+    rx = x - ax - t * dx
+    ry = y - ay - t * dy
+    return math.sqrt(rx * rx + ry * ry)
+
+
+@numba.njit(cache=True)
+def hausdorff_bound(px, py, offsets, keep, qx, qy):
+    """Upper bound (m per ring) of the Hausdorff distance between each ring and its simplification.
+
+    The simplified ring has the vertices ``keep`` of the original (``qx, qy``
+    their possibly offset positions, flat in ring order; vertex 0 of every
+    ring is kept, as :func:`douglas_peucker_rings` does).  The bound is the
+    largest of: the distance of each dropped vertex to its chord ``q_s q_e``
+    (the kept vertices around it), and the shift ``|q_s − p_s|`` of each kept
+    vertex.  It bounds the continuous distance both ways: the original chain
+    between ``p_s`` and ``p_e`` is a path whose points all lie within the
+    vertex bound of the chord (distance to a segment is convex along an
+    edge), and whose projection covers the chord except for end pieces
+    within the shift of ``p_s``, ``p_e``.
+    """
+    npoly = offsets.shape[0] - 1
+    out = np.zeros(npoly)
+    w = 0
+    for p in range(npoly):
+        base = offsets[p]
+        n = offsets[p + 1] - base
+        first = w
+        m = 0
+        for k in range(n):
+            if keep[base + k]:
+                m += 1
+        worst = 0.0
+        j = -1  # index (within the ring's kept list) of the last kept vertex
+        for k in range(n):
+            i = base + k
+            if keep[i]:
+                j += 1
+                d = math.sqrt((qx[first + j] - px[i]) ** 2 + (qy[first + j] - py[i]) ** 2)
+            else:
+                a = first + j
+                b = first + (j + 1) % m
+                d = _segment_distance(px[i], py[i], qx[a], qy[a], qx[b], qy[b])
+            if d > worst:
+                worst = d
+        out[p] = worst
+        w += m
+    return out
