@@ -109,7 +109,7 @@ def wrap_hook(sim, hook_name, plugin_key, timers, label):
     raise RuntimeError(f"{plugin_key} has no {hook_name}")
 
 
-# Helpers of plugins/drag.py timed inside the drag hook, when the module has them:
+# Helpers of plugins/drag/__init__.py timed inside the drag hook, when the module has them:
 # the point-set kernel (with the field evaluation, for fields it evaluates itself)
 # and the world-point transform (for fields evaluated in numpy at the points).
 SUB_TIMED = {"_surface_drag": "drag_kernel", "to_world": "world_points"}

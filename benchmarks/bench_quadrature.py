@@ -13,7 +13,7 @@ centroid lies outside it — translating (u, v) = (0.05, -0.03) m/s, rotating
 Ocean drag force and torque come from the drag plugin itself
 (``floesim_add_forces`` of a ``DragPlugin`` built with each quadrature and
 ``points``; wind and Coriolis off), at points in {10, 30, 100, 300, 1000}.
-``gauss`` is plugins/quadrature.py's rule: the polygon fanned from its
+``gauss`` is plugins/drag/quadrature.py's rule: the polygon fanned from its
 centroid, each fan triangle split into k² sub-triangles, each integrated by
 the degree-2 three-point interior rule (3 m k² points for m vertices, k
 chosen to come near ``points``; the "actual" column gives the count).

@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 import floesim
-from floesim import analysis
+from floesim.analysis import statistics as analysis
 
 def budget_residual(summary):
     """Max relative drift of the mass budget (kg / kg): ``analysis.summary_series``' residual

@@ -1,6 +1,6 @@
 """One place for every default: the dataclasses.
 
-Each setting's default and meaning are declared once, with ``floesim.engine.params.param``, in a
+Each setting's default and meaning are declared once, with ``floesim.params.param``, in a
 plugin's ``Params``, a forcing field's dataclass or a core dataclass of ``floesim.engine.config``.
 The option files, ``floesim --help`` and ``docs/reference/configuration.md`` are built from
 them; these tests fail when any of them disagrees with the dataclass, when an option or scene
@@ -23,8 +23,8 @@ from omegaconf import OmegaConf
 import floesim
 from floesim.engine import config_docs
 from floesim.engine.config import CoreConfig
-from floesim.engine.params import field_default, field_doc, field_follows, field_listed
 from floesim.engine.plugin import RESERVED_KEYS
+from floesim.params import field_default, field_doc, field_follows, field_listed
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -85,7 +85,7 @@ def test_every_field_declares_a_default_and_a_meaning(schema):
         assert field_default(f) is not dataclasses.MISSING, f"{schema.__qualname__}.{f.name}: no default"
         section = field_default(f)
         doc = field_doc(f) or (type(section).__doc__ if dataclasses.is_dataclass(section) else "")
-        assert doc, f"{schema.__qualname__}.{f.name}: no doc (declare it with floesim.engine.params.param)"
+        assert doc, f"{schema.__qualname__}.{f.name}: no doc (declare it with floesim.params.param)"
 
 
 # ------------------------------------------------------------------ option files

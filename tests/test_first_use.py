@@ -295,5 +295,5 @@ def test_a_run_prints_one_line_at_its_start_and_one_at_its_end(tmp_path):
     verbose = subprocess.run([*args, "-v"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert verbose.returncode == 0, verbose.stderr
     assert "floesim pipeline (6 processes" in verbose.stdout and "substeps auto:" in verbose.stdout
-    table = [line for line in verbose.stdout.splitlines() if line.startswith("  ")]
+    table = [line for line in verbose.stdout.splitlines() if line.startswith("  ") and "Interval(" in line]
     assert len(table) == 6 and len({line.index("IterationInterval") for line in table}) == 1  # aligned columns

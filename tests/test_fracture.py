@@ -406,7 +406,7 @@ def test_fracture_without_collision_cuts_nothing():
 def test_neighbour_overlap_sees_periodic_images():
     """A floe 40 m through the east side overlaps the image of a floe at the west side by
     40 m x 6 km; the overlap and the cut are the same seen from either floe."""
-    from floesim.plugins import neighbour_overlap
+    from floesim.plugins.toolkit import neighbour_overlap
     from floesim.plugins.toolkit.voronoi_split import row_polygons
 
     cfg = floesim.compose(["drag=none", "floes.count=0", "domain.x0=0", "domain.x1=1e5", "domain.y0=0",

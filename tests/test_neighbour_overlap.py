@@ -1,4 +1,4 @@
-"""Neighbour overlaps of candidate shapes (plugins/neighbour_overlap.py) against GEOS.
+"""Neighbour overlaps of candidate shapes (plugins/toolkit/neighbour_overlap.py) against GEOS.
 
 The module finds overlapping neighbours with the broad phase and the contact
 overlap kernel, and cuts them out with the boundary tracer one neighbour at a
@@ -13,7 +13,7 @@ import shapely
 import shapely.affinity
 
 import floesim
-from floesim.plugins import neighbour_overlap
+from floesim.plugins.toolkit import neighbour_overlap
 from floesim.plugins.toolkit.voronoi_split import row_polygons
 
 RHO = 920.0

@@ -33,7 +33,7 @@ How the isolation works (the editable install is the hard part):
   ``PYTHONSTARTUP``/``VIRTUAL_ENV`` and run from a temporary cwd; the module
   check runs under ``python -I``.  That the console script ran the wheel's code
   is checked by numba's cache index files appearing next to the installed
-  ``floesim/plugins/drag.py`` (the kernels are ``cache=True``).
+  ``floesim/plugins/drag/__init__.py`` (the kernels are ``cache=True``).
 """
 
 from __future__ import annotations
@@ -166,11 +166,12 @@ def test_wheel_contains_package_configs_and_entry_points(installed):
     assert "config.yaml" in configs and "scene/default.yaml" in configs
     missing = [c for c in configs if f"floesim/conf/{c}" not in names]
     assert not missing, f"configs missing from {wheel.name}: {missing}"
-    modules = ["floesim/__init__.py", "floesim/cli.py", "floesim/simulation.py", "floesim/conf/__init__.py",
-               "floesim/plugins/__init__.py", "floesim/plugins/drag.py", "floesim/plugins/quadrature.py"]
+    modules = ["floesim/__init__.py", "floesim/engine/cli.py", "floesim/engine/simulation.py", "floesim/conf/__init__.py",
+               "floesim/plugins/__init__.py", "floesim/plugins/drag/__init__.py", "floesim/plugins/drag/quadrature.py"]
     assert not [m for m in modules if m not in names]
-    for py in list(REPO.glob("core/*.py")) + list(REPO.glob("plugins/*.py")):
-        target = f"floesim/{py.name}" if py.parent.name == "core" else f"floesim/plugins/{py.name}"
+    for py in list(REPO.glob("core/**/*.py")) + list(REPO.glob("plugins/**/*.py")):
+        folder, prefix = ("core", "floesim") if py.is_relative_to(REPO / "core") else ("plugins", "floesim/plugins")
+        target = f"{prefix}/{py.relative_to(REPO / folder).as_posix()}"
         assert target in names, f"{py.relative_to(REPO)} not packaged as {target}"
     top = {n.split("/")[0] for n in names}
     assert top == {"floesim", dist_info}, f"unexpected top-level entries in the wheel: {top}"
@@ -209,8 +210,8 @@ def test_console_script_runs_from_the_wheel(installed):
     assert re.search(r"^floesim: scene default, 20 floes, \d+ processes, 5 steps of 3 s", out.stdout, re.M), out.stdout
     assert "floesim pipeline" not in out.stdout  # the table is behind -v
     # The kernels that ran were compiled from the installed copy (numba writes its cache beside the source).
-    assert list((site / "floesim" / "plugins" / "__pycache__").glob("drag.*.nbi")), \
-        "no numba cache next to the installed drag.py: the console script did not run the wheel's code"
+    assert list((site / "floesim" / "plugins" / "drag" / "__pycache__").glob("*.nbi")), \
+        "no numba cache next to the installed drag plugin: the console script did not run the wheel's code"
     assert not (REPO / "o.zarr").exists()
 
     import xarray as xr

@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 import floesim
-from floesim import analysis
+from floesim.analysis import statistics as analysis
 from floesim.analysis import plot_cli
 from floesim.plugins.fracture.criteria import Hibler
 from conftest import square

@@ -1,14 +1,16 @@
 """What a plugin writer relies on: a process placed by one override, a criterion that needs no
 stress, children that move on as parts of their rigid parent."""
 
+import re
+
 import numpy as np
 import pytest
 import shapely
 
 import floesim
 from floesim.engine.config import pipeline_order
-from floesim.plugins.fracture import FractureCriterion
 from floesim.errors import ConfigError, FloeError
+from floesim.plugins.fracture import FractureCriterion
 from conftest import square
 
 
@@ -102,3 +104,21 @@ def test_rigid_children_carry_their_parents_momenta():
     assert not np.allclose(state.v[state.row_of(ids)], -0.1)  # the spin moves the halves apart
     with pytest.raises(FloeError, match='motion="rigid" needs parents='):
         state.add(halves, 1.5, motion="rigid")
+
+
+def test_describe_shows_who_hands_what_to_whom():
+    """``floesim -v``: each product with its provider and consumers, each plugin floe field with
+    its one writer and its readers, as the processes declared them."""
+    sim = floesim.Simulation(floesim.compose(["scene=winter", "floes.count=12"]),
+                             output=False)
+    text = sim.describe()
+    assert re.search(r"^  Contacts +collision -> fracture, corner_grinding, welding, ridging, simplification$",
+                     text, re.M), text
+    assert re.search(r"^  AirTemperature +thermo -> welding$", text, re.M), text
+    assert re.search(r"^  CellGrid +grid -> fracture, small_floes$", text, re.M), text
+    assert re.search(r"^  stress +collision -> fracture$", text, re.M), text
+    assert re.search(r"^  stress_accumulated +stress_history -> -$", text, re.M), text
+    # the table is what the board holds: a consumer gets the provider's object itself
+    from floesim.engine.products import Contacts
+    welding = next(p for p in sim.plugins if p.key == "welding")
+    assert sim.products.get(welding, Contacts) is next(p for p in sim.plugins if p.key == "collision").contacts

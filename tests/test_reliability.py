@@ -165,7 +165,7 @@ def test_every_built_in_process_names_its_checkpoint_state():
     all of them; what each saves exists on a built process."""
     from omegaconf import OmegaConf
     from floesim.engine.plugin import Plugin, available_plugins, resolve_plugin_class
-    from floesim.plugins import floe_contacts
+    from floesim.plugins.toolkit import floe_contacts
     sim = floesim.Simulation(floesim.compose(["scene=winter", "floes.count=12", "packing=default",
                                               "small_floes=default", "simplification=default"]), output=False)
     built = {type(p): p for p in sim.plugins}

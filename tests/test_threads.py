@@ -14,7 +14,7 @@ from floesim.geometry.broad_phase import _grid_geometry
 from floesim.geometry.parallel import Launcher
 from floesim.model.domain import Domain
 from floesim.model.floe_field import voronoi_floes
-from floesim.plugins import collision as collision_plugin
+from floesim.plugins.collision import kernels as collision_plugin
 from floesim.plugins import drag, integrators
 
 

@@ -34,7 +34,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
-from floesim import analysis  # noqa: E402
+from floesim.analysis import statistics as analysis  # noqa: E402
 
 OCEAN = "#16324f"
 LAND = "#cdbf9f"

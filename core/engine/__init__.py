@@ -1,1 +1,1 @@
-"""The engine: stepper, hook phases, plugin loading, products, config checking, checkpoints, CLI."""
+"""The engine: stepper, hook phases, plugin loading, products, config composing and checking, checkpoints, CLI."""

@@ -40,7 +40,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
-from floesim import config_docs  # noqa: F401  (registers ${floesim_help:...}, the --help template's lists
+from floesim.engine import config_docs  # noqa: F401  (registers ${floesim_help:...}, the --help template's lists
 from floesim.engine.config import describe_hydra_error
 from floesim.engine.simulation import Simulation
 from floesim.errors import FloesimError, InstabilityError

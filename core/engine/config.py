@@ -22,8 +22,8 @@ from typing import Any, Optional
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from floesim.engine.params import DOC, param
 from floesim.errors import ConfigError
+from floesim.params import DOC, check_structured, param
 
 log = logging.getLogger("floesim")
 
@@ -292,28 +292,6 @@ def suggest_key(full_key: str, group_overrides=()) -> str:
         return ""
     close = difflib.get_close_matches(leaf, [str(k) for k in node.keys()], n=1, cutoff=0.6)
     return f"; did you mean {parent + '.' if parent else ''}{close[0]}?" if close else ""
-
-
-def check_structured(schema, node, key: str):
-    """Merge ``node`` into dataclass ``schema``; return the dataclass instance.
-
-    Unknown keys, wrong types and missing values raise :class:`ConfigError`
-    naming ``key.<sub key>``.
-    """
-    try:
-        base = OmegaConf.structured(schema)
-        merged = OmegaConf.merge(base, node if node is not None else {})
-        return OmegaConf.to_object(merged)
-    except OmegaConfBaseException as err:
-        sub = getattr(err, "full_key", None) or getattr(err, "key", None) or ""
-        full = f"{key}.{sub}" if sub else key
-        msg = str(err).splitlines()[0]
-        leaf = str(sub).rpartition(".")[2]
-        if "not in" in msg and dataclasses.is_dataclass(schema) and "." not in str(sub):
-            close = difflib.get_close_matches(leaf, [f.name for f in dataclasses.fields(schema)], n=1, cutoff=0.6)
-            if close:
-                msg += f"; did you mean {key}.{close[0]}?"
-        raise ConfigError(f"{full}: {msg}") from None
 
 
 def check_core(cfg: DictConfig) -> CoreConfig:

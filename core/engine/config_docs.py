@@ -18,9 +18,9 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from floesim.engine.config import SETTING_GROUPS, CoreConfig
-from floesim.engine.params import field_default, first_line
 from floesim.engine.plugin import Plugin, resolve_plugin_class
 from floesim.errors import ConfigError
+from floesim.params import field_default, first_line
 
 WIDTH = 100
 

@@ -29,9 +29,9 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from floesim.engine.config import check_structured
 from floesim.errors import ConfigError
 from floesim.model.clock import schedule_from
+from floesim.params import check_structured
 
 ENTRY_POINT_GROUP = "floesim.plugins"
 RESERVED_KEYS = ("plugin", "_target_", "every", "after", "before")

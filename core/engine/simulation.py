@@ -201,13 +201,26 @@ class Simulation:
         return f"floesim: {what}{self.state.n} floes, {len(self.plugins)} processes, {steps}{where}"
 
     def describe(self) -> str:
-        """The pipeline: each process with its plugin, schedule and hooks (``floesim -v``)."""
+        """The pipeline: each process with its plugin, schedule and hooks, then the products handed
+        from process to process and the floe fields each writes (``floesim -v``)."""
         rows = [(p.key, type(p).__name__, repr(self.schedules[p.key]),
                  ", ".join(sorted(h.replace("floesim_", "") for h in dir(p) if h.startswith("floesim_"))))
                 for p in self.plugins]
         widths = [max((len(r[k]) for r in rows), default=0) for k in range(3)]
         lines = [f"floesim pipeline ({len(self.plugins)} processes, dt = {self.clock.dt:g} s):"]
         lines += [f"  {a:<{widths[0]}}  {b:<{widths[1]}}  {c:<{widths[2]}}  {d}" for a, b, c, d in rows]
+        products = self.products.table()
+        if products:
+            width = max(len(name) for name, _, _ in products)
+            lines.append("products (provider -> consumers):")
+            lines += [f"  {name:<{width}}  {provider} -> {users}" for name, provider, users in products]
+        writers = {name: p.key for p in self.plugins for name in getattr(p, "writes", ()) if name in self.state.fields}
+        if writers:
+            width = max(len(name) for name in writers)
+            lines.append("floe fields (writer -> readers):")
+            for name, key in writers.items():
+                readers = ", ".join(p.key for p in self.plugins if name in getattr(p, "reads", ())) or "-"
+                lines.append(f"  {name:<{width}}  {key} -> {readers}")
         return "\n".join(lines)
 
     def report(self) -> list[str]:

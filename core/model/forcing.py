@@ -24,9 +24,8 @@ from typing import Optional
 import numba
 import numpy as np
 
-from floesim.engine.config import check_structured
-from floesim.engine.params import param
 from floesim.errors import ConfigError
+from floesim.params import check_structured, param
 
 
 # Field kinds evaluated inside the drag kernel (see field_velocity); POINTS means

@@ -82,7 +82,6 @@ from typing import Optional
 import numpy as np
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.engine.products import Contacts
 from floesim.errors import ConfigError, InstabilityError
@@ -92,6 +91,7 @@ from floesim.geometry.row_match import carry_values
 from floesim.geometry.shape_cache import ShapeCache
 from floesim.model.clock import StableBound
 from floesim.model.state import FieldSpec
+from floesim.params import param
 
 from .kernels import (
     _CONTACT_KEYS, _REGION_FORCES, _SUM_MIN_FLOES, _SUM_MIN_REGIONS, _SUSPECT_CONTACTS, _accumulate_forces,

@@ -65,12 +65,12 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.engine.products import Contacts, Need
 from floesim.errors import ConfigError
 from floesim.geometry.polygons import polygon_properties, to_world
 from floesim.geometry.ragged import offsets_from_counts, take_slices
+from floesim.params import param
 
 EXAMINE = ("proportional", "fixed")
 ANGLE_NORMS = {"paper": 0.0, "180": 180.0}  # degrees; 0: the paper's 360 - 180/N

@@ -26,13 +26,13 @@ import numba
 import numpy as np
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.errors import ConfigError
 from floesim.geometry.parallel import Launcher
 from floesim.geometry.polygons import to_world
 from floesim.geometry.ragged import gather_index, offsets_from_counts, take_slices
 from floesim.model.clock import StableBound
+from floesim.params import param
 
 from floesim.model.forcing import _NO_GRID, POINTS, UNIFORM, field_fill
 from .quadrature import gauss_points, monte_carlo_points

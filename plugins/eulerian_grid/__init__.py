@@ -44,11 +44,11 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.engine.products import CellGrid
 from floesim.errors import ConfigError
 from floesim.geometry.rasterize import cell_boxes, cell_sums, polygon_cell_overlaps, union_coverage
+from floesim.params import param
 
 
 # Snap grid of the overlay: None is GEOS's floating overlay (it falls back to snapping

@@ -65,10 +65,10 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin, import_target
 from floesim.engine.products import Contacts, FloeSizeLimit, Need
 from floesim.errors import ConfigError
+from floesim.params import param
 from .criterion import FractureCriterion
 
 from floesim.plugins.toolkit import neighbour_overlap

@@ -52,11 +52,11 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.errors import ConfigError
 from floesim.geometry.overlap import _shapely_polygons
 from floesim.model.sub_resolution import regrid_totals
+from floesim.params import param
 
 from floesim.plugins.toolkit.ice_growth import stefan_thickness
 from floesim.plugins.toolkit.scalar_forcing import build_scalar

@@ -75,9 +75,9 @@ from dataclasses import dataclass
 import numpy as np
 
 import floesim
-from floesim.engine.params import param
 from floesim.errors import ConfigError
 from floesim.geometry.polygons import polygon_properties
+from floesim.params import param
 
 from floesim.plugins.toolkit.floe_contacts import PairProcess, greedy_matching, overlap_areas_now
 from floesim.plugins.toolkit.merge_motion import Body, merged_motion

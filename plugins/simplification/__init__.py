@@ -67,13 +67,13 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.engine.products import Contacts, Need
 from floesim.errors import ConfigError
 from floesim.geometry.polygons import polygon_properties, to_world
 from floesim.geometry.ragged import offsets_from_counts, replace_slices, take_slices
 from floesim.geometry.simplify import douglas_peucker_rings, hausdorff_bound, restore_area
+from floesim.params import param
 
 from floesim.plugins.toolkit import neighbour_overlap
 from floesim.plugins.toolkit.voronoi_split import row_polygons

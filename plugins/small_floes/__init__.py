@@ -35,13 +35,13 @@ from typing import Optional
 import numpy as np
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.engine.products import CellGrid, FloeSizeLimit, Need
 from floesim.errors import ConfigError
 from floesim.geometry.ragged import take_slices
 from floesim.geometry.rasterize import polygon_cell_overlaps
 from floesim.model.sub_resolution import SubResolutionIce
+from floesim.params import param
 
 
 ADVECTION = ("ocean", "none")

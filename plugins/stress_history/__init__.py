@@ -24,10 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.errors import ConfigError
 from floesim.model.state import FieldSpec
+from floesim.params import param
 
 ACCUMULATED = "stress_accumulated"
 log = logging.getLogger("floesim.stress_history")
@@ -41,6 +41,7 @@ class _StressHistory(Plugin):
 
     active = True
     saved = ()  # checkpoint state (state_dict): the history lives in the floe fields
+    writes = (ACCUMULATED,)  # from collision's "stress" when present (without it: stays zero, with a warning)
 
     @floesim.hookimpl
     def floesim_initialize(self, simulation):

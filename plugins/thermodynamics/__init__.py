@@ -44,10 +44,10 @@ import numpy as np
 import shapely
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.plugin import Plugin
 from floesim.engine.products import AirTemperature
 from floesim.errors import ConfigError
+from floesim.params import param
 
 from floesim.plugins.toolkit.ice_growth import stefan_thickness
 from floesim.plugins.toolkit.scalar_forcing import ConstantScalar, build_scalar

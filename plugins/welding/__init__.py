@@ -87,10 +87,10 @@ from typing import List, Optional
 import numpy as np
 
 import floesim
-from floesim.engine.params import param
 from floesim.engine.products import AirTemperature, Need
 from floesim.errors import ConfigError
 from floesim.geometry.polygons import polygon_properties
+from floesim.params import param
 
 from floesim.plugins.toolkit.floe_contacts import CONTACTS_THIS_STEP, PairProcess, greedy_matching, overlap_areas_now
 from floesim.plugins.toolkit.merge_motion import Body, Merged, merged_motion

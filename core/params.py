@@ -11,15 +11,22 @@ declares each setting with :func:`param`::
 The shipped option files (``conf/<group>/<option>.yaml``), ``floesim --help`` and
 the configuration reference (``docs/reference/configuration.md``) are generated
 from these declarations by ``tools/config_reference.py``; ``tests/test_defaults.py``
-fails when any of them disagrees with the dataclass.
+fails when any of them disagrees with the dataclass.  :func:`check_structured`
+checks a config node against such a dataclass, naming the full key of an error.
 """
 
 from __future__ import annotations
 
 import copy
-import re
 import dataclasses
+import difflib
+import re
 from typing import Any, Optional
+
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from floesim.errors import ConfigError
 
 DOC = "doc"
 FOLLOWS = "follows"
@@ -70,3 +77,25 @@ def first_line(doc: Optional[str]) -> str:
     paragraph = paragraph.partition(". ")[0].rstrip(".")
     paragraph = re.sub(r";\s*``[^`]*=[^`]*``$", "", paragraph)  # a trailing selection hint, ``; `packing=default` ``
     return paragraph.replace("``", "`")
+
+
+def check_structured(schema, node, key: str):
+    """Merge ``node`` into dataclass ``schema``; return the dataclass instance.
+
+    Unknown keys, wrong types and missing values raise :class:`ConfigError`
+    naming ``key.<sub key>``.
+    """
+    try:
+        base = OmegaConf.structured(schema)
+        merged = OmegaConf.merge(base, node if node is not None else {})
+        return OmegaConf.to_object(merged)
+    except OmegaConfBaseException as err:
+        sub = getattr(err, "full_key", None) or getattr(err, "key", None) or ""
+        full = f"{key}.{sub}" if sub else key
+        msg = str(err).splitlines()[0]
+        leaf = str(sub).rpartition(".")[2]
+        if "not in" in msg and dataclasses.is_dataclass(schema) and "." not in str(sub):
+            close = difflib.get_close_matches(leaf, [f.name for f in dataclasses.fields(schema)], n=1, cutoff=0.6)
+            if close:
+                msg += f"; did you mean {key}.{close[0]}?"
+        raise ConfigError(f"{full}: {msg}") from None
