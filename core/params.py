@@ -56,6 +56,19 @@ def field_default(f: dataclasses.Field) -> Any:
     return dataclasses.MISSING
 
 
+def leaf_fields(schema, prefix: str = "") -> list[tuple[str, dataclasses.Field]]:
+    """``(dotted key, field)`` of every leaf field of dataclass ``schema``, nested dataclasses
+    flattened (``domain.north.type``), in declaration order."""
+    out = []
+    for f in dataclasses.fields(schema):
+        default = field_default(f)
+        if dataclasses.is_dataclass(default):
+            out += leaf_fields(type(default), f"{prefix}{f.name}.")
+        else:
+            out.append((prefix + f.name, f))
+    return out
+
+
 def field_doc(f: dataclasses.Field) -> str:
     """The declared meaning of field ``f`` ("" if it was declared without :func:`param`)."""
     return f.metadata.get(DOC, "")

@@ -33,7 +33,7 @@ from omegaconf import OmegaConf
 
 from floesim.engine import config_docs
 from floesim.engine.config import CoreConfig
-from floesim.params import field_default, field_doc, field_follows, field_listed, first_line
+from floesim.params import field_default, field_doc, field_follows, field_listed, first_line, leaf_fields
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -396,15 +396,9 @@ def _section_meanings(schema, prefix: str = "") -> dict[str, str]:
 
 def schema_rows(schema, prefix: str = "") -> list[Row]:
     """One row per leaf field of ``schema`` (nested dataclasses flattened to dotted keys)."""
-    rows = []
-    for f in dataclasses.fields(schema):
-        default = field_default(f)
-        if dataclasses.is_dataclass(default):
-            rows += schema_rows(type(default), f"{prefix}{f.name}.")
-        else:
-            meaning = written_doc(f) + ("" if field_listed(f) else " (not written in the option file)")
-            rows.append(Row(prefix + f.name, written_value(f), meaning))
-    return rows
+    return [Row(prefix + key, written_value(f), written_doc(f) + ("" if field_listed(f) else
+                                                                  " (not written in the option file)"))
+            for key, f in leaf_fields(schema)]
 
 
 def _table(rows: list[Row]) -> list[str]:

@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 from floesim.engine.config import SETTING_GROUPS, CoreConfig
 from floesim.engine.plugin import Plugin, resolve_plugin_class
 from floesim.errors import ConfigError
-from floesim.params import field_default, first_line
+from floesim.params import field_default, first_line, leaf_fields
 
 WIDTH = 100
 
@@ -141,16 +141,9 @@ def _reads_back(text: str) -> bool:
     return OmegaConf.to_container(loaded)["k"] == text and isinstance(OmegaConf.to_container(loaded)["k"], str)
 
 
-def core_keys(schema=CoreConfig, prefix: str = "") -> list[tuple[str, object]]:
+def core_keys(schema=CoreConfig) -> list[tuple[str, object]]:
     """``(dotted key, default)`` of every leaf of the core dataclasses, in declaration order."""
-    out = []
-    for f in dataclasses.fields(schema):
-        default = field_default(f)
-        if dataclasses.is_dataclass(default):
-            out += core_keys(type(default), f"{prefix}{f.name}.")
-        else:
-            out.append((prefix + f.name, default))
-    return out
+    return [(key, field_default(f)) for key, f in leaf_fields(schema)]
 
 
 def help_groups() -> str:
