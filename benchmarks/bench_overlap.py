@@ -226,7 +226,7 @@ def main(argv=None):
         overlap_regions_shapely,
         polygon_is_convex,
     )
-    from floesim.geometry.overlap import _polygon_boxes, _run_kernel, _shapely_polygons
+    from floesim.geometry.overlap import _polygon_boxes, _run_kernel, polygons_from_rings
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=20000)
@@ -270,8 +270,8 @@ def main(argv=None):
         pending = _run_kernel(px, py, off, pi, pj, np.zeros(n), np.zeros(n), conv, _polygon_boxes(px, py, off),
                               empty, runs, 0.0, True, False)[4]
         t_dec, _ = best_time(lambda: decompose_polygons(px, py, off, conv), args.repeat)
-        t_build, _ = best_time(lambda: _shapely_polygons(px, py, off), max(2, args.repeat // 2))
-        polys = _shapely_polygons(px, py, off)
+        t_build, _ = best_time(lambda: polygons_from_rings(px, py, off), max(2, args.repeat // 2))
+        polys = polygons_from_rings(px, py, off)
         gi, gj = polys[pi], polys[pj]
 
         def shp():

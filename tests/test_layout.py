@@ -3,7 +3,7 @@ the core never imports a process, and a process imports the core and the toolkit
 another process."""
 
 import ast
-import tomllib
+import re
 from pathlib import Path
 
 import pytest
@@ -93,19 +93,41 @@ def test_a_process_imports_the_core_and_the_toolkit_never_another_process():
     assert not bad, bad
 
 
-def test_every_process_is_a_package_and_every_package_is_installed():
+def test_every_process_is_a_package():
+    """(That every module is installed is tests/test_packaging.py's, on a built wheel.)"""
     plugins = ROOT / "plugins"
     loose = [p.name for p in plugins.glob("*.py") if p.name != "__init__.py"]
     assert not loose, f"plugins/ holds modules outside a process package or the toolkit: {loose}"
-    declared = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    found = {"floesim.conf"}
-    for package, folder in [("floesim", ROOT / "core"), ("floesim.plugins", plugins)]:
-        for init in folder.rglob("__init__.py"):
-            parts = init.parent.relative_to(folder).parts
-            found.add(".".join([package, *parts]))
-    assert declared == found, f"pyproject.toml packages differ from the folders: {sorted(declared ^ found)}"
+    for folder in [p for p in plugins.iterdir() if p.is_dir() and p.name != "__pycache__"]:
+        assert (folder / "__init__.py").is_file(), f"{folder.relative_to(ROOT)} is not a package"
 
 
 @pytest.mark.parametrize("layer", LAYERS)
 def test_each_core_layer_is_a_package(layer):
     assert (ROOT / "core" / layer / "__init__.py").is_file()
+
+
+CITATION = re.compile(r"docs/([a-z_/]+\.md)(?: sections? (\d+)(?:(?:-| and )(\d+))?)?")
+
+
+def test_every_documentation_citation_in_the_source_resolves():
+    """A source file that cites ``docs/<page>.md`` (``section N``) names a page of the site and,
+    where it gives one, a section of it (``## N. ...``)."""
+    bad = []
+    sources = [*ROOT.glob("core/**/*.py"), *ROOT.glob("plugins/**/*.py"), *ROOT.glob("tests/*.py"),
+               *ROOT.glob("benchmarks/*.py"), *ROOT.glob("scripts/*.py"), *ROOT.glob("conf/**/*.yaml")]
+    cited = 0
+    for path in sources:
+        for m in CITATION.finditer(path.read_text()):
+            cited += 1
+            page = ROOT / "docs" / m.group(1)
+            if not page.is_file():
+                bad.append(f"{path.relative_to(ROOT)}: docs/{m.group(1)} does not exist")
+                continue
+            headings = set(re.findall(r"^## (\d+)\.", page.read_text(), re.M))
+            for section in filter(None, m.group(2, 3)):
+                if section not in headings:
+                    bad.append(f"{path.relative_to(ROOT)}: docs/{m.group(1)} has no section {section}")
+    assert cited > 10 and not bad, bad
+    stray = [str(p.relative_to(ROOT)) for p in sources if "PHYSICS" + ".md" in p.read_text()]
+    assert not stray, f"cite a page of docs/ (the physics notes are docs/physics/): {stray}"

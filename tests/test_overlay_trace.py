@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import shapely
 
-from floesim.geometry.overlap import _shapely_polygons
+from floesim.geometry.overlap import polygons_from_rings
 from floesim.geometry.overlay_trace import overlay_rings
 
 
@@ -30,7 +30,7 @@ def traced(a_polys, b_polys, union=False):
     holed = np.zeros(len(a_polys), dtype=np.bool_)
     n = overlay_rings(ax, ay, aoff, bx, by, boff, out_x, out_y, ring_off, ring_event, ok, holed, union)
     end = ring_off[n]
-    parts = _shapely_polygons(out_x[:end], out_y[:end], ring_off[:n + 1]) if n else np.zeros(0, dtype=object)
+    parts = polygons_from_rings(out_x[:end], out_y[:end], ring_off[:n + 1]) if n else np.zeros(0, dtype=object)
     return parts, ring_event[:n], ok, holed
 
 
@@ -44,11 +44,11 @@ def test_difference_of_star_pairs_equals_geos(seed, scale, origin):
         b.append(star(rng, int(rng.integers(3, 40)), scale * rng.uniform(0.3, 1.5),
                       centre + rng.uniform(-1.5, 1.5, 2) * scale))
     parts, event, ok, holed = traced(a, b)
-    geos = shapely.difference(_shapely_polygons(*flat(a)), _shapely_polygons(*flat(b)))
+    geos = shapely.difference(polygons_from_rings(*flat(a)), polygons_from_rings(*flat(b)))
     assert ok.sum() >= 150  # the others are disjoint or holed: the comparison is not vacuous
     assert shapely.is_valid(parts).all() and (shapely.get_num_interior_rings(parts) == 0).all()
     area = np.bincount(event, weights=shapely.area(parts), minlength=len(a))
-    a_area = shapely.area(_shapely_polygons(*flat(a)))
+    a_area = shapely.area(polygons_from_rings(*flat(a)))
     for e in np.flatnonzero(ok):
         mine = parts[event == e]
         ref = [p for p in shapely.get_parts(geos[e]) if p.area > 0]
@@ -107,7 +107,7 @@ def star_pairs(seed, scale, origin, n=300):
 def test_union_of_star_pairs_equals_geos(seed, scale, origin):
     a, b = star_pairs(seed, scale, origin)
     parts, event, ok, holed = traced(a, b, union=True)
-    geos = shapely.union(_shapely_polygons(*flat(a)), _shapely_polygons(*flat(b)))
+    geos = shapely.union(polygons_from_rings(*flat(a)), polygons_from_rings(*flat(b)))
     assert ok.sum() >= 100  # the comparison is not vacuous
     assert np.array_equal(event, np.flatnonzero(ok))  # one ring per traced union
     assert shapely.is_valid(parts).all()
@@ -120,7 +120,7 @@ def test_union_of_star_pairs_equals_geos(seed, scale, origin):
     assert (shapely.get_num_interior_rings(geos[holed]) > 0).all()
     # Left to GEOS: disjoint pairs (two polygons) and one polygon inside the other; every union with
     # a hole is flagged (whichever ring the tracer met first: the outer one or a hole).
-    a_area, b_area = shapely.area(_shapely_polygons(*flat(a))), shapely.area(_shapely_polygons(*flat(b)))
+    a_area, b_area = shapely.area(polygons_from_rings(*flat(a))), shapely.area(polygons_from_rings(*flat(b)))
     left = np.flatnonzero(~ok & ~holed)
     reason = ((shapely.get_type_id(geos[left]) != 3)
               | np.isclose(shapely.area(geos[left]), np.maximum(a_area[left], b_area[left]), rtol=1e-12))

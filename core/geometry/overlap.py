@@ -669,7 +669,6 @@ def polygons_from_rings(px, py, offsets):
     return shapely.polygons(rings)
 
 
-_shapely_polygons = polygons_from_rings  # (the name the geometry modules import)
 
 
 def _shapely_translate(geoms, sx, sy):

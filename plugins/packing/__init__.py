@@ -54,7 +54,7 @@ import shapely
 import floesim
 from floesim.engine.plugin import Plugin
 from floesim.errors import ConfigError
-from floesim.geometry.overlap import _shapely_polygons
+from floesim.geometry.overlap import polygons_from_rings
 from floesim.model.sub_resolution import regrid_totals
 from floesim.params import param
 
@@ -174,7 +174,7 @@ class Packing(Plugin):
         X1, Y1 = np.meshgrid(gx[1:], gy[1:])
         self.cells = shapely.box(X0.ravel(), Y0.ravel(), X1.ravel(), Y1.ravel())  # row-major: iy * nx + ix
         cx, cy, coff = simulation.coast
-        self.coast = _shapely_polygons(cx, cy, coff) if coff.size > 1 else np.zeros(0, dtype=object)
+        self.coast = polygons_from_rings(cx, cy, coff) if coff.size > 1 else np.zeros(0, dtype=object)
         self.last_time = simulation.clock.time
 
     # ------------------------------------------------------------ geometry

@@ -36,7 +36,7 @@ import numpy as np
 import shapely
 
 from floesim.geometry.broad_phase import candidate_pairs
-from floesim.geometry.overlap import _shapely_polygons, overlap_regions
+from floesim.geometry.overlap import overlap_regions, polygons_from_rings
 from floesim.geometry.overlay_trace import overlay_rings
 from floesim.geometry.polygons import polygon_properties
 from floesim.geometry.ragged import replace_slices, take_slices
@@ -154,11 +154,11 @@ def clip_to_neighbours(contacts, state, rows, shapes, return_cut=False):
     done = np.flatnonzero(traced & ~failed)
     if done.size:
         index, sub = take_slices(off, done)
-        out[done] = _shapely_polygons(x[index], y[index], sub)
+        out[done] = polygons_from_rings(x[index], y[index], sub)
     rest = np.flatnonzero(failed)
     if rest.size:
         events = np.flatnonzero(failed[ev.slot])
-        nb = _shapely_polygons(*ev.rings(events))
+        nb = polygons_from_rings(*ev.rings(events))
         cover = shapely.geometrycollections(nb, indices=np.searchsorted(rest, ev.slot[events]))
         out[rest] = shapely.difference(shapes[rest], cover)
     return (out, cut) if return_cut else out

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from floesim.geometry.overlap import _shapely_polygons
+from floesim.geometry.overlap import polygons_from_rings
 from floesim.geometry.overlay_trace import overlay_rings
 from floesim.geometry.polygons import polygon_properties, to_world
 from floesim.geometry.ragged import offsets_from_counts
@@ -45,10 +45,10 @@ def floe_polygons(state, rows=None):
         if state.n == 0:
             return np.zeros(0, dtype=object)
         px, py = state.world_vertices()
-        return _shapely_polygons(px, py, state.offsets)
+        return polygons_from_rings(px, py, state.offsets)
     if len(rows) == 0:
         return np.zeros(0, dtype=object)
-    return _shapely_polygons(*world_rings(state, rows))
+    return polygons_from_rings(*world_rings(state, rows))
 
 
 def translated(polygons, dx, dy):
