@@ -8,6 +8,7 @@ import pytest
 import shapely
 
 import floesim
+from floesim.engine import products as floesim_products
 from floesim.engine.config import pipeline_order
 from floesim.errors import ConfigError, FloeError
 from floesim.plugins.fracture import FractureCriterion
@@ -122,3 +123,70 @@ def test_describe_shows_who_hands_what_to_whom():
     from floesim.engine.products import Contacts
     welding = next(p for p in sim.plugins if p.key == "welding")
     assert sim.products.get(welding, Contacts) is next(p for p in sim.plugins if p.key == "collision").contacts
+
+
+class Token:
+    """A product type of the tests below."""
+
+
+class Maker(floesim.Plugin):
+    provides = (Token,)
+
+    def make_products(self, simulation):
+        self.token = Token()
+        return {Token: self.token}
+
+
+class Taker(floesim.Plugin):
+    needs = (floesim_products.Need(Token, before=True, every_step=True, why="it reads each step's token"),)
+
+    @floesim.hookimpl
+    def floesim_initialize(self, simulation):
+        self.token = simulation.products.get(self, Token)
+
+
+class MaybeTaker(Taker):
+    needs = (floesim_products.Need(Token, optional=True),)
+
+
+class Writer(floesim.Plugin):
+    writes = ("stress",)
+
+
+class Reader(floesim.Plugin):
+    reads = ("nonexistent_field",)
+
+
+def _sim(*processes):
+    return floesim.Simulation(floesim.compose(["floes.count=4", *processes]), output=False)
+
+
+def test_a_product_is_handed_over_by_type_once_its_needs_are_checked():
+    here = "test_plugin_writing"
+    sim = _sim(f"+maker={{_target_: {here}.Maker, after: drag}}", f"+taker={{_target_: {here}.Taker, after: maker}}")
+    maker, taker = (next(p for p in sim.plugins if p.key == k) for k in ("maker", "taker"))
+    assert taker.token is maker.token and sim.products.provider_of(Token) is maker
+    cases = [
+        ([f"+taker={{_target_: {here}.Taker, after: drag}}"],
+         r"taker: needs Token, which no process in the pipeline provides \(it reads each step's token\)"),
+        ([f"+maker={{_target_: {here}.Maker, after: taker}}", f"+taker={{_target_: {here}.Taker, after: drag}}"],
+         r"taker: needs Token from maker, which must come before it in pipeline"),
+        ([f"+maker={{_target_: {here}.Maker, after: drag, every: 5}}",
+          f"+taker={{_target_: {here}.Taker, after: maker}}"],
+         r"taker: needs Token from maker on every step \(maker.every: 1, got IterationInterval\(5\)\)"),
+        ([f"+maker={{_target_: {here}.Maker, after: drag}}", f"+again={{_target_: {here}.Maker, after: maker}}"],
+         r"pipeline: again and maker both provide Token; keep one"),
+        ([f"+writer={{_target_: {here}.Writer, after: drag}}"],
+         r"collision: writes floe field 'stress', already written by writer"),
+        ([f"+reader={{_target_: {here}.Reader, after: drag}}"],
+         r"reader: reads floe field 'nonexistent_field', which no process in the pipeline makes"),
+    ]
+    for overrides, message in cases:
+        with pytest.raises(ConfigError, match=message):
+            _sim(*overrides)
+    # an optional need no process meets hands over None; asking for an undeclared product is an error
+    sim = _sim(f"+taker={{_target_: {here}.MaybeTaker, after: drag}}")
+    taker = next(p for p in sim.plugins if p.key == "taker")
+    assert taker.token is None
+    with pytest.raises(ConfigError, match=r"taker: asks for Contacts without declaring it in needs"):
+        sim.products.get(taker, floesim_products.Contacts)
