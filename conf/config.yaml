@@ -90,6 +90,8 @@ floes:                        # the initial floe field
   layout: scaled              # scaled: cells shrunk about their centroids by sqrt(concentration) | packed: a fraction
                               # concentration of the cells kept, gap m apart
   gap: 0.0                    # m, packed layout: distance between neighbouring floes
+  on_land: drop               # drop: a generated floe that overlaps a coast polygon is left out | clip: it is cut to
+                              # the water, each piece a floe (MATLAB SubZero's Nares set-up)
   allow_overlap: false        # accept initial overlaps: floe-floe beyond max_overlap_fraction, floe-wall, and any
                               # whose contact energy would throw floes faster than run.max_speed (refused otherwise)
   max_overlap_fraction: ${oc.select:collision.pathological_fraction,0.5}  # 1, initial overlap / smaller floe area

@@ -52,6 +52,25 @@ def test_nares_floes_start_clear_of_land_north_of_the_strait_and_move_into_it(tm
     assert len(floesim.floe_polygons(tree["coast"].to_dataset())) == len(sim.coast[2]) - 1
 
 
+def test_floes_cut_to_the_water_have_no_holes_and_tile_cell_minus_land():
+    """``floes.on_land: clip``: a cell with an island inside is cut through the island; the pieces
+    tile the cell's water exactly (shapely's difference as the reference)."""
+    from floesim.model.floe_field import water_pieces
+
+    cell = shapely.box(0.0, 0.0, 10e3, 10e3)
+    land = shapely.union_all([shapely.Point(5e3, 5e3).buffer(1e3, 16), shapely.box(8e3, -1e3, 12e3, 3e3)])
+    pieces = water_pieces(cell, land)
+    assert len(pieces) == 2 and all(not p.interiors and p.is_valid for p in pieces)
+    assert sum(p.area for p in pieces) == pytest.approx(cell.difference(land).area, rel=1e-12)
+    assert shapely.union_all(pieces).symmetric_difference(cell.difference(land)).area < 1e-6
+    assert all(p.intersection(land).area < 1e-6 for p in pieces)
+    # whole floes stay whole; a cell on land gives none
+    assert water_pieces(shapely.box(20e3, 0, 30e3, 10e3), land)[0].equals(shapely.box(20e3, 0, 30e3, 10e3))
+    assert water_pieces(shapely.box(8.5e3, -0.5e3, 9.5e3, 0.5e3), land) == []
+    with pytest.raises(floesim.ConfigError, match="floes.on_land"):
+        floesim.Simulation(floesim.compose(["floes.on_land=keep"]), output=False)
+
+
 def _world_rings(state):
     px, py = state.world_vertices()
     return ([px[a:b] for a, b in zip(state.offsets[:-1], state.offsets[1:])],

@@ -28,6 +28,7 @@ from floesim.params import DOC, check_structured, param
 log = logging.getLogger("floesim")
 
 SIDE_TYPES = ("wall", "periodic", "open", "moving")
+FLOES_ON_LAND = ("drop", "clip")
 FLOE_LAYOUTS = ("scaled", "packed")
 
 
@@ -110,7 +111,9 @@ class FloesConfig:
     the exact ``concentration``; ``packed`` keeps ``count`` cells out of
     ``count / concentration`` (a random fraction ``concentration`` of them)
     and shrinks each inward by ``gap / 2`` metres, so neighbours nearly touch.
-    Generated floes that touch a coast polygon are dropped.
+    Generated floes that overlap a coast polygon are dropped, or with
+    ``on_land: clip`` cut to the water (each piece a floe; a piece around an
+    island is cut through the island so that no floe has a hole).
 
     At start, floes read or generated wholly outside a wall, partly outside one,
     overlapping another by more than ``max_overlap_fraction`` of the smaller
@@ -137,6 +140,8 @@ class FloesConfig:
     layout: str = param("scaled", "scaled: cells shrunk about their centroids by sqrt(concentration) | packed: "
                         "a fraction concentration of the cells kept, gap m apart")
     gap: float = param(0.0, "m, packed layout: distance between neighbouring floes")
+    on_land: str = param("drop", "drop: a generated floe that overlaps a coast polygon is left out | clip: it is "
+                         "cut to the water, each piece a floe (MATLAB SubZero's Nares set-up)")
     allow_overlap: bool = param(False, "accept initial overlaps: floe-floe beyond max_overlap_fraction, "
                                 "floe-wall, and any whose contact energy would throw floes faster than "
                                 "run.max_speed (refused otherwise)")
@@ -358,6 +363,7 @@ def check_core(cfg: DictConfig) -> CoreConfig:
                  "floes.region", f"must be [x0, x1, y0, y1] with x1 > x0 and y1 > y0, got {list(fl.region)}")
     _require(fl.layout in FLOE_LAYOUTS, "floes.layout", f"must be one of {FLOE_LAYOUTS}, got {fl.layout!r}")
     _require(fl.gap >= 0, "floes.gap", f"must be >= 0, got {fl.gap}")
+    _require(fl.on_land in FLOES_ON_LAND, "floes.on_land", f"must be one of {FLOES_ON_LAND}, got {fl.on_land!r}")
     _require(0 < fl.max_overlap_fraction <= 1, "floes.max_overlap_fraction",
              f"must be in (0, 1], got {fl.max_overlap_fraction}")
     _require(run.checkpoint_every >= 0, "run.checkpoint_every", f"must be >= 0, got {run.checkpoint_every}")

@@ -29,7 +29,8 @@ DEGREE_CHECK_SPAN = 10_000.0
 def initial_floes(state, cfg, domain, rng, coast=None) -> None:
     """Fill an empty state from the ``floes`` config (see :class:`floesim.engine.config.FloesConfig`).
 
-    ``coast``: the ``(x, y, offsets)`` of :func:`load_coast`; generated floes touching it are dropped.
+    ``coast``: the ``(x, y, offsets)`` of :func:`load_coast`; generated floes overlapping it are dropped
+    (``floes.on_land: drop``) or cut to the water (``clip``, :func:`water_pieces`).
     """
     if cfg.source:
         polygons, props = read_geojson(cfg.source, default_h=cfg.h)
@@ -52,13 +53,40 @@ def initial_floes(state, cfg, domain, rng, coast=None) -> None:
         x, y, offsets = coast
         land = shapely.union_all([shapely.Polygon(np.column_stack((x[a:b], y[a:b])))
                                   for a, b in zip(offsets[:-1], offsets[1:])])
-        hits = shapely.intersects([shapely.Polygon(p) for p in polygons], land)
-        polygons = [p for p, hit in zip(polygons, hits) if not hit]
+        cells = [shapely.Polygon(p) for p in polygons]
+        hits = shapely.intersects(cells, land)
+        kept = [p for p, hit in zip(polygons, hits) if not hit]
+        if cfg.on_land == "clip":
+            kept += [np.asarray(piece.exterior.coords)[:-1] for cell, hit in zip(cells, hits) if hit
+                     for piece in water_pieces(cell, land)]
+        polygons = kept
     check_initial_floes([shapely.Polygon(p) for p in polygons], domain, cfg, "floes: generated ", "floe")
     h = np.full(len(polygons), cfg.h)
     if cfg.h_std > 0:
         h = np.maximum(rng.normal(cfg.h, cfg.h_std, len(polygons)), 0.1 * cfg.h)
     state.add(polygons, h, u=cfg.u, v=cfg.v)
+
+
+def water_pieces(cell, land) -> list:
+    """The parts of polygon ``cell`` outside ``land`` (m), as hole-free shapely polygons.
+
+    A part with a hole (an island inside the cell) is cut in two by the vertical line through
+    the hole's centroid, and again until no part has one; parts of zero area are left out."""
+    out, todo = [], list(getattr(shapely.difference(cell, land), "geoms", [shapely.difference(cell, land)]))
+    while todo:
+        part = todo.pop()
+        if not isinstance(part, shapely.Polygon) or part.is_empty or part.area <= 0:
+            continue
+        if not part.interiors:
+            out.append(shapely.orient_polygons(part) if hasattr(shapely, "orient_polygons") else part)
+            continue
+        cx = shapely.Polygon(part.interiors[0]).centroid.x
+        x0, y0, x1, y1 = part.bounds
+        halves = [shapely.intersection(part, shapely.box(x0 - 1, y0 - 1, cx, y1 + 1)),
+                  shapely.intersection(part, shapely.box(cx, y0 - 1, x1 + 1, y1 + 1))]
+        for half in halves:
+            todo += list(getattr(half, "geoms", [half]))
+    return out
 
 
 def check_initial_floes(polygons, domain, cfg, where: str, noun: str) -> None:
