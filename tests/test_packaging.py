@@ -175,8 +175,8 @@ def test_wheel_contains_package_configs_and_entry_points(installed):
         assert target in names, f"{py.relative_to(REPO)} not packaged as {target}"
     top = {n.split("/")[0] for n in names}
     assert top == {"floesim", dist_info}, f"unexpected top-level entries in the wheel: {top}"
-    assert re.search(r"^floesim\s*=\s*floesim\.cli:main$", entry_points, re.M), entry_points
-    assert re.search(r"^floesim-plot\s*=\s*floesim\.plot_cli:entry$", entry_points, re.M), entry_points
+    assert re.search(r"^floesim\s*=\s*floesim\.engine\.cli:main$", entry_points, re.M), entry_points
+    assert re.search(r"^floesim-plot\s*=\s*floesim\.analysis\.plot_cli:entry$", entry_points, re.M), entry_points
     data = sorted(p.relative_to(REPO / "core").as_posix() for p in (REPO / "core" / "data").glob("*.geojson"))
     assert "data/nares_coast.geojson" in data
     assert not [d for d in data if f"floesim/{d}" not in names], f"data files missing from {wheel.name}"
