@@ -53,7 +53,8 @@ class RunConfig:
                                    "only once complete, the one before is kept as <file>.prev")
     checkpoint_path: Optional[str] = param(None, "null: beside the store (<store stem>.ckpt); a run that writes "
                                            "no store checkpoints only with this set")
-    threads: Optional[int] = param(None, "numba threads for the parallel kernels; null: numba's default (all cores)")
+    threads: Optional[int] = param(None, "numba threads for the parallel kernels; null: 1 or all (numba's "
+                                   "NUMBA_NUM_THREADS), whichever runs the steps faster, re-timed as the load changes")
     sort_every: int = param(100, "steps between Z-order sorts of the floe rows (faster contacts on large scenes); "
                             "0: never")
     sort_min_floes: int = param(2000, "scenes with fewer floes keep their row order (their data fits the cache)")

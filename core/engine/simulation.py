@@ -29,6 +29,7 @@ from floesim.engine.checkpoint import (CHECKPOINT_FORMAT, load_plugin_states, pl
 from floesim.engine.config import CoreConfig, check_core, pipeline_entries
 from floesim.engine.plugin import build_plugin
 from floesim.engine.products import ProductBoard, check_fields
+from floesim.engine.threads import ThreadChooser
 from floesim.errors import ConfigError, InstabilityError
 from floesim.geometry.spatial_order import morton_order
 from floesim.io.output import OutputWriter
@@ -82,7 +83,7 @@ class Simulation:
         if run.resume:
             raise ConfigError(f"run.resume: {run.resume!r} is continued by floesim.Simulation.restore(path) "
                               f"(or the floesim command), not by Simulation(cfg)")
-        _set_threads(run.threads)
+        self.threads = _set_threads(run.threads)
         self.clock = Clock(dt=run.dt)
         self.substeps = Substeps(run.substeps, run.max_substeps, run.substeps_headroom)
         self.domain = Domain.from_config(self.core.domain)
@@ -361,9 +362,15 @@ class Simulation:
             if self.writer is not None and self.writer.times_taken == 0:
                 self.write_output()  # the first state of a store (t = 0, or a restored run's new store)
             first = self.clock.iteration + 1
+            if self.threads is not None:
+                self.threads.start()
             for k in range(steps):
                 try:
+                    if self.threads is not None:
+                        self.threads.before_step()
                     self.step()
+                    if self.threads is not None:
+                        self.threads.after_step()
                 except (InstabilityError, ConfigError):
                     raise
                 except Exception as err:  # a FloeError too: a process made an invalid floe mid-run
@@ -386,7 +393,7 @@ class Simulation:
             self.close()
         return RunSummary(steps, self.state.n, wallclock.perf_counter() - start,
                           str(self.output_path) if self.output_path else None, notes=self.report(),
-                          details=self.substeps.report())
+                          details=self.substeps.report() + ([self.threads.report()] if self.threads else []))
 
     # ---------------------------------------------------------- checkpoints
     def checkpoint_path(self) -> Path:
@@ -542,8 +549,9 @@ def _any_unstable(x, y, u, v, omega, alpha, h, area, mass, rmax, vmax):
     return False
 
 
-def _set_threads(threads: int | None) -> None:
-    """Apply ``run.threads`` to numba's parallel kernels (None: numba's default, all cores).
+def _set_threads(threads: int | None):
+    """Apply ``run.threads`` to numba's parallel kernels; return the :class:`ThreadChooser` of
+    ``run.threads: null`` (None when the count is fixed, or numba has one thread).
 
     The kernels give bit-identical results for any thread count: every parallel
     iteration writes only its own rows and compaction runs in a fixed order.
@@ -553,11 +561,12 @@ def _set_threads(threads: int | None) -> None:
     most = numba.config.NUMBA_NUM_THREADS
     if threads is None:
         numba.set_num_threads(most)
-        return
+        return ThreadChooser(most, numba.set_num_threads) if most > 1 else None
     if threads > most:
         raise ConfigError(f"run.threads: {threads} exceeds the {most} threads numba was started with "
                           f"(NUMBA_NUM_THREADS)")
     numba.set_num_threads(threads)
+    return None
 
 
 def _display_path(path) -> str:
