@@ -47,7 +47,8 @@ run:                          # time stepping and guards
                               # complete, the one before is kept as <file>.prev
   checkpoint_path: null       # null: beside the store (<store stem>.ckpt); a run that writes no store checkpoints
                               # only with this set
-  threads: null               # numba threads for the parallel kernels; null: numba's default (all cores)
+  threads: null               # numba threads for the parallel kernels; null: 1 or all (numba's NUMBA_NUM_THREADS),
+                              # whichever runs the steps faster, re-timed as the load changes
   sort_every: 100             # steps between Z-order sorts of the floe rows (faster contacts on large scenes); 0:
                               # never
   sort_min_floes: 2000        # scenes with fewer floes keep their row order (their data fits the cache)

@@ -390,3 +390,81 @@ def test_launcher_picks_serial_or_parallel():
         Launcher(serial=serial, serial_range=serial_range, parallel=parallel, chunk=10)
     with pytest.raises(ValueError, match="chunk"):
         Launcher(serial=serial, parallel=parallel, chunk=10, ranges=4)
+
+
+class _FakeClock:
+    """Wall time that advances by the step time of the thread count set (s)."""
+
+    def __init__(self, step_seconds):
+        self.now, self.step_seconds, self.threads = 0.0, step_seconds, None
+
+    def set_threads(self, n):
+        self.threads = n
+
+    def __call__(self):
+        return self.now
+
+    def step(self):
+        self.now += self.step_seconds[self.threads]
+
+
+def _drive(chooser, clock, steps):
+    used = []
+    for _ in range(steps):
+        chooser.before_step()
+        clock.step()
+        used.append(clock.threads)
+        chooser.after_step()
+    return used
+
+
+def test_thread_chooser_keeps_the_faster_count_and_follows_a_change_of_load():
+    from floesim.engine import threads as mod
+
+    clock = _FakeClock({1: 3.3e-3, 2: 2.4e-3})  # quiet: two threads faster
+    chooser = mod.ThreadChooser(2, clock.set_threads, clock=clock)
+    chooser.start()
+    used = _drive(chooser, clock, 60)
+    # FIRST_PROBE_AFTER steps at all threads, a warm-up at each count (untimed), then
+    # PROBE_ROUNDS interleaved at each count, then the faster
+    first = mod.FIRST_PROBE_AFTER
+    probe = 2 + 2 * mod.PROBE_ROUNDS
+    assert used[:first] == [2] * first
+    assert used[first:first + probe] == [1, 2] + [1, 2] * mod.PROBE_ROUNDS
+    assert set(used[first + probe:]) == {2} and chooser.current == 2
+    clock.step_seconds = {1: 3.6e-3, 2: 8.9e-3}  # another process takes a core
+    clock.now += mod.PROBE_SECONDS
+    used = _drive(chooser, clock, mod.PROBE_EVERY + 20)
+    assert chooser.current == 1 and used[-1] == 1 and chooser.probes == 2
+    assert "threads auto (run.threads=null): 1 on" in chooser.report()
+    # no probe again before PROBE_SECONDS have passed, however many steps
+    before = chooser.probes
+    clock.step_seconds = {1: 1e-6, 2: 1e-6}
+    _drive(chooser, clock, 3 * mod.PROBE_EVERY)
+    assert chooser.probes == before
+
+
+def test_automatic_thread_count_changes_no_result():
+    """run.threads=null switches counts between steps; the floes end bit-identical to one thread."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one thread only")
+    from floesim.engine import threads as mod
+
+    runs = {}
+    for threads in ("null", "1"):
+        sim = floesim.Simulation(floesim.compose(["floes.count=60", f"run.threads={threads}"]), output=False)
+        if sim.threads is not None:  # probe often, so that both counts run
+            sim.threads.start()
+            mod_every, mod_seconds = mod.PROBE_EVERY, mod.PROBE_SECONDS
+            mod.PROBE_EVERY, mod.PROBE_SECONDS = 5, 0.0
+        try:
+            sim.run(40, progress=False)
+        finally:
+            if sim.threads is not None:
+                mod.PROBE_EVERY, mod.PROBE_SECONDS = mod_every, mod_seconds
+        runs[threads] = sim
+    auto, one = runs["null"].state, runs["1"].state
+    assert runs["null"].threads.probes >= 2
+    for name in ("x", "y", "alpha", "u", "v", "omega"):
+        assert np.array_equal(getattr(auto, name), getattr(one, name)), name
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)

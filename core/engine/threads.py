@@ -6,7 +6,8 @@ instead costs a wake-up per parallel region, so no wait policy is right for both
 are bit-identical for every thread count, so the count may change at any step: every
 ``PROBE_EVERY`` steps (and at least ``PROBE_SECONDS`` of wall time apart) the run times
 ``PROBE_ROUNDS`` steps at each candidate count, interleaved, and keeps the count whose median
-step was shortest until the next probe.  Measured on the packed 1 000-floe scene of
+step was shortest until the next probe (the first probe of a run comes after its first
+``FIRST_PROBE_AFTER`` steps).  Measured on the packed 1 000-floe scene of
 ``benchmarks/bench_contacts.py`` (2 cores): quiet, two threads ×1.40 over one; with one busy
 process beside the run, two threads ×0.45 (default OpenMP waiting) or ×0.82
 (``OMP_WAIT_POLICY=passive``, which gives ×0.85 on the quiet machine too).
@@ -19,7 +20,8 @@ import time
 
 PROBE_EVERY = 200  # steps between probes
 PROBE_SECONDS = 10.0  # s of wall time between probes, at least
-PROBE_ROUNDS = 3  # timed steps per candidate count and probe
+PROBE_ROUNDS = 5  # timed steps per candidate count and probe (the median of them counts)
+FIRST_PROBE_AFTER = 10  # steps of a run before its first probe (numba loads its kernels on the first)
 
 
 class ThreadChooser:
@@ -81,8 +83,8 @@ class ThreadChooser:
         self._times = {c: [] for c in self.candidates}
 
     def start(self) -> None:
-        """Probe on the first steps of a run."""
-        self._since = PROBE_EVERY
+        """Probe soon after the start of a run (after ``FIRST_PROBE_AFTER`` steps)."""
+        self._since = PROBE_EVERY - FIRST_PROBE_AFTER
         self._last_probe = -float("inf")
 
     def report(self) -> str:
