@@ -423,7 +423,6 @@ def test_thread_chooser_keeps_the_faster_count_and_follows_a_change_of_load():
 
     clock = _FakeClock({1: 3.3e-3, 2: 2.4e-3})  # quiet: two threads faster
     chooser = mod.ThreadChooser(2, clock.set_threads, clock=clock)
-    chooser.start()
     used = _drive(chooser, clock, 60)
     # FIRST_PROBE_AFTER steps at all threads, a warm-up at each count (untimed), then
     # PROBE_ROUNDS interleaved at each count, then the faster
@@ -437,7 +436,8 @@ def test_thread_chooser_keeps_the_faster_count_and_follows_a_change_of_load():
     used = _drive(chooser, clock, mod.PROBE_EVERY + 20)
     assert chooser.current == 1 and used[-1] == 1 and chooser.probes == 2
     assert "threads auto (run.threads=null): 1 on" in chooser.report()
-    # no probe again before PROBE_SECONDS have passed, however many steps
+    # no probe again before PROBE_SECONDS have passed, however many steps; one step per call
+    # of the driver (Simulation.run(1) in a loop) keeps the schedule
     before = chooser.probes
     clock.step_seconds = {1: 1e-6, 2: 1e-6}
     _drive(chooser, clock, 3 * mod.PROBE_EVERY)
@@ -454,7 +454,7 @@ def test_automatic_thread_count_changes_no_result():
     for threads in ("null", "1"):
         sim = floesim.Simulation(floesim.compose(["floes.count=60", f"run.threads={threads}"]), output=False)
         if sim.threads is not None:  # probe often, so that both counts run
-            sim.threads.start()
+            sim.threads._since = 0
             mod_every, mod_seconds = mod.PROBE_EVERY, mod.PROBE_SECONDS
             mod.PROBE_EVERY, mod.PROBE_SECONDS = 5, 0.0
         try:

@@ -362,8 +362,6 @@ class Simulation:
             if self.writer is not None and self.writer.times_taken == 0:
                 self.write_output()  # the first state of a store (t = 0, or a restored run's new store)
             first = self.clock.iteration + 1
-            if self.threads is not None:
-                self.threads.start()
             for k in range(steps):
                 try:
                     if self.threads is not None:

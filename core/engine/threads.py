@@ -6,8 +6,8 @@ instead costs a wake-up per parallel region, so no wait policy is right for both
 are bit-identical for every thread count, so the count may change at any step: every
 ``PROBE_EVERY`` steps (and at least ``PROBE_SECONDS`` of wall time apart) the run times
 ``PROBE_ROUNDS`` steps at each candidate count, interleaved, and keeps the count whose median
-step was shortest until the next probe (the first probe of a run comes after its first
-``FIRST_PROBE_AFTER`` steps).  Measured on the packed 1 000-floe scene of
+step was shortest until the next probe (the first probe comes after the first
+``FIRST_PROBE_AFTER`` steps; the schedule runs on across calls of ``Simulation.run``).  Measured on the packed 1 000-floe scene of
 ``benchmarks/bench_contacts.py`` (2 cores): quiet, two threads ×1.40 over one; with one busy
 process beside the run, two threads ×0.45 (default OpenMP waiting) or ×0.82
 (``OMP_WAIT_POLICY=passive``, which gives ×0.85 on the quiet machine too).
@@ -39,7 +39,7 @@ class ThreadChooser:
         self.current = self.candidates[-1]
         self._plan: list[int] = []  # counts of the probe steps still to take (None: warm-up, untimed)
         self._times: dict[int, list[float]] = {}
-        self._since = 0
+        self._since = PROBE_EVERY - FIRST_PROBE_AFTER  # steps since the last probe: the first comes soon
         self._last_probe = -float("inf")
         self._started = None
         self._timed = None
@@ -81,11 +81,6 @@ class ThreadChooser:
         warm = [-c for c in self.candidates] if self.probes == 0 else []
         self._plan = warm + [c for _ in range(PROBE_ROUNDS) for c in self.candidates]
         self._times = {c: [] for c in self.candidates}
-
-    def start(self) -> None:
-        """Probe soon after the start of a run (after ``FIRST_PROBE_AFTER`` steps)."""
-        self._since = PROBE_EVERY - FIRST_PROBE_AFTER
-        self._last_probe = -float("inf")
 
     def report(self) -> str:
         """One line for ``floesim -v``: the counts chosen and on how many steps."""
