@@ -27,17 +27,17 @@ FIRST_PROBE_AFTER = 10  # steps of a run before its first probe (numba loads its
 class ThreadChooser:
     """Picks, step by step, the numba thread count of the parallel kernels.
 
-    :param most: the largest count (``NUMBA_NUM_THREADS``); the candidates are 1 and ``most``
+    :param most: the largest count (``NUMBA_NUM_THREADS``, at least 2); the candidates are 1 and ``most``
     :param set_threads: applies a count (``numba.set_num_threads``)
     :param clock: wall clock in s (``time.perf_counter``; a test passes its own)
     """
 
     def __init__(self, most: int, set_threads, clock=time.perf_counter):
-        self.candidates = (1, most) if most > 1 else (1,)
+        self.candidates = (1, most)
         self.set_threads = set_threads
         self.clock = clock
         self.current = self.candidates[-1]
-        self._plan: list[int] = []  # counts of the probe steps still to take (None: warm-up, untimed)
+        self._plan: list[int] = []  # counts of the probe steps still to take (negative: a warm-up, untimed)
         self._times: dict[int, list[float]] = {}
         self._since = PROBE_EVERY - FIRST_PROBE_AFTER  # steps since the last probe: the first comes soon
         self._last_probe = -float("inf")
@@ -48,22 +48,15 @@ class ThreadChooser:
 
     def before_step(self) -> None:
         """Set the count for the coming step (a probe's, or the chosen one)."""
-        if len(self.candidates) == 1:
-            return
         if not self._plan and self._since >= PROBE_EVERY and self.clock() - self._last_probe >= PROBE_SECONDS:
             self._start_probe()
-        if self._plan:
-            self._timed = self._plan.pop(0)
-            self.set_threads(abs(self._timed))
-        else:
-            self._timed = None
-            self.set_threads(self.current)
+        self._timed = self._plan.pop(0) if self._plan else None
+        # Set on every step (2 µs): another simulation in the process may have changed it.
+        self.set_threads(self.current if self._timed is None else abs(self._timed))
         self._started = self.clock()
 
     def after_step(self) -> None:
         """Record the step just taken; close a probe whose steps are all taken."""
-        if len(self.candidates) == 1:
-            return
         elapsed = self.clock() - self._started
         if self._timed is None:
             self._since += 1

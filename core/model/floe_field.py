@@ -72,13 +72,14 @@ def water_pieces(cell, land) -> list:
 
     A part with a hole (an island inside the cell) is cut in two by the vertical line through
     the hole's centroid, and again until no part has one; parts of zero area are left out."""
-    out, todo = [], list(getattr(shapely.difference(cell, land), "geoms", [shapely.difference(cell, land)]))
+    water = shapely.difference(cell, land)
+    out, todo = [], list(getattr(water, "geoms", [water]))
     while todo:
         part = todo.pop()
         if not isinstance(part, shapely.Polygon) or part.is_empty or part.area <= 0:
             continue
         if not part.interiors:
-            out.append(shapely.orient_polygons(part) if hasattr(shapely, "orient_polygons") else part)
+            out.append(part)  # (FloeState.add orients the rings)
             continue
         cx = shapely.Polygon(part.interiors[0]).centroid.x
         x0, y0, x1, y1 = part.bounds

@@ -210,7 +210,7 @@ class Collision(Plugin):
             return
         bad = bad[np.argsort(-speed[bad], kind="stable")]
         noun, where = ("feature", f"{source}: ") if source else ("floe", "floes: generated ")
-        names = self._obstacle_names()
+        names = self.obstacles.names()
         pairs = "; ".join(
             (f"{noun}s {state.id[i[k]]} and {state.id[j[k]]}" if j[k] < state.n
              else f"{noun} {state.id[i[k]]} and {names[j[k] - state.n]}")
@@ -251,43 +251,31 @@ class Collision(Plugin):
         smaller = np.where(floe, np.minimum(state.area[i], state.area[jf]), state.area[i])
         return speed, i, j, A / smaller
 
-    def _obstacle_names(self):
-        """Names of the obstacles in :meth:`_obstacle_pairs` order: the walls, then the coast polygons."""
-        return self.obstacles.names()
-
     # ------------------------------------------------------------ obstacles
     def _obstacle_pairs(self, state, n_floes, r=None):
         """Floe–obstacle candidates: (floe, obstacle index), obstacle polygons and velocities
         (``r``: bounding radii to use, default ``state.rmax``)."""
-        if self._no_obstacles is not None:
-            return self._no_obstacles  # (side types and coasts do not change during a run)
-        d = self.domain
         obstacles = self.obstacles
-        slabs, vel = obstacles.walls()
-        n_coast = obstacles.n_coast
-        if not slabs and not n_coast:
+        if obstacles.empty:
             # No obstacles (a periodic or open domain without coast): the same empty answer every step.
             if self._no_obstacles is None:
                 empty = np.zeros(0, dtype=np.int64)
                 self._no_obstacles = (empty, empty, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
                                       np.zeros(1, np.int64), np.zeros((0, 2)), np.zeros(0, dtype=bool))
             return self._no_obstacles
+        d = self.domain
+        slabs, vel = obstacles.walls()
+        n_slabs, n_coast = len(slabs), obstacles.n_coast
         x, y = state.x, state.y
         r = state.rmax if r is None else r
         fi, oj, sx, sy = [], [], [], []
-        ox, oy, counts = [], [], []
-        for k, (side, (a, b, c, e)) in enumerate(slabs):
+        for k, (side, _) in enumerate(slabs):
             near = {"north": y + r > d.y1, "south": y - r < d.y0, "east": x + r > d.x1, "west": x - r < d.x0}[side]
             rows = np.flatnonzero(near)
             fi.append(rows)
             oj.append(np.full(rows.size, k, dtype=np.int64))
             sx.append(np.zeros(rows.size))
             sy.append(np.zeros(rows.size))
-            ox.append(np.array([a, c, c, a]))
-            oy.append(np.array([b, b, e, e]))
-            counts.append(4)
-        n_slabs = len(slabs)
-        cvel = np.zeros((n_coast, 2))
         if n_coast:
             f, o, csx, csy = candidate_obstacle_pairs(
                 x, y, r, obstacles.coast_cx, obstacles.coast_cy, obstacles.coast_r,
@@ -296,19 +284,11 @@ class Collision(Plugin):
             oj.append(o + n_slabs)
             sx.append(csx)
             sy.append(csy)
-            ox.append(obstacles.coast_x)
-            oy.append(obstacles.coast_y)
-            counts.extend(np.diff(obstacles.coast_offsets))
-        velocities = np.concatenate([np.asarray(vel, dtype=float).reshape(-1, 2), cvel])
+        ox, oy, offsets = obstacles.rings()  # the slabs, then the coasts: the obstacle index order
+        velocities = np.concatenate([np.asarray(vel, dtype=float).reshape(-1, 2), np.zeros((n_coast, 2))])
         convex = np.concatenate([np.ones(n_slabs, dtype=bool), obstacles.coast_convex])
-        if not fi:
-            empty = np.zeros(0, dtype=np.int64)
-            return empty, empty, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(1, np.int64), \
-                velocities, convex
-        offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
         return (np.concatenate(fi), np.concatenate(oj) + n_floes, np.concatenate(sx), np.concatenate(sy),
-                np.concatenate(ox) if ox else np.zeros(0), np.concatenate(oy) if oy else np.zeros(0),
-                offsets, velocities, convex)
+                ox, oy, offsets, velocities, convex)
 
     # --------------------------------------------------------------- forces
     def _find_contacts(self, state, grow=None):
