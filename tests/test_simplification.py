@@ -8,7 +8,7 @@ import floesim
 from conftest import square
 from floesim.geometry.polygons import polygon_properties
 from floesim.geometry.ragged import offsets_from_counts
-from floesim.geometry.simplify import douglas_peucker_rings, restore_area
+from floesim.geometry.simplify import douglas_peucker_rings, ear_clip_rings, hausdorff_bound, restore_area
 from floesim.plugins.simplification import simplify_rings
 from mechanics import centre_of_mass
 
@@ -263,21 +263,83 @@ def test_area_preserving_offset_does_not_push_into_a_neighbour(collision):
         assert plug.offset_declined == 0 and plug.area_change < 1e-6
 
 
-def test_simplification_that_fills_a_notch_holding_a_neighbour_is_declined():
-    """Dropping the vertices of a notch fills it; a neighbour pressed 10 m into its bottom would
-    then overlap 1.02 km²: the floe keeps its shape this call (and is examined again later)."""
+def _notched_scene(overrides=()):
+    """A 10 km square with a 0.5 km deep notch in its east side, a neighbour pressed 10 m into the
+    notch's bottom (Douglas–Peucker would fill the notch: 1.02 km² of new overlap), a free disc."""
     k = 1000.0
     notched = k * np.array([[-5, -5], [5, -5], [5, -1], [4.5, -1], [4.5, 1], [5, 1], [5, 5], [-5, 5]])
     neighbour = square(5.49 * k, 0.0, 2 * k)
-    sim = _contact_sim(["simplification.max_vertices=4"], [notched, neighbour, rough_disc(n=12, centre=(4e4, 0.0))])
+    sim = _contact_sim(["simplification.max_vertices=4", *overrides],
+                       [notched, neighbour, rough_disc(n=12, centre=(4e4, 0.0))])
+    assert _overlap(sim.state) == pytest.approx(10.0 * 2 * k, rel=1e-9)
+    return sim
+
+
+def test_a_floe_whose_notch_holds_a_neighbour_has_its_corners_cut_inside():
+    """Every Douglas–Peucker ring fills the notch: the floe's corners are cut off instead (ears,
+    smallest first), a ring inside the floe (shapely: nothing outside it), so the overlap does
+    not grow; mass and momentum exact, the centre of mass moves by the ring's centroid shift."""
+    sim = _notched_scene()
     s = sim.state
-    before, keys = s.polygon(0).copy(), s.shape_key.copy()
-    assert _overlap(s) == pytest.approx(10.0 * 2 * k, rel=1e-9)
+    before = shapely.Polygon(s.polygon(0))
+    overlap0, m0, p0 = _overlap(s), s.mass[0], np.array(s.momentum())
+    com0 = centre_of_mass(s)
     plug = _plugin(sim)
     sim.pm.hook.floesim_process(state=s, clock=sim.clock)
-    assert plug.declined == 1 and plug.count == 1  # the notched floe declined, the free disc simplified
-    assert np.array_equal(s.polygon(0), before) and s.shape_key[0] == keys[0] and len(s.polygon(2)) == 4
-    assert keys[0] not in plug._settled
+    after = shapely.Polygon(s.polygon(0))
+    assert plug.cut_inside == 1 and plug.declined == 0 and plug.count == 2
+    assert len(s.polygon(0)) == 4 and after.is_valid and len(s.polygon(2)) == 4
+    assert after.difference(before).area <= 1e-9 * before.area  # inside the floe
+    assert after.area < before.area and _overlap(s) <= overlap0 * (1 + 1e-9)
+    assert abs(s.mass[0] - m0) <= 1e-14 * m0 and np.allclose(s.momentum(), p0, rtol=1e-13, atol=0)
+    moved = np.hypot(*(np.array(after.centroid.coords[0]) - np.array(before.centroid.coords[0])))
+    assert moved > 100.0 and plug.com_shift == pytest.approx(moved, rel=1e-9)
+    # The disc moved nothing: the whole centre-of-mass change is the notched floe's shift, m_0 d / M.
+    total = s.mass.sum()
+    assert np.hypot(*(centre_of_mass(s) - com0)) == pytest.approx(m0 * moved / total, rel=1e-6)
+
+
+def test_corners_are_cut_only_within_max_hausdorff():
+    """With ``max_hausdorff`` 550 m the notch's two outer corners (0.50 km from their chords) may
+    go, the next ear (3.9 km high) may not: the ring keeps 6 vertices, over the bound of 4,
+    within the cap, inside the floe."""
+    sim = _notched_scene(["simplification.max_hausdorff=550"])
+    s = sim.state
+    before = shapely.Polygon(s.polygon(0))
+    plug = _plugin(sim)
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    after = shapely.Polygon(s.polygon(0))
+    assert plug.cut_inside == 1 and len(s.polygon(0)) == 6
+    assert shapely.hausdorff_distance(before, after, densify=0.01) <= 550.0 and plug.max_hausdorff <= 550.0
+    assert after.difference(before).area <= 1e-9 * before.area
+
+
+def test_ear_clipping_skips_a_corner_whose_triangle_holds_a_notch():
+    """The bottom corner (10, -1) km has the smallest triangle, but a notch from the top reaches
+    into it (to (10, -0.5) km): cutting it would cross the notch.  The next ears go instead."""
+    ring = 1000.0 * np.array([[0, 0], [10, -1], [20, 0], [20, 10], [11, 10], [10, -0.5], [9, 10], [0, 10]])
+    keep = ear_clip_rings(ring[:, 0].copy(), ring[:, 1].copy(), np.array([0, 8]), 6)
+    after = shapely.Polygon(ring[keep])
+    assert keep.sum() == 6 and keep[1] and after.is_valid
+    assert after.difference(shapely.Polygon(ring)).area <= 1e-9 * after.area
+
+
+@pytest.mark.parametrize("n, bump", [(40, 300.0), (400, 30.0), (2000, 150.0)])
+def test_ear_clipping_gives_a_valid_ring_inside_the_original(n, bump):
+    """Rough discs cut to 30 (or 8) vertices: a valid polygon of exactly that many vertices, none
+    of its area outside the original (shapely), its kept vertices a subset in order; the Hausdorff
+    bound of the kept vertices is at least shapely's distance."""
+    ring = rough_disc(n=n, radius=3000.0, bump=bump, seed=n)
+    target = 8 if n < 100 else 30
+    x, y = ring[:, 0].copy(), ring[:, 1].copy()
+    off = np.array([0, n])
+    keep = ear_clip_rings(x, y, off, target)
+    before = shapely.Polygon(ring)
+    after = shapely.Polygon(ring[keep])
+    assert keep.sum() == target and keep[0] and after.is_valid
+    assert after.difference(before).area <= 1e-9 * before.area
+    bound = hausdorff_bound(x, y, off, keep, x[keep], y[keep])[0]
+    assert bound >= shapely.hausdorff_distance(before, after, densify=0.01) * (1 - 1e-9)
 
 
 def test_a_noisy_drifting_floe_is_simplified_on_its_centre_of_mass():

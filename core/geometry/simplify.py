@@ -1,7 +1,7 @@
 """Polygon simplification kernels over flat vertex arrays (layout of :mod:`floesim.geometry.polygons`).
 
 Two steps, each a numba kernel with a shapely reference in
-``tests/test_simplification.py``:
+``tests/test_simplification.py``, and an inner fallback:
 
 * :func:`douglas_peucker_rings` — top-down Douglas–Peucker on closed rings,
   greedy in the order of deviation: starting from vertex 0 and the vertex
@@ -23,7 +23,12 @@ Two steps, each a numba kernel with a shapely reference in
   simplified ring has the original area to round-off and the thickness fix
   of a simplified floe is then nil; the shift is about ``ΔA / perimeter``.
 
-Neither kernel checks that the result is a simple polygon: callers test
+* :func:`ear_clip_rings` — corners cut off (smallest ear first) until the ring has
+  ``max_vertices`` vertices: the result lies inside the original, so it can overlap no
+  neighbour more than the original does; for a floe whose neighbours fill its notches, where
+  every Douglas–Peucker ring would push into them.
+
+Neither of the first two kernels checks that the result is a simple polygon: callers test
 validity (shapely) and fall back.
 """
 
@@ -271,3 +276,103 @@ def hausdorff_bound(px, py, offsets, keep, qx, qy):
         out[p] = worst
         w += m
     return out
+
+
+@numba.njit(cache=True)
+def _ear_value(px, py, base, prv, nxt, v, cap, eps):
+    """Twice the area of the ear at ring vertex ``v`` (the triangle ``prv[v], v, nxt[v]``), or
+    ``inf`` if ``v`` is not an ear: a reflex vertex, another vertex of the ring on or inside the
+    triangle, or the vertex farther than ``cap`` (m) from the chord that would replace it."""
+    a = prv[v]
+    b = nxt[v]
+    ax = px[base + a]
+    ay = py[base + a]
+    vx = px[base + v]
+    vy = py[base + v]
+    bx = px[base + b]
+    by = py[base + b]
+    cross = (vx - ax) * (by - vy) - (vy - ay) * (bx - vx)
+    if cross < 0.0 or (cross == 0.0 and (vx - ax) * (bx - vx) + (vy - ay) * (by - vy) <= 0.0):
+        return np.inf  # reflex, or a spike folding back on itself
+    chord = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+    if chord == 0.0 or cross / chord > cap:
+        return np.inf
+    k = nxt[b]
+    while k != a:
+        qx = px[base + k]
+        qy = py[base + k]
+        if ((vx - ax) * (qy - ay) - (vy - ay) * (qx - ax) >= -eps
+                and (bx - vx) * (qy - vy) - (by - vy) * (qx - vx) >= -eps
+                and (ax - bx) * (qy - by) - (ay - by) * (qx - bx) >= -eps):
+            return np.inf  # the chord a-b would cross the boundary or touch it
+        k = nxt[k]
+    return cross
+
+
+@numba.njit(cache=True)
+def ear_clip_rings(px, py, offsets, max_vertices, cap=np.inf):
+    """Cut corners off each CCW ring until it has ``max_vertices`` vertices: an inner simplification.
+
+    Repeatedly removes the *ear* of smallest area — a convex vertex whose triangle with its two
+    neighbours holds no other vertex of the ring (so the chord replacing it stays inside the
+    ring) — as Visvalingam–Whyatt's effective-area order does, restricted to ears.  Every removal
+    cuts a triangle of the polygon off, so the result is a simple polygon *inside* the original:
+    it overlaps nothing the original did not.  A simple polygon of more than 3 vertices always has
+    two ears (Meisters' two-ears theorem), so the bound is reached unless ``cap`` (m, the largest
+    distance of a removed vertex from its chord) forbids it.  Vertex 0 is always kept (as
+    :func:`douglas_peucker_rings` does: :func:`hausdorff_bound` then applies).  ``max_vertices``
+    >= 3.  Returns ``keep`` (bool per vertex).
+    """
+    npoly = offsets.shape[0] - 1
+    keep = np.ones(px.shape[0], dtype=np.bool_)
+    for p in range(npoly):
+        base = offsets[p]
+        n = offsets[p + 1] - base
+        if n <= max_vertices:
+            continue
+        x0 = px[base]
+        x1 = px[base]
+        y0 = py[base]
+        y1 = py[base]
+        for k in range(n):
+            x0 = min(x0, px[base + k])
+            x1 = max(x1, px[base + k])
+            y0 = min(y0, py[base + k])
+            y1 = max(y1, py[base + k])
+        extent = max(x1 - x0, y1 - y0, abs(x0), abs(x1), abs(y0), abs(y1))
+        eps = 1e-12 * extent * extent  # on-the-boundary slack of the cross products (m²)
+        prv = np.empty(n, dtype=np.int64)
+        nxt = np.empty(n, dtype=np.int64)
+        for k in range(n):
+            prv[k] = k - 1 if k > 0 else n - 1
+            nxt[k] = k + 1 if k + 1 < n else 0
+        value = np.full(n, np.inf)
+        for k in range(1, n):
+            value[k] = _ear_value(px, py, base, prv, nxt, k, cap, eps)
+        left = n
+        while left > max_vertices:
+            v = 1
+            for k in range(2, n):
+                if value[k] < value[v]:
+                    v = k
+            if value[v] == np.inf:
+                # A removal only unblocks ears (fewer vertices to hold): look at all again once.
+                for k in range(1, n):
+                    if keep[base + k]:
+                        value[k] = _ear_value(px, py, base, prv, nxt, k, cap, eps)
+                        if value[k] < value[v]:
+                            v = k
+                if value[v] == np.inf:
+                    break  # no ear within the cap
+            keep[base + v] = False
+            value[v] = np.inf
+            a = prv[v]
+            b = nxt[v]
+            nxt[a] = b
+            prv[b] = a
+            left -= 1
+            if a != 0:
+                value[a] = _ear_value(px, py, base, prv, nxt, a, cap, eps)
+            if b != 0:
+                value[b] = _ear_value(px, py, base, prv, nxt, b, cap, eps)
+    return keep
