@@ -8,7 +8,7 @@ import floesim
 from conftest import square
 from floesim.geometry.polygons import polygon_properties
 from floesim.geometry.ragged import offsets_from_counts
-from floesim.geometry.simplify import douglas_peucker_rings, ear_clip_rings, hausdorff_bound, restore_area
+from floesim.geometry.simplify import douglas_peucker_rings, ear_clip_rings, hausdorff_bound, no_neighbours, restore_area
 from floesim.plugins.simplification import simplify_rings
 from mechanics import centre_of_mass
 
@@ -275,10 +275,11 @@ def _notched_scene(overrides=()):
     return sim
 
 
-def test_a_floe_whose_notch_holds_a_neighbour_has_its_corners_cut_inside():
-    """Every Douglas–Peucker ring fills the notch: the floe's corners are cut off instead (ears,
-    smallest first), a ring inside the floe (shapely: nothing outside it), so the overlap does
-    not grow; mass and momentum exact, the centre of mass moves by the ring's centroid shift."""
+def test_a_floe_whose_notch_holds_a_neighbour_has_its_corners_around_neighbours():
+    """Every Douglas–Peucker ring fills the notch: the floe loses vertices one by one instead,
+    least area first; the notch's vertices border the neighbour, so only corners go and the ring
+    lies inside the floe (shapely: nothing outside it), the overlap does not grow; mass and
+    momentum exact, the centre of mass moves by the ring's centroid shift."""
     sim = _notched_scene()
     s = sim.state
     before = shapely.Polygon(s.polygon(0))
@@ -287,7 +288,7 @@ def test_a_floe_whose_notch_holds_a_neighbour_has_its_corners_cut_inside():
     plug = _plugin(sim)
     sim.pm.hook.floesim_process(state=s, clock=sim.clock)
     after = shapely.Polygon(s.polygon(0))
-    assert plug.cut_inside == 1 and plug.declined == 0 and plug.count == 2
+    assert plug.around_neighbours == 1 and plug.declined == 0 and plug.count == 2
     assert len(s.polygon(0)) == 4 and after.is_valid and len(s.polygon(2)) == 4
     assert after.difference(before).area <= 1e-9 * before.area  # inside the floe
     assert after.area < before.area and _overlap(s) <= overlap0 * (1 + 1e-9)
@@ -309,37 +310,79 @@ def test_corners_are_cut_only_within_max_hausdorff():
     plug = _plugin(sim)
     sim.pm.hook.floesim_process(state=s, clock=sim.clock)
     after = shapely.Polygon(s.polygon(0))
-    assert plug.cut_inside == 1 and len(s.polygon(0)) == 6
+    assert plug.around_neighbours == 1 and len(s.polygon(0)) == 6
     assert shapely.hausdorff_distance(before, after, densify=0.01) <= 550.0 and plug.max_hausdorff <= 550.0
     assert after.difference(before).area <= 1e-9 * before.area
 
 
-def test_ear_clipping_skips_a_corner_whose_triangle_holds_a_notch():
+def _vertex_removal(ring, target, neighbours=(), cap=np.inf):
+    """:func:`ear_clip_rings` on one ring with the given neighbour rings (no shifts)."""
+    x, y = ring[:, 0].copy(), ring[:, 1].copy()
+    if neighbours:
+        nb = np.concatenate(neighbours)
+        nb_off = offsets_from_counts(np.array([len(q) for q in neighbours]))
+        k = len(neighbours)
+        args = (nb[:, 0].copy(), nb[:, 1].copy(), nb_off, np.array([0, k]), np.arange(k), np.zeros(k), np.zeros(k))
+    else:
+        args = no_neighbours(1)
+    return ear_clip_rings(x, y, np.array([0, len(ring)]), target, cap, *args)
+
+
+def test_vertex_removal_skips_a_corner_whose_triangle_holds_a_notch():
     """The bottom corner (10, -1) km has the smallest triangle, but a notch from the top reaches
-    into it (to (10, -0.5) km): cutting it would cross the notch.  The next ears go instead."""
+    into it (to (10, -0.5) km): cutting it would cross the notch.  A neighbour sits in the notch,
+    so the notch's vertex cannot go either (its triangle would fill the notch); the next corners go."""
     ring = 1000.0 * np.array([[0, 0], [10, -1], [20, 0], [20, 10], [11, 10], [10, -0.5], [9, 10], [0, 10]])
-    keep = ear_clip_rings(ring[:, 0].copy(), ring[:, 1].copy(), np.array([0, 8]), 6)
+    in_notch = square(10000.0, 5000.0, 600.0)
+    keep = _vertex_removal(ring, 6, [in_notch])
     after = shapely.Polygon(ring[keep])
-    assert keep.sum() == 6 and keep[1] and after.is_valid
-    assert after.difference(shapely.Polygon(ring)).area <= 1e-9 * after.area
+    assert keep.sum() == 6 and keep[1] and keep[5] and after.is_valid
+    assert after.intersection(shapely.Polygon(in_notch)).area == 0.0
+    # In open water the notch's vertex goes first (least area), and then the corner may go.
+    free = _vertex_removal(ring, 6)
+    assert not free[5] and shapely.Polygon(ring[free]).is_valid
 
 
 @pytest.mark.parametrize("n, bump", [(40, 300.0), (400, 30.0), (2000, 150.0)])
-def test_ear_clipping_gives_a_valid_ring_inside_the_original(n, bump):
-    """Rough discs cut to 30 (or 8) vertices: a valid polygon of exactly that many vertices, none
-    of its area outside the original (shapely), its kept vertices a subset in order; the Hausdorff
-    bound of the kept vertices is at least shapely's distance."""
+def test_vertex_removal_gives_a_valid_ring_that_keeps_out_of_its_neighbours(n, bump):
+    """Rough discs brought to 30 (or 8) vertices: a valid polygon of exactly that many vertices,
+    its kept vertices a subset in order, the Hausdorff bound at least shapely's distance.  In open
+    water cut corners and filled notches balance the area; with the disc's convex hull as the
+    neighbour no notch may be filled (every added triangle meets it): the ring lies inside the
+    original (shapely), and loses more area."""
     ring = rough_disc(n=n, radius=3000.0, bump=bump, seed=n)
     target = 8 if n < 100 else 30
-    x, y = ring[:, 0].copy(), ring[:, 1].copy()
-    off = np.array([0, n])
-    keep = ear_clip_rings(x, y, off, target)
     before = shapely.Polygon(ring)
+    hull = np.asarray(before.convex_hull.exterior.coords)[:-1]
+    free = _vertex_removal(ring, target)
+    held = _vertex_removal(ring, target, [hull])
+    for keep in (free, held):
+        after = shapely.Polygon(ring[keep])
+        assert keep.sum() == target and keep[0] and after.is_valid
+        bound = hausdorff_bound(ring[:, 0], ring[:, 1], np.array([0, n]), keep, ring[keep, 0], ring[keep, 1])[0]
+        assert bound >= shapely.hausdorff_distance(before, after, densify=0.01) * (1 - 1e-9)
+    inside = shapely.Polygon(ring[held])
+    assert inside.difference(before).area <= 1e-9 * before.area
+    assert abs(shapely.Polygon(ring[free]).area - before.area) < 0.5 * (before.area - inside.area)
+
+
+def test_vertex_removal_never_pushes_into_neighbours_pressed_into_the_rim():
+    """Six squares pressed 40 m into a rough 400-vertex disc: brought to 30 vertices, the ring
+    overlaps each of them no more than the disc did (shapely), though it fills notches elsewhere."""
+    ring = rough_disc(n=400, radius=3000.0, bump=60.0, seed=3, centre=(0.0, 0.0))
+    before = shapely.Polygon(ring)
+    squares = []
+    for t in np.linspace(0.0, 2 * np.pi, 6, endpoint=False):
+        r = np.hypot(*ring[np.argmin(np.abs(np.arctan2(ring[:, 1], ring[:, 0]) - np.angle(np.exp(1j * t))))])
+        squares.append(square((r + 460.0) * np.cos(t), (r + 460.0) * np.sin(t), 1000.0))
+    assert all(before.intersection(shapely.Polygon(q)).area > 0 for q in squares)
+    keep = _vertex_removal(ring, 30, squares)
     after = shapely.Polygon(ring[keep])
-    assert keep.sum() == target and keep[0] and after.is_valid
-    assert after.difference(before).area <= 1e-9 * before.area
-    bound = hausdorff_bound(x, y, off, keep, x[keep], y[keep])[0]
-    assert bound >= shapely.hausdorff_distance(before, after, densify=0.01) * (1 - 1e-9)
+    assert keep.sum() == 30 and after.is_valid
+    for q in squares:
+        q = shapely.Polygon(q)
+        assert after.intersection(q).area <= before.intersection(q).area * (1 + 1e-9)
+    assert after.difference(before).area > 1e-3 * before.area  # notches in open water were filled
 
 
 def test_a_noisy_drifting_floe_is_simplified_on_its_centre_of_mass():

@@ -23,10 +23,10 @@ Two steps, each a numba kernel with a shapely reference in
   simplified ring has the original area to round-off and the thickness fix
   of a simplified floe is then nil; the shift is about ``ΔA / perimeter``.
 
-* :func:`ear_clip_rings` — corners cut off (smallest ear first) until the ring has
-  ``max_vertices`` vertices: the result lies inside the original, so it can overlap no
-  neighbour more than the original does; for a floe whose neighbours fill its notches, where
-  every Douglas–Peucker ring would push into them.
+* :func:`ear_clip_rings` — vertices removed least area first (Visvalingam–Whyatt) until the
+  ring has ``max_vertices`` vertices, a reflex vertex only where the triangle it adds is open
+  water: the result overlaps no neighbour more than the original does; for a floe whose
+  neighbours fill its notches, where every Douglas–Peucker ring would push into them.
 
 Neither of the first two kernels checks that the result is a simple polygon: callers test
 validity (shapely) and fall back.
@@ -278,11 +278,95 @@ def hausdorff_bound(px, py, offsets, keep, qx, qy):
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _orient(ax, ay, bx, by, cx, cy):
+    """Twice the signed area of triangle a, b, c (> 0: counter-clockwise)."""
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
 @numba.njit(cache=True)
-def _ear_value(px, py, base, prv, nxt, v, cap, eps):
-    """Twice the area of the ear at ring vertex ``v`` (the triangle ``prv[v], v, nxt[v]``), or
-    ``inf`` if ``v`` is not an ear: a reflex vertex, another vertex of the ring on or inside the
-    triangle, or the vertex farther than ``cap`` (m) from the chord that would replace it."""
+def _segments_meet(ax, ay, bx, by, cx, cy, dx, dy, eps):
+    """Whether closed segments a-b and c-d meet (touching counts; ``eps``: slack of the
+    orientation tests, m²)."""
+    d1 = _orient(ax, ay, bx, by, cx, cy)
+    d2 = _orient(ax, ay, bx, by, dx, dy)
+    d3 = _orient(cx, cy, dx, dy, ax, ay)
+    d4 = _orient(cx, cy, dx, dy, bx, by)
+    if ((d1 > eps and d2 > eps) or (d1 < -eps and d2 < -eps)
+            or (d3 > eps and d4 > eps) or (d3 < -eps and d4 < -eps)):
+        return False
+    # Collinear (or nearly): the boxes must overlap.
+    return (min(ax, bx) <= max(cx, dx) + 1e-9 and min(cx, dx) <= max(ax, bx) + 1e-9
+            and min(ay, by) <= max(cy, dy) + 1e-9 and min(cy, dy) <= max(ay, by) + 1e-9)
+
+
+@numba.njit(cache=True)
+def _in_triangle(ax, ay, bx, by, cx, cy, qx, qy, eps):
+    """Whether point q is in the closed counter-clockwise triangle a, b, c (slack ``eps``, m²)."""
+    return (_orient(ax, ay, bx, by, qx, qy) >= -eps and _orient(bx, by, cx, cy, qx, qy) >= -eps
+            and _orient(cx, cy, ax, ay, qx, qy) >= -eps)
+
+
+@numba.njit(cache=True)
+def _in_ring(x, y, s, e, sx, sy, qx, qy):
+    """Whether point q is inside the ring of vertices ``s:e`` of ``x, y`` moved by ``(sx, sy)`` (crossings)."""
+    inside = False
+    n = e - s
+    for k in range(n):
+        x0 = x[s + k] + sx
+        y0 = y[s + k] + sy
+        k1 = k + 1 if k + 1 < n else 0
+        x1 = x[s + k1] + sx
+        y1 = y[s + k1] + sy
+        if (y0 > qy) != (y1 > qy) and qx < x0 + (qy - y0) * (x1 - x0) / (y1 - y0):
+            inside = not inside
+    return inside
+
+
+@numba.njit(cache=True)
+def _triangle_free(ax, ay, bx, by, cx, cy, nb_x, nb_y, nb_off, nbs, nb_sx, nb_sy, r0, r1, eps):
+    """Whether the counter-clockwise triangle a, b, c meets none of the neighbour rings
+    ``nbs[r0:r1]`` (indices into ``nb_x, nb_y, nb_off``, each moved by ``nb_sx, nb_sy``): no
+    neighbour edge meets a side, no neighbour vertex in it, the triangle not inside a neighbour."""
+    tx0 = min(ax, bx, cx)
+    tx1 = max(ax, bx, cx)
+    ty0 = min(ay, by, cy)
+    ty1 = max(ay, by, cy)
+    for r in range(r0, r1):
+        q = nbs[r]
+        s = nb_off[q]
+        e = nb_off[q + 1]
+        sx = nb_sx[r]
+        sy = nb_sy[r]
+        n = e - s
+        for k in range(n):
+            x = nb_x[s + k] + sx
+            y = nb_y[s + k] + sy
+            if (x >= tx0 - 1e-9 and x <= tx1 + 1e-9 and y >= ty0 - 1e-9 and y <= ty1 + 1e-9
+                    and _in_triangle(ax, ay, bx, by, cx, cy, x, y, eps)):
+                return False
+        for k in range(n):
+            k1 = k + 1 if k + 1 < n else 0
+            x0 = nb_x[s + k] + sx
+            y0 = nb_y[s + k] + sy
+            x1 = nb_x[s + k1] + sx
+            y1 = nb_y[s + k1] + sy
+            if max(x0, x1) < tx0 or min(x0, x1) > tx1 or max(y0, y1) < ty0 or min(y0, y1) > ty1:
+                continue
+            if (_segments_meet(ax, ay, bx, by, x0, y0, x1, y1, eps) or _segments_meet(bx, by, cx, cy, x0, y0, x1, y1, eps)
+                    or _segments_meet(cx, cy, ax, ay, x0, y0, x1, y1, eps)):
+                return False
+        if _in_ring(nb_x, nb_y, s, e, sx, sy, (ax + bx + cx) / 3.0, (ay + by + cy) / 3.0):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _removal_cost(px, py, base, prv, nxt, v, cap, eps, nb_x, nb_y, nb_off, nbs, nb_sx, nb_sy, r0, r1):
+    """Area (twice, m²) that removing ring vertex ``v`` cuts off or adds — the triangle
+    ``prv[v], v, nxt[v]`` — or ``inf`` if it may not go: another vertex of the ring on or in the
+    triangle (the new edge would cross the boundary), a reflex vertex whose triangle (added
+    area) meets a neighbour ring, or the vertex farther than ``cap`` (m) from the new edge."""
     a = prv[v]
     b = nxt[v]
     ax = px[base + a]
@@ -291,37 +375,44 @@ def _ear_value(px, py, base, prv, nxt, v, cap, eps):
     vy = py[base + v]
     bx = px[base + b]
     by = py[base + b]
-    cross = (vx - ax) * (by - vy) - (vy - ay) * (bx - vx)
-    if cross < 0.0 or (cross == 0.0 and (vx - ax) * (bx - vx) + (vy - ay) * (by - vy) <= 0.0):
-        return np.inf  # reflex, or a spike folding back on itself
+    cross = _orient(ax, ay, vx, vy, bx, by)
+    if cross == 0.0 and (vx - ax) * (bx - vx) + (vy - ay) * (by - vy) <= 0.0:
+        return np.inf  # a spike folding back on itself
     chord = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
-    if chord == 0.0 or cross / chord > cap:
+    if chord == 0.0 or abs(cross) / chord > cap:
         return np.inf
+    convex = cross >= 0.0
     k = nxt[b]
     while k != a:
         qx = px[base + k]
         qy = py[base + k]
-        if ((vx - ax) * (qy - ay) - (vy - ay) * (qx - ax) >= -eps
-                and (bx - vx) * (qy - vy) - (by - vy) * (qx - vx) >= -eps
-                and (ax - bx) * (qy - by) - (ay - by) * (qx - bx) >= -eps):
-            return np.inf  # the chord a-b would cross the boundary or touch it
+        held = (_in_triangle(ax, ay, vx, vy, bx, by, qx, qy, eps) if convex
+                else _in_triangle(ax, ay, bx, by, vx, vy, qx, qy, eps))
+        if held:
+            return np.inf
         k = nxt[k]
-    return cross
+    if not convex and not _triangle_free(ax, ay, bx, by, vx, vy, nb_x, nb_y, nb_off, nbs, nb_sx, nb_sy, r0, r1, eps):
+        return np.inf
+    return abs(cross)
 
 
 @numba.njit(cache=True)
-def ear_clip_rings(px, py, offsets, max_vertices, cap=np.inf):
-    """Cut corners off each CCW ring until it has ``max_vertices`` vertices: an inner simplification.
+def ear_clip_rings(px, py, offsets, max_vertices, cap, nb_x, nb_y, nb_off, nb_start, nbs, nb_sx, nb_sy):
+    """Remove vertices of each CCW ring, least area first, until it has ``max_vertices``, never
+    into a neighbour (Visvalingam–Whyatt's effective-area order, constrained).
 
-    Repeatedly removes the *ear* of smallest area — a convex vertex whose triangle with its two
-    neighbours holds no other vertex of the ring (so the chord replacing it stays inside the
-    ring) — as Visvalingam–Whyatt's effective-area order does, restricted to ears.  Every removal
-    cuts a triangle of the polygon off, so the result is a simple polygon *inside* the original:
-    it overlaps nothing the original did not.  A simple polygon of more than 3 vertices always has
-    two ears (Meisters' two-ears theorem), so the bound is reached unless ``cap`` (m, the largest
-    distance of a removed vertex from its chord) forbids it.  Vertex 0 is always kept (as
-    :func:`douglas_peucker_rings` does: :func:`hausdorff_bound` then applies).  ``max_vertices``
-    >= 3.  Returns ``keep`` (bool per vertex).
+    A vertex goes with the triangle it makes with its two neighbours along the ring: a convex
+    vertex cuts that triangle off (always allowed when no other vertex of the ring is in it: the
+    new edge stays inside), a reflex vertex adds it — allowed only where the triangle meets none
+    of the ring's neighbour rings (``nbs[nb_start[p]:nb_start[p + 1]]``: indices into the flat
+    rings ``nb_x, nb_y, nb_off``, each moved by ``nb_sx, nb_sy``, m; the same frame as
+    ``px, py``), i.e. fills open water.  So the result is a simple polygon that overlaps no
+    neighbour more than the original did, and cutting and filling balance the area where the
+    water allows.  A simple polygon of more than 3 vertices always has two ears (Meisters'
+    theorem), so the bound is reached unless ``cap`` (m, the largest distance of a removed vertex
+    from its new edge) forbids it.  Vertex 0 is always kept (as :func:`douglas_peucker_rings`
+    does: :func:`hausdorff_bound` then applies).  ``max_vertices`` >= 3.  Returns ``keep``
+    (bool per vertex).
     """
     npoly = offsets.shape[0] - 1
     keep = np.ones(px.shape[0], dtype=np.bool_)
@@ -330,6 +421,8 @@ def ear_clip_rings(px, py, offsets, max_vertices, cap=np.inf):
         n = offsets[p + 1] - base
         if n <= max_vertices:
             continue
+        r0 = nb_start[p]
+        r1 = nb_start[p + 1]
         x0 = px[base]
         x1 = px[base]
         y0 = py[base]
@@ -339,8 +432,8 @@ def ear_clip_rings(px, py, offsets, max_vertices, cap=np.inf):
             x1 = max(x1, px[base + k])
             y0 = min(y0, py[base + k])
             y1 = max(y1, py[base + k])
-        extent = max(x1 - x0, y1 - y0, abs(x0), abs(x1), abs(y0), abs(y1))
-        eps = 1e-12 * extent * extent  # on-the-boundary slack of the cross products (m²)
+        extent = max(x1 - x0, y1 - y0)
+        eps = 1e-12 * extent * (extent + max(abs(x0), abs(x1), abs(y0), abs(y1)))  # slack of the cross products (m²)
         prv = np.empty(n, dtype=np.int64)
         nxt = np.empty(n, dtype=np.int64)
         for k in range(n):
@@ -348,7 +441,7 @@ def ear_clip_rings(px, py, offsets, max_vertices, cap=np.inf):
             nxt[k] = k + 1 if k + 1 < n else 0
         value = np.full(n, np.inf)
         for k in range(1, n):
-            value[k] = _ear_value(px, py, base, prv, nxt, k, cap, eps)
+            value[k] = _removal_cost(px, py, base, prv, nxt, k, cap, eps, nb_x, nb_y, nb_off, nbs, nb_sx, nb_sy, r0, r1)
         left = n
         while left > max_vertices:
             v = 1
@@ -356,14 +449,15 @@ def ear_clip_rings(px, py, offsets, max_vertices, cap=np.inf):
                 if value[k] < value[v]:
                     v = k
             if value[v] == np.inf:
-                # A removal only unblocks ears (fewer vertices to hold): look at all again once.
+                # A removal only unblocks others (fewer vertices to hold): look at all again once.
                 for k in range(1, n):
                     if keep[base + k]:
-                        value[k] = _ear_value(px, py, base, prv, nxt, k, cap, eps)
+                        value[k] = _removal_cost(px, py, base, prv, nxt, k, cap, eps, nb_x, nb_y, nb_off, nbs,
+                                                 nb_sx, nb_sy, r0, r1)
                         if value[k] < value[v]:
                             v = k
                 if value[v] == np.inf:
-                    break  # no ear within the cap
+                    break  # nothing may go within the cap
             keep[base + v] = False
             value[v] = np.inf
             a = prv[v]
@@ -372,7 +466,15 @@ def ear_clip_rings(px, py, offsets, max_vertices, cap=np.inf):
             prv[b] = a
             left -= 1
             if a != 0:
-                value[a] = _ear_value(px, py, base, prv, nxt, a, cap, eps)
+                value[a] = _removal_cost(px, py, base, prv, nxt, a, cap, eps, nb_x, nb_y, nb_off, nbs, nb_sx, nb_sy,
+                                         r0, r1)
             if b != 0:
-                value[b] = _ear_value(px, py, base, prv, nxt, b, cap, eps)
+                value[b] = _removal_cost(px, py, base, prv, nxt, b, cap, eps, nb_x, nb_y, nb_off, nbs, nb_sx, nb_sy,
+                                         r0, r1)
     return keep
+
+
+def no_neighbours(npoly: int):
+    """The neighbour arguments of :func:`ear_clip_rings` for rings without neighbours (open water all round)."""
+    empty_f = np.zeros(0)
+    return empty_f, empty_f, np.zeros(1, np.int64), np.zeros(npoly + 1, np.int64), np.zeros(0, np.int64), empty_f, empty_f

@@ -48,11 +48,13 @@ and that one, if it still would, by the plain ring where Douglas–Peucker left
 it, which moves the centre of mass by its centroid shift (reported:
 ``simplification_off_centre``, ``simplification_com_shift`` and
 ``simplification_com_shift_max``, m).  A floe whose neighbours fill its
-notches (packed ice: every Douglas–Peucker ring fills a notch) has its
-corners cut off instead (:func:`floesim.geometry.simplify.ear_clip_rings`,
-smallest ear first, in place): a ring inside the floe, so no new overlap,
-the lost area made up by the thickness fix and the centre-of-mass shift
-reported as above (``simplification_cut_inside``).  So ``max_vertices``
+notches (packed ice: every Douglas–Peucker ring fills a notch) loses
+vertices one at a time instead, least area first, a notch's vertex only
+where the triangle it fills is open water
+(:func:`floesim.geometry.simplify.ear_clip_rings`, in place): no new
+overlap, cut corners and filled notches balancing the area where the water
+allows, the rest made up by the thickness fix, the centre-of-mass shift
+reported as above (``simplification_around_neighbours``).  So ``max_vertices``
 holds in packed ice too; only a ring refused in every form (invalid, or
 beyond ``max_hausdorff``) is not used this call
 (:meth:`Simplification._no_new_overlap`).  Rules of all merges and shape
@@ -267,7 +269,7 @@ class Simplification(Plugin):
     mass kept (or the shift reported), no kinetic energy gained."""
 
     # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
-    saved = ("_settled", "area_change", "com_shift", "com_shift_max", "count", "cut_inside", "declined", "mass_moved",
+    saved = ("_settled", "area_change", "com_shift", "com_shift_max", "count", "around_neighbours", "declined", "mass_moved",
              "max_hausdorff", "off_centre", "offset_declined", "over_bound", "refused", "spin_removed",
              "vertices_removed")
 
@@ -298,7 +300,7 @@ class Simplification(Plugin):
         self.mass_moved = 0.0  # kg, rho h |A' - A|: mass the thickness fix redistributes
         self.max_hausdorff = 0.0  # m
         self.offset_declined = 0  # area-preserving offsets replaced by the plain ring (contact)
-        self.cut_inside = 0  # floes simplified by cutting corners off (every other ring pushed into a neighbour)
+        self.around_neighbours = 0  # floes simplified vertex by vertex around their neighbours (every other ring pushed in)
         self.declined = 0  # simplifications not made (every ring, even the one inside, was refused)
         self.off_centre = 0  # simplified floes whose centre of mass moved (a centred ring pushed into a neighbour)
         self.com_shift = 0.0  # m, sum of their centre-of-mass shifts
@@ -379,8 +381,8 @@ class Simplification(Plugin):
         ``simplification_offset_declined``); the plain ring where
         Douglas–Peucker left it, which moves the centre of mass by its
         centroid shift (``simplification_off_centre``); the floe's ring with
-        corners cut off (:meth:`_inner_rings`: inside the floe, so it needs no
-        overlap measurement; ``simplification_cut_inside``); none (not used
+        vertices removed one by one, never into a neighbour (:meth:`_inner_rings`:
+        it needs no overlap measurement; ``simplification_around_neighbours``); none (not used
         this call, ``simplification_declined``, examined again at the next
         call).  ``rings``, ``area_new`` and ``hausdorff``
         are updated in place for the rows switched; returns a bool per row and
@@ -452,7 +454,7 @@ class Simplification(Plugin):
             shift[switched] = np.hypot(plain_dx[switched], plain_dy[switched])
             grew[switched] = False
             self.off_centre += int(switched.size)
-        # Rings that still add overlap: corners cut off the floe's own ring, a ring inside it.
+        # Rings that still add overlap: vertices removed one by one, never into a neighbour.
         use = np.flatnonzero(grew)
         if use.size:
             ok, inner_rings, inner_area, inner_hd, inner_shift = self._inner_rings(state, rows[use])
@@ -464,19 +466,26 @@ class Simplification(Plugin):
             hausdorff[switched] = inner_hd[ok]
             shift[switched] = inner_shift[ok]
             grew[switched] = False
-            self.cut_inside += int(switched.size)
+            self.around_neighbours += int(switched.size)
         keep = ~grew
         self.declined += int(grew.sum())
         return keep, shift
 
     def _inner_rings(self, state, rows):
-        """Rings of floes ``rows`` with corners cut off to ``max_vertices`` (:func:`ear_clip_rings`), in
-        place: they lie inside the floes, so they overlap no neighbour more.  Returns per row whether
-        the ring is usable (fewer vertices, valid, within ``max_hausdorff``), the rings (world frame),
-        their areas (m²), Hausdorff bounds (m) and centre-of-mass shifts (m)."""
+        """Rings of floes ``rows`` brought to ``max_vertices`` by removing vertices, least area first,
+        a notch's vertex only where the triangle it fills is open water (:func:`ear_clip_rings`), in
+        place: they overlap no neighbour more.  Returns per row whether the ring is usable (fewer
+        vertices, valid, within ``max_hausdorff``), the rings (world frame), their areas (m²),
+        Hausdorff bounds (m) and centre-of-mass shifts (m)."""
         idx, off = take_slices(state.offsets, rows)
         bx, by = state.vx[idx], state.vy[idx]
-        keep = ear_clip_rings(bx, by, off, int(self.params.max_vertices), self.cap)
+        wx, wy = np.empty_like(bx), np.empty_like(by)
+        to_world(bx, by, off, state.x[rows], state.y[rows], state.alpha[rows], wx, wy)
+        nb = neighbour_overlap.neighbours(self.contacts, state, rows, wx, wy, off)
+        order = np.argsort(nb.slot, kind="stable")
+        start = offsets_from_counts(np.bincount(nb.slot, minlength=rows.size))
+        keep = ear_clip_rings(wx, wy, off, int(self.params.max_vertices), self.cap, nb.px, nb.py, nb.offsets, start,
+                              nb.other[order], nb.shift_x[order], nb.shift_y[order])
         kept = np.add.reduceat(keep.astype(np.int64), off[:-1])
         ix, iy, ioff = bx[keep], by[keep], offsets_from_counts(kept)
         area, cx, cy, _ = polygon_properties(ix, iy, ioff)
@@ -498,12 +507,12 @@ class Simplification(Plugin):
                 "units": "kg", "long_name": "mass redistributed within floes by the thickness fix"}),
             f"{k}_offset_declined": (float(self.offset_declined), {
                 "units": "1", "long_name": "area-preserving offsets not used because they pushed into a neighbour"}),
-            f"{k}_cut_inside": (float(self.cut_inside), {
-                "units": "1", "long_name": "floes simplified by cutting corners off their own ring because every "
-                                          "Douglas-Peucker ring pushed into a neighbour"}),
+            f"{k}_around_neighbours": (float(self.around_neighbours), {
+                "units": "1", "long_name": "floes simplified vertex by vertex around their neighbours because "
+                                          "every Douglas-Peucker ring pushed into one"}),
             f"{k}_declined": (float(self.declined), {
-                "units": "1", "long_name": "simplifications not made: every ring pushed into a neighbour and none "
-                                          "could be cut inside the floe"}),
+                "units": "1", "long_name": "simplifications not made: every ring pushed into a neighbour and no "
+                                          "vertex could go around them"}),
             f"{k}_over_bound": (float(self.over_bound), {
                 "units": "1", "long_name": "simplified floes left above max_vertices by max_hausdorff"}),
             f"{k}_off_centre": (float(self.off_centre), {

@@ -79,11 +79,23 @@ def _reach(state, rows, x, y, offsets):
     return reach
 
 
-def contact_events(contacts, state, rows, x, y, offsets) -> Events:
-    """Neighbours (floes at their periodic images, wall slabs, coasts) that overlap the
-    candidate shapes — flat world-frame CCW rings ``x, y, offsets``, ring ``k`` standing
-    in for floe ``rows[k]`` (rows may repeat) — with the exact overlap areas (one
-    overlap-kernel call, on the candidate floes' polygons only)."""
+class Neighbours:
+    """Candidate neighbours of shapes standing in for floes (:func:`neighbours`).
+
+    Entry ``e``: shape ``slot[e]`` and the polygon ``other[e]`` of the flat world-frame list
+    ``px, py, offsets`` (neighbour floes at their current shape, then wall slabs and coasts),
+    moved by ``shift_x[e], shift_y[e]`` (m; periodic images)."""
+
+    def __init__(self, slot, other, shift_x, shift_y, px, py, offsets):
+        self.slot, self.other, self.shift_x, self.shift_y = slot, other, shift_x, shift_y
+        self.px, self.py, self.offsets = px, py, offsets
+
+
+def neighbours(contacts, state, rows, x, y, offsets) -> Neighbours:
+    """Every obstacle the contact process sees that may touch the candidate shapes — flat
+    world-frame CCW rings ``x, y, offsets``, ring ``k`` standing in for floe ``rows[k]`` (rows
+    may repeat): the floes whose bounding circles meet the circle that holds the shape (at their
+    periodic images), and all wall slabs and coasts."""
     rows = np.asarray(rows, dtype=np.int64)
     m = rows.size
     d = contacts.obstacles.domain
@@ -104,25 +116,35 @@ def contact_events(contacts, state, rows, x, y, offsets) -> Events:
     entry = np.repeat(np.arange(a.size), count)
     within = np.arange(entry.size) - np.repeat(np.cumsum(count) - count, count)
     k_slot = order[start[entry] + within]
-    # Polygon list: the neighbour floes met (world frame), then obstacles, then the candidates.
+    # Polygon list: the neighbour floes met (world frame), then obstacles.
     floes, k_other = np.unique(b[entry], return_inverse=True)
     k_sx, k_sy = shift_x[entry], shift_y[entry]
     fx, fy, foff = world_rings(state, floes)
     ox, oy, ooff = contacts.obstacles.rings()
     nb_x, nb_y = np.concatenate((fx, ox)), np.concatenate((fy, oy))
     nb_off = np.concatenate((foff, foff[-1] + ooff[1:]))
-    n_nb = nb_off.size - 1
     n_obstacles = ooff.size - 1
     if n_obstacles:
         k_slot = np.concatenate((k_slot, np.repeat(np.arange(m), n_obstacles)))
         k_other = np.concatenate((k_other, np.tile(floes.size + np.arange(n_obstacles), m)))
         k_sx = np.concatenate((k_sx, np.zeros(m * n_obstacles)))
         k_sy = np.concatenate((k_sy, np.zeros(m * n_obstacles)))
-    regions = overlap_regions(np.concatenate((nb_x, x)), np.concatenate((nb_y, y)),
-                              np.concatenate((nb_off, nb_off[-1] + offsets[1:])), n_nb + k_slot, k_other, k_sx, k_sy)
-    area = np.bincount(regions.pair, weights=regions.area, minlength=k_slot.size)
+    return Neighbours(k_slot, k_other, k_sx, k_sy, nb_x, nb_y, nb_off)
+
+
+def contact_events(contacts, state, rows, x, y, offsets) -> Events:
+    """Neighbours (floes at their periodic images, wall slabs, coasts) that overlap the
+    candidate shapes — flat world-frame CCW rings ``x, y, offsets``, ring ``k`` standing
+    in for floe ``rows[k]`` (rows may repeat) — with the exact overlap areas (one
+    overlap-kernel call, on the candidate floes' polygons only)."""
+    nb = neighbours(contacts, state, rows, x, y, offsets)
+    n_nb = nb.offsets.size - 1
+    regions = overlap_regions(np.concatenate((nb.px, x)), np.concatenate((nb.py, y)),
+                              np.concatenate((nb.offsets, nb.offsets[-1] + offsets[1:])), n_nb + nb.slot, nb.other,
+                              nb.shift_x, nb.shift_y)
+    area = np.bincount(regions.pair, weights=regions.area, minlength=nb.slot.size)
     hit = area > 0
-    return Events(k_slot[hit], k_other[hit], k_sx[hit], k_sy[hit], area[hit], nb_x, nb_y, nb_off)
+    return Events(nb.slot[hit], nb.other[hit], nb.shift_x[hit], nb.shift_y[hit], area[hit], nb.px, nb.py, nb.offsets)
 
 
 def overlap_areas(contacts, state, rows, shapes):
