@@ -416,3 +416,30 @@ def test_grid_concentration_is_union_coverage(periodic):
     # concentration: sum is the old, fast field: floe areas, counted twice where they overlap.
     grid.params.concentration = "sum"
     assert grid.fields(sim.state)["concentration"][0][0, 0] > 1.9
+
+
+def test_an_interrupt_inside_a_compiled_kernel_stops_the_run_as_an_interrupt(tmp_path):
+    """A signal (Ctrl-C, SIGTERM) that lands while a numba kernel runs comes back as the SystemError
+    "returned a result with an exception set", chained to the KeyboardInterrupt: the run stops as
+    interrupted (the CLI then exits 130, naming the checkpoint), not as an internal error."""
+    sim = floesim.Simulation(floesim.compose(["floes.count=5", f"output.path={tmp_path / 's.zarr'}"]))
+    sim.run(2, progress=False)
+
+    def interrupted_step():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as signal:
+            raise SystemError("CPUDispatcher(<function k>) returned a result with an exception set") from signal
+
+    sim.step = interrupted_step
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(3, progress=False)
+    assert int(floesim.open_output(tmp_path / "s.zarr")["summary"].iteration[-1]) == 2
+
+    def failing_step():
+        raise SystemError("a kernel's own failure")
+
+    sim2 = floesim.Simulation(floesim.compose(["floes.count=5"]), output=False)
+    sim2.step = failing_step
+    with pytest.raises(floesim.InstabilityError, match="internal error"):
+        sim2.run(1, progress=False)

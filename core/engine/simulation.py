@@ -372,6 +372,8 @@ class Simulation:
                 except (InstabilityError, ConfigError):
                     raise
                 except Exception as err:  # a FloeError too: a process made an invalid floe mid-run
+                    if _interrupted(err):
+                        raise KeyboardInterrupt from None
                     raise self._internal_error(err, first + k) from err
                 if self.writer is not None:
                     self.writer.flush_if_due()
@@ -582,3 +584,15 @@ def _format_time(seconds: float) -> str:
     if seconds < 86400 * 2:
         return f"{seconds / 3600:.2f}h"
     return f"{seconds / 86400:.2f}d"
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Whether ``err`` stands for a Ctrl-C or SIGTERM: a KeyboardInterrupt raised while a compiled
+    kernel ran comes back as the SystemError of a result returned with an exception set."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
