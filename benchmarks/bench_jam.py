@@ -77,7 +77,8 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 def overrides(n: int, seed: int = 0) -> list[str]:
     """The CLI overrides of the jammed scene with ``n`` floes."""
     side = round(math.sqrt(n * MEAN_AREA))
-    return ["integrator=verlet", "run.substeps=auto", "run.dt=1", "atmos=westerly", "grid=none",
+    return ["integrator=verlet", "run.substeps=auto", "run.dt=1", "atmos=westerly", "ocean=uniform", "grid=none",
+            *(f"domain.{edge}.type=wall" for edge in ("north", "south", "east", "west")),
             f"floes.count={n}", "floes.concentration=1", "floes.relax=2", f"run.seed={seed}",
             "domain.x0=0", f"domain.x1={side}", "domain.y0=0", f"domain.y1={side}"]
 
@@ -139,9 +140,13 @@ def main() -> None:
     largest = rows[-1]
     per_floe_mb = largest["scene_rss_mb"] / largest["floes"]
     fits_24gb = int((24 * 1024 - empty_kb / 1024) / per_floe_mb) if per_floe_mb > 0 else None
-    eval_s = largest["eval_ms"] / largest["floes"] * fits_24gb / 1e3
-    print(f"memory per floe at {largest['floes']} floes: {per_floe_mb * 1024:.1f} kB: about {fits_24gb:,} floes "
-          f"fit in 24 GB, at about {eval_s:.0f} s per force evaluation")
+    if fits_24gb is None:
+        print(f"memory per floe at {largest['floes']} floes: below what the process measures (the scene's share "
+              f"is {largest['scene_rss_mb']:.0f} MB): run a larger size for the 24 GB estimate")
+    else:
+        eval_s = largest["eval_ms"] / largest["floes"] * fits_24gb / 1e3
+        print(f"memory per floe at {largest['floes']} floes: {per_floe_mb * 1024:.1f} kB: about {fits_24gb:,} "
+              f"floes fit in 24 GB, at about {eval_s:.0f} s per force evaluation")
     targets = {}
     for r in rows:
         limit = {1000: 2.0, 16000: 30.0}.get(r["floes_requested"])
