@@ -137,25 +137,45 @@ def test_only_floes_over_the_bound_are_touched_and_settled_shapes_are_remembered
     assert len(calls[0]) == 3 and len(calls) == 1 or len(calls[1]) < 3
 
 
-def test_invalid_simplification_is_refused():
-    """A thin C-shaped floe: 8 Douglas-Peucker vertices would cross its arms, so it is refused, untouched."""
+def _c_shape():
+    """A thin C-shaped floe, 200 vertices: arms 100 m wide round a 1 km hole, open over 10°."""
     t = np.radians(np.linspace(0, 350, 100))
     c_shape = np.vstack((np.column_stack((1100 * np.cos(t), 1100 * np.sin(t))),
                          np.column_stack((1000 * np.cos(t[::-1]), 1000 * np.sin(t[::-1])))))
     assert shapely.Polygon(c_shape).is_valid
-    sim = _sim(["simplification.max_vertices=8"], [c_shape, rough_disc(n=50, centre=(30000.0, 0.0))])
+    return c_shape
+
+
+def test_an_invalid_ring_over_the_bound_is_replaced_by_vertex_removal():
+    """The C at max_vertices=8: its Douglas–Peucker ring crosses its arms (refused), so it loses
+    vertices one at a time instead; the ring stays a valid polygon, the bound holds, mass and
+    momentum are exact."""
+    sim = _sim(["simplification.max_vertices=8"], [_c_shape(), rough_disc(n=50, centre=(30000.0, 0.0))])
     s = sim.state
-    before = s.polygon(0).copy()
     m0, p0, L0 = _budget(s)
     sim.pm.hook.floesim_process(state=s, clock=sim.clock)
     plug = _plugin(sim)
-    assert plug.refused == 1 and plug.count == 1  # the C refused, the disc simplified
-    assert np.array_equal(s.polygon(0), before) and len(s.polygon(1)) == 8
+    assert plug.refused == 1 and plug.refused_clipped == 1 and plug.count == 2
+    assert len(s.polygon(0)) == 8 and len(s.polygon(1)) == 8
+    assert shapely.Polygon(s.polygon(0)).is_valid
     m1, p1, L1 = _budget(s)
     assert abs(m1 - m0) <= 1e-14 * m0 and np.allclose(p1, p0, rtol=1e-13)
-    # A refused shape is not examined again.
+    summary = plug.floesim_summary(state=s, clock=sim.clock)
+    assert summary["simplification_refused_clipped"][0] == 1.0
+
+
+def test_an_invalid_ring_under_the_bound_is_refused_and_not_retried():
+    """With a tolerance (500 m, five times the C's arm width) and a bound the C is under, its Douglas–Peucker
+    ring crosses the arms: refused, the floe untouched, and its shape not examined again."""
+    sim = _sim(["simplification.max_vertices=1000", "simplification.tolerance=500"], [_c_shape()])
+    s = sim.state
+    before = s.polygon(0).copy()
+    sim.pm.hook.floesim_process(state=s, clock=sim.clock)
+    plug = _plugin(sim)
+    assert plug.refused == 1 and plug.refused_clipped == 0 and plug.count == 0
+    assert np.array_equal(s.polygon(0), before)
     keys = s.shape_key.copy()
-    plug.simplify = None
+    plug.simplify = None  # a second examination would call it
     sim.pm.hook.floesim_process(state=s, clock=sim.clock)
     assert np.array_equal(s.shape_key, keys)
 

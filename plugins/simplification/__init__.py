@@ -22,9 +22,11 @@ original still does (checked with a rigorous upper bound,
 :func:`floesim.geometry.simplify.hausdorff_bound`, O(n)); otherwise Douglas–Peucker
 is rerun at ``tolerance`` minus 1, 2, then 4 times the excess the offset (and
 the centring below) added, and failing that the plain ring is used.
-A plain ring that is not a valid polygon (possible for concave floes) is
-refused: the floe keeps its shape, the refusal is counted and the shape is
-not retried.
+A plain ring that is not a valid polygon (possible for concave floes: a welded
+floe's long arms) is refused and counted; a floe over ``max_vertices`` then
+loses vertices one at a time instead, which keeps its ring simple (the
+vertex removal below, ``simplification_refused_clipped``), any other keeps
+its shape and is not retried until the shape changes.
 
 Conservation: the thickness becomes ``h' = m / (ρ A')`` so the mass is
 unchanged, and the simplified ring is translated so that its centroid is the
@@ -81,7 +83,7 @@ from floesim.engine.products import Contacts, Need
 from floesim.errors import ConfigError
 from floesim.geometry.polygons import polygon_properties, to_world
 from floesim.geometry.ragged import offsets_from_counts, replace_slices, take_slices
-from floesim.geometry.simplify import douglas_peucker_rings, ear_clip_rings, hausdorff_bound, restore_area
+from floesim.geometry.simplify import douglas_peucker_rings, ear_clip_rings, hausdorff_bound, no_neighbours, restore_area
 from floesim.params import param
 
 from floesim.plugins.toolkit import neighbour_overlap
@@ -270,7 +272,7 @@ class Simplification(Plugin):
 
     # checkpoint state (state_dict); the rest is rebuilt by floesim_initialize
     saved = ("_settled", "area_change", "com_shift", "com_shift_max", "count", "around_neighbours", "declined", "mass_moved",
-             "max_hausdorff", "off_centre", "offset_declined", "over_bound", "refused", "spin_removed",
+             "max_hausdorff", "off_centre", "offset_declined", "over_bound", "refused", "refused_clipped", "spin_removed",
              "vertices_removed")
 
     @dataclass
@@ -296,6 +298,7 @@ class Simplification(Plugin):
         self.over_bound = 0  # simplified floes left above max_vertices by max_hausdorff
         self.vertices_removed = 0
         self.refused = 0
+        self.refused_clipped = 0  # refused floes over the bound brought to it vertex by vertex
         self.area_change = 0.0  # m², sum |A' - A| before the thickness fix
         self.mass_moved = 0.0  # kg, rho h |A' - A|: mass the thickness fix redistributes
         self.max_hausdorff = 0.0  # m
@@ -330,7 +333,17 @@ class Simplification(Plugin):
         idx, off = take_slices(state.offsets, rows)
         res = simplify_rings(state.vx[idx], state.vy[idx], off, state.area[rows], max_vertices=p.max_vertices,
                              tolerance=p.tolerance, area_preserving=p.area_preserving, max_hausdorff=self.cap)
-        settled = state.shape_key[rows[~res.changed]]
+        # A floe over the bound whose Douglas–Peucker ring is not a valid polygon (welded floes with
+        # long arms) loses vertices one at a time instead, which keeps the ring simple: the bound holds.
+        clip = np.flatnonzero(res.refused & (np.diff(state.offsets)[rows] > p.max_vertices))
+        clipped = np.zeros(rows.size, dtype=bool)
+        if clip.size:
+            ok, clip_rings, clip_area, clip_hausdorff, clip_shift = self._inner_rings(state, rows[clip])
+            clipped[clip[ok]] = True
+            clip_rings = [ring for ring, k in zip(clip_rings, ok) if k]
+            clip_area, clip_hausdorff, clip_shift = clip_area[ok], clip_hausdorff[ok], clip_shift[ok]
+            self.refused_clipped += int(ok.sum())
+        settled = state.shape_key[rows[~res.changed & ~clipped]]
         # Forget the keys of floes that no longer exist, so the memory stays bounded.
         alive = self._settled[np.isin(self._settled, state.shape_key)]
         self._settled = np.union1d(alive, settled)
@@ -338,13 +351,19 @@ class Simplification(Plugin):
             self.refused += int(res.refused.sum())
             log.debug("simplification refused (invalid polygon) for floes %s", state.id[rows[res.refused]].tolist())
         changed = rows[res.changed]
-        if changed.size == 0:
-            return changed
-        rings = _world_rings(state, changed, res.x, res.y, res.offsets)
-        area_new, hausdorff = res.area_before_fix.copy(), res.hausdorff.copy()
-        keep, shift = self._no_new_overlap(state, changed, rings, area_new, hausdorff, res)
-        changed, area_new, hausdorff, shift = changed[keep], area_new[keep], hausdorff[keep], shift[keep]
-        rings = [ring for ring, k in zip(rings, keep) if k]
+        rings, area_new, hausdorff, shift = [], np.zeros(0), np.zeros(0), np.zeros(0)
+        if changed.size:
+            rings = _world_rings(state, changed, res.x, res.y, res.offsets)
+            area_new, hausdorff = res.area_before_fix.copy(), res.hausdorff.copy()
+            keep, shift = self._no_new_overlap(state, changed, rings, area_new, hausdorff, res)
+            changed, area_new, hausdorff, shift = changed[keep], area_new[keep], hausdorff[keep], shift[keep]
+            rings = [ring for ring, k in zip(rings, keep) if k]
+        if clipped.any():
+            changed = np.concatenate((changed, rows[clipped]))
+            rings = rings + clip_rings
+            area_new = np.concatenate((area_new, clip_area))
+            hausdorff = np.concatenate((hausdorff, clip_hausdorff))
+            shift = np.concatenate((shift, clip_shift))
         if changed.size == 0:
             return changed
         counts = np.array([len(ring) for ring in rings])
@@ -481,11 +500,14 @@ class Simplification(Plugin):
         bx, by = state.vx[idx], state.vy[idx]
         wx, wy = np.empty_like(bx), np.empty_like(by)
         to_world(bx, by, off, state.x[rows], state.y[rows], state.alpha[rows], wx, wy)
-        nb = neighbour_overlap.neighbours(self.contacts, state, rows, wx, wy, off)
-        order = np.argsort(nb.slot, kind="stable")
-        start = offsets_from_counts(np.bincount(nb.slot, minlength=rows.size))
-        keep = ear_clip_rings(wx, wy, off, int(self.params.max_vertices), self.cap, nb.px, nb.py, nb.offsets, start,
-                              nb.other[order], nb.shift_x[order], nb.shift_y[order])
+        if self.contacts is None:  # no contact process: nothing to keep out of
+            around = no_neighbours(rows.size)
+        else:
+            nb = neighbour_overlap.neighbours(self.contacts, state, rows, wx, wy, off)
+            order = np.argsort(nb.slot, kind="stable")
+            start = offsets_from_counts(np.bincount(nb.slot, minlength=rows.size))
+            around = (nb.px, nb.py, nb.offsets, start, nb.other[order], nb.shift_x[order], nb.shift_y[order])
+        keep = ear_clip_rings(wx, wy, off, int(self.params.max_vertices), self.cap, *around)
         kept = np.add.reduceat(keep.astype(np.int64), off[:-1])
         ix, iy, ioff = bx[keep], by[keep], offsets_from_counts(kept)
         area, cx, cy, _ = polygon_properties(ix, iy, ioff)
@@ -501,6 +523,8 @@ class Simplification(Plugin):
             f"{k}_vertices_removed": (float(self.vertices_removed), {"units": "1", "long_name": "vertices removed"}),
             f"{k}_refused": (float(self.refused), {
                 "units": "1", "long_name": "simplifications refused (result not a valid polygon)"}),
+            f"{k}_refused_clipped": (float(self.refused_clipped), {
+                "units": "1", "long_name": "refused floes over max_vertices simplified vertex by vertex instead"}),
             f"{k}_area_change": (self.area_change, {
                 "units": "m2", "long_name": "sum of |area change| of simplified floes before the thickness fix"}),
             f"{k}_mass": (self.mass_moved, {
