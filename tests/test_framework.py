@@ -203,7 +203,7 @@ def test_resolved_config_and_version_in_store(tmp_path):
 @pytest.mark.parametrize("sort", [[], ["run.sort_every=4", "run.sort_min_floes=0"]], ids=["rows_kept", "rows_sorted"])
 def test_checkpoint_restart_is_bit_for_bit(tmp_path, sort):
     over = [*sort, "floes.count=40", "floes.concentration=1.0", "floes.relax=2", "drag.quadrature=monte_carlo", "collision.friction=spring",
-            "stress_history=moving_average", "stress_history.window=4", "run.dt=2", "domain.north.type=moving",
+            "stress_history=moving_average", "stress_history.window=8", "run.dt=2", "domain.north.type=moving",
             "domain.south.type=moving", "domain.north.velocity=0.2", "domain.south.velocity=0.2",
             "domain.east.type=wall", "domain.west.type=wall", "+probe={_target_: recorder_mod.Recorder, every: 3}",
             "pipeline=[drag,collision,integrator,boundaries,stress_history,probe]"]

@@ -62,7 +62,7 @@ def test_grid_conserves_periodic_mass():
 @pytest.mark.parametrize("choice", ["exponential", "moving_average"])
 def test_accumulated_stress_of_constant_squeeze(choice):
     """A floe squeezed steadily between walls: the accumulated stress tends to the instantaneous one."""
-    extra = ["stress_history.window=5"] if choice == "moving_average" else ["stress_history.timescale=null",
+    extra = ["stress_history.window=50"] if choice == "moving_average" else ["stress_history.timescale=null",
                                                                                           "stress_history.rate=0.2"]
     cfg = floesim.compose(["floes.count=0", "drag=none", "ocean=none", "atmos=none", "integrator=none",
                            "domain.x0=-495", "domain.x1=495", "domain.y0=-5000", "domain.y1=5000", *WALLS,
@@ -118,9 +118,9 @@ def test_exponential_stress_rejects_a_bad_timescale():
 
 
 def test_moving_average_window_exact():
-    """Ring-buffer mean equals the mean of the last N instantaneous values."""
+    """Ring-buffer mean equals the mean of the last N instantaneous values (35 s at 5 s: 7 steps)."""
     cfg = floesim.compose(["floes.count=30", "floes.concentration=1.0", "stress_history=moving_average",
-                           "stress_history.window=7", "atmos.u=20", "run.dt=5", *WALLS])
+                           "stress_history.window=35", "atmos.u=20", "run.dt=5", *WALLS])
     sim = floesim.Simulation(cfg, output=False)
     record = []
     for _ in range(20):
@@ -129,6 +129,22 @@ def test_moving_average_window_exact():
     expected = np.mean(record[-7:], axis=0)
     assert np.abs(expected).max() > 0
     assert np.allclose(sim.state.fields["stress_accumulated"], expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("dt, steps", [(10.0, 1000), (5.0, 2000), (3.0, 3333), (15000.0, 1)])
+def test_moving_average_window_is_simulated_time(dt, steps):
+    """MATLAB's 1 000 steps of 10 s are 10 000 s: halving run.dt doubles the steps averaged."""
+    cfg = floesim.compose(["floes.count=30", "stress_history=moving_average", "stress_history.window=10000",
+                           f"run.dt={dt}", "run.substeps=auto"])
+    sim = floesim.Simulation(cfg, output=False)
+    plugin = next(p for p in sim.plugins if p.key == "stress_history")
+    assert plugin.steps == steps and sim.state.fields["stress_ring"].shape[1] == steps
+
+
+def test_moving_average_window_below_half_a_step_is_an_error():
+    with pytest.raises(floesim.ConfigError, match="stress_history.window"):
+        floesim.Simulation(floesim.compose(["floes.count=30", "stress_history=moving_average",
+                                            "stress_history.window=4", "run.dt=10"]), output=False)
 
 
 def test_stress_history_without_collision_is_inert(caplog):

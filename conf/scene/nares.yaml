@@ -64,7 +64,7 @@ fracture:
   concentration: 1.0        # P = P* h: MATLAB's fracture.m and Subzero.jl (fractures.jl) take compactness 1;
                             # the strait box's ice cover (0.2) would make the packed strait ice 10^7 times weaker
 stress_history:             # MATLAB SubZero: fracture reads the mean stress of the last 1 000 steps
-  window: 1000
+  window: 10000.0           # s: MATLAB's 1 000 steps of 10 s, kept in seconds when run.dt changes
 small_floes:
   min_area: 2.0e6           # Table 2
   advect: none              # still ocean

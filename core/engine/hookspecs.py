@@ -36,12 +36,15 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 
 # --------------------------------------------------------------- configure
 @hookspec
-def floesim_state_fields():
+def floesim_state_fields(clock):
     """Return the extra per-floe fields this plugin needs, as a list of
     :class:`~floesim.model.state.FieldSpec`.
 
     Called once before any floe is created.  The core allocates exactly the
-    fields declared by the registered plugins.
+    fields declared by the registered plugins.  ``clock`` (a
+    :class:`~floesim.model.clock.Clock`) is there for a field whose shape
+    follows the time step (``clock.dt``, s: a buffer of the last steps of a
+    window given in seconds); most implementations take no argument.
     """
 
 

@@ -105,7 +105,7 @@ class Simulation:
         if self.state.ice_density != self.core.ice.density:
             raise ConfigError(f"ice.density: {self.core.ice.density} differs from the given state's "
                               f"{self.state.ice_density} (its masses were computed with that)")
-        for specs in self.pm.hook.floesim_state_fields():
+        for specs in self.pm.hook.floesim_state_fields(clock=self.clock):
             for spec in specs or ():
                 self.state.declare(spec)
         self.coast = load_coast(self.core.coast.source)

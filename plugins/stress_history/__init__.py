@@ -9,10 +9,12 @@ Two parameterizations of the history of the contact stress ``stress``
   with ``timescale: null``, Subzero.jl's fixed per-step ``rate`` λ, whose
   memory Δt/λ grows with the step (a fidelity option: fracture timing then
   changes with ``run.dt``);
-* ``moving_average`` (MATLAB SubZero, window 1000): the mean of the last
-  ``window`` steps, exact, from a per-floe ring buffer (memory
-  ``32 * window`` bytes per floe; a floe younger than the window averages
-  the steps it has lived).
+* ``moving_average`` (MATLAB SubZero: 1 000 steps of 10 s): the mean over
+  the last ``window`` seconds, i.e. of the last ``round(window / Δt)``
+  steps, exact, from a per-floe ring buffer (memory ``32`` bytes per floe
+  per step of the window; a floe younger than the window averages the
+  steps it has lived).  The window is simulated time, so halving ``run.dt``
+  keeps the memory (MATLAB's is 1 000 steps whatever the step).
 """
 
 from __future__ import annotations
@@ -98,23 +100,29 @@ class ExponentialStress(_StressHistory):
 
 
 class MovingAverageStress(_StressHistory):
-    """Mean of the contact stress over the last ``window`` steps."""
+    """Mean of the contact stress over the last ``window`` seconds (``round(window / dt)`` steps)."""
 
     saved = ("slot",)  # the ring buffer's next slot
 
     @dataclass
     class Params:
-        window: int = param(1000, "steps averaged (MATLAB SubZero: 1000)")
+        window: float = param(10000.0, "s of simulated time averaged: the last round(window / run.dt) steps "
+                              "(MATLAB SubZero: 1000 steps of 10 s)")
 
     def __init__(self, params, *, key):
         super().__init__(params, key=key)
-        if params.window < 1:
-            raise ConfigError(f"window: must be >= 1, got {params.window}")
+        if not params.window > 0:
+            raise ConfigError(f"window: must be > 0 s, got {params.window}")
         self.slot = 0
+        self.steps = None  # the window in steps, from run.dt (floesim_state_fields)
 
     @floesim.hookimpl
-    def floesim_state_fields(self):
-        w = self.params.window
+    def floesim_state_fields(self, clock):
+        w = round(self.params.window / clock.dt)
+        if w < 1:
+            raise ConfigError(f"{self.key}.window: {self.params.window:g} s is shorter than half a step "
+                              f"(run.dt = {clock.dt:g} s)")
+        self.steps = w
         return [FieldSpec(ACCUMULATED, "Pa", "accumulated stress tensor", shape=(2, 2),
                           on_split="copy", on_merge="mass_mean"),
                 FieldSpec("stress_ring", "Pa", f"last {w} contact stresses", shape=(w, 2, 2),
@@ -133,6 +141,6 @@ class MovingAverageStress(_StressHistory):
         total -= ring[:, self.slot]
         ring[:, self.slot] = f["stress"]
         total += f["stress"]
-        np.minimum(count + 1, self.params.window, out=count)
+        np.minimum(count + 1, self.steps, out=count)
         f[ACCUMULATED][:] = total / np.maximum(count, 1)[:, None, None]
-        self.slot = (self.slot + 1) % self.params.window
+        self.slot = (self.slot + 1) % self.steps
